@@ -1,0 +1,14 @@
+# dempref::bus: the LCM transport (typed publish/subscribe, validation, sample-set transfer).
+add_library(dempref_bus
+  bus.cpp
+  checksum.cpp
+  ids.cpp
+  messages.cpp
+  net_policy.cpp
+  sample_set.cpp
+  validation.cpp)
+add_library(dempref::bus ALIAS dempref_bus)
+target_include_directories(dempref_bus PUBLIC ${DEMPREF_SOURCE_DIR})
+target_link_libraries(dempref_bus
+  PUBLIC dempref::lcmtypes PkgConfig::LCM Eigen3::Eigen
+  PRIVATE spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json)

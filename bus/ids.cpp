@@ -1,0 +1,42 @@
+#include "bus/ids.hpp"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <random>
+
+namespace dempref::bus {
+
+int64_t NowUtime() {
+  using namespace std::chrono;
+  return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count();
+}
+
+int64_t NewSessionId() {
+  std::random_device device;
+  // Mix in the clock: random_device may be deterministic on some platforms.
+  std::seed_seq seed{device(), device(), device(), device(),
+                     static_cast<unsigned>(NowUtime()), static_cast<unsigned>(getpid())};
+  std::mt19937_64 rng(seed);
+  int64_t id = 0;
+  while (id == 0) id = static_cast<int64_t>(rng() >> 1);
+  return id;
+}
+
+std::string MakeProcessId() {
+  char host[256] = {0};
+  if (gethostname(host, sizeof host - 1) != 0 || host[0] == '\0') std::snprintf(host, sizeof host, "host");
+  std::random_device device;
+  char suffix[16];
+  std::snprintf(suffix, sizeof suffix, "%04x", device() & 0xffffU);
+  std::string id = std::string(host) + ":" + std::to_string(getpid()) + ":" + suffix;
+  // worker_id must be printable ASCII without spaces (validation.hpp).
+  for (char& c : id) {
+    if (static_cast<unsigned char>(c) <= ' ' || static_cast<unsigned char>(c) >= 0x7f) c = '_';
+  }
+  if (id.size() > 128) id.resize(128);
+  return id;
+}
+
+}  // namespace dempref::bus

@@ -1,0 +1,49 @@
+#pragma once
+// Stateless checks of every message: sizes against declared dimensions, finiteness (NaN and Inf
+// are rejected), ranges and text limits, so a hostile or corrupted message is refused with a
+// reason before any handler sees it. Each returns false and, when why != nullptr, sets *why to
+// "<type>.<field>: <what is wrong>". The ranges are the ones documented in lcmtypes/*.lcm.
+
+#include <cstdint>
+#include <string>
+
+#include "bus/messages.hpp"
+
+namespace dempref::bus {
+
+// Limits shared by the checks (and by senders that want to stay inside them).
+inline constexpr int kMaxIdLength = 128;                     // worker_id, interface_id
+inline constexpr int kMaxHostLength = 255;                   // worker_heartbeat_t.host
+inline constexpr int kMaxNameLength = 64;                    // domain, optimiser, objective, state
+inline constexpr int kMaxTextLength = 4096;                  // status and message texts
+inline constexpr int kMaxSettingsJsonBytes = 1 << 20;        // domain / optimiser options JSON
+inline constexpr int kMaxTrajectoriesJsonBytes = 16 << 20;   // query_t.trajectories_json
+inline constexpr int kMaxFeatureDim = 1024;
+inline constexpr int kMinOptions = 2;
+inline constexpr int kMaxOptions = 32;
+inline constexpr int kMaxDecisionDim = 1000000;              // x_dim, fixed_x_dim
+inline constexpr int kMaxTotalStarts = 1000000;
+inline constexpr int kMaxStartsPerGrant = 4096;              // work_request/grant
+inline constexpr int kMaxValuesPerChunk = 1 << 20;
+inline constexpr int kMaxResendIndices = 65536;
+inline constexpr int kMaxDomains = 64;
+inline constexpr int kMaxThreads = 4096;
+
+bool IsValid(const dempref_lcm::worker_heartbeat_t& msg, std::string* why);
+// Also recomputes chunk_checksum, so a corrupted chunk is caught here.
+bool IsValid(const dempref_lcm::sample_chunk_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::sample_resend_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::query_request_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::work_request_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::work_grant_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::candidate_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::query_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::answer_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::answer_ack_t& msg, std::string* why);
+bool IsValid(const dempref_lcm::session_status_t& msg, std::string* why);
+
+// True for candidate_t statuses whose x and features can be used (converged, not converged,
+// deadline).
+bool IsUsableStatus(int8_t status);
+
+}  // namespace dempref::bus

@@ -1,0 +1,357 @@
+#include "coordinator/session.hpp"
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <stdexcept>
+
+#include "domains/trajectory_io.hpp"
+#include "learning/posterior_summary.hpp"
+#include "learning/simulated_human.hpp"
+#include "optimisation/random.hpp"
+
+namespace dempref {
+namespace {
+
+// Seed streams, so that each part of a session draws independent numbers from one session seed.
+enum SeedStream : std::uint64_t {
+  kHumanStream = 1,
+  kIncumbentStream = 2,
+  kDemonstrationStream = 3,
+  kSamplerStream = 1000,
+  kQueryStream = 1000000,
+};
+
+std::string Number(double x) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.10g", x);
+  return buf;
+}
+
+std::string Join(const Eigen::VectorXd& v) {
+  std::string s;
+  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ";" : "") + Number(v[i]);
+  return s;
+}
+
+std::string Join(const Answer& a) {
+  std::string s;
+  for (size_t i = 0; i < a.size(); ++i) s += (i ? ";" : "") + std::to_string(a[i]);
+  return s;
+}
+
+}  // namespace
+
+Eigen::VectorXd DefaultTrueWeight(const std::string& domain) {
+  Eigen::VectorXd w;
+  if (domain == "driver") {
+    w = Eigen::Vector4d(0.5, -0.2, 0.2, -0.7);
+  } else if (domain == "lander") {
+    w = Eigen::Vector4d(-0.4, 0.4, -0.2, -0.7);
+  } else if (domain == "fetch") {
+    w = Eigen::Vector3d(-0.9, -0.3, 0.6);
+  } else {
+    throw std::invalid_argument("no default true weight for domain \"" + domain + "\"");
+  }
+  return w.normalized();
+}
+
+bool SessionOptions::IsValid(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (num_demonstrations < 0) return fail("num_demonstrations must be >= 0");
+  if (num_queries < 0) return fail("num_queries must be >= 0");
+  if (num_options < 2 || num_options > 7) return fail("num_options must be in [2, 7]");
+  if (answer_model == AnswerModel::kApproxPair && num_options != 2) {
+    return fail("the approx_pair answer model needs num_options = 2");
+  }
+  if (iterated_correction && num_options < 2) return fail("iterated correction needs >= 2 options");
+  if (!(beta_demo >= 0.0) || !(beta_pref > 0.0)) return fail("beta_demo must be >= 0 and beta_pref > 0");
+  if (human != "optimal" && human != "noisy") return fail("human must be \"optimal\" or \"noisy\"");
+  if (!(human_beta > 0.0)) return fail("human_beta must be > 0");
+  if (w_true.size() > 0 && (!w_true.allFinite() || w_true.norm() == 0.0)) {
+    return fail("w_true must be finite and not all zero");
+  }
+  std::string sub;
+  if (!sampler.IsValid(&sub)) return fail("sampler: " + sub);
+  if (!optimizer.IsValid(&sub)) return fail("optimizer: " + sub);
+  if (!demonstrations.IsValid(&sub)) return fail("demonstrations: " + sub);
+  return true;
+}
+
+nlohmann::json SessionOptions::ToJson() const {
+  nlohmann::json j = {{"domain", domain},
+                      {"domain_options", domain_options},
+                      {"num_demonstrations", num_demonstrations},
+                      {"demonstrations_path", demonstrations_path},
+                      {"num_queries", num_queries},
+                      {"num_options", num_options},
+                      {"answer_model", ToString(answer_model)},
+                      {"objective", ToString(objective)},
+                      {"iterated_correction", iterated_correction},
+                      {"beta_demo", beta_demo},
+                      {"beta_pref", beta_pref},
+                      {"human", human},
+                      {"human_beta", human_beta},
+                      {"sampler", {{"num_samples", sampler.num_samples}, {"burn_in", sampler.burn_in}}},
+                      {"optimizer", optimizer.ToJson()},
+                      {"demonstration_starts", demonstrations.num_starts},
+                      {"seed", seed},
+                      {"csv_path", csv_path},
+                      {"answers_path", answers_path}};
+  if (w_true.size() > 0) j["w_true"] = VectorToJson(w_true);
+  return j;
+}
+
+SessionOptions SessionOptions::FromJson(const nlohmann::json& json) {
+  SessionOptions o;
+  if (json.is_null()) return o;
+  if (!json.is_object()) throw std::invalid_argument("session: expected a JSON object");
+  for (const auto& [key, value] : json.items()) {
+    const std::string where = "session: \"" + key + "\"";
+    auto integer = [&]() {
+      if (!value.is_number_integer()) throw std::invalid_argument(where + " must be an integer");
+      return value.get<long long>();
+    };
+    auto number = [&]() {
+      if (!value.is_number()) throw std::invalid_argument(where + " must be a number");
+      return value.get<double>();
+    };
+    auto text = [&]() {
+      if (!value.is_string()) throw std::invalid_argument(where + " must be a string");
+      return value.get<std::string>();
+    };
+    auto flag = [&]() {
+      if (!value.is_boolean()) throw std::invalid_argument(where + " must be true or false");
+      return value.get<bool>();
+    };
+    if (key == "domain") o.domain = text();
+    else if (key == "domain_options") o.domain_options = value;
+    else if (key == "w_true") o.w_true = VectorFromJson(value, "session.w_true");
+    else if (key == "num_demonstrations") o.num_demonstrations = static_cast<int>(integer());
+    else if (key == "demonstrations_path") o.demonstrations_path = text();
+    else if (key == "num_queries") o.num_queries = static_cast<int>(integer());
+    else if (key == "num_options") o.num_options = static_cast<int>(integer());
+    else if (key == "answer_model") o.answer_model = AnswerModelFromString(text());
+    else if (key == "objective") o.objective = ObjectiveKindFromString(text());
+    else if (key == "iterated_correction") o.iterated_correction = flag();
+    else if (key == "beta_demo") o.beta_demo = number();
+    else if (key == "beta_pref") o.beta_pref = number();
+    else if (key == "human") o.human = text();
+    else if (key == "human_beta") o.human_beta = number();
+    else if (key == "sampler") {
+      if (!value.is_object()) throw std::invalid_argument(where + " must be an object");
+      for (const auto& [k, v] : value.items()) {
+        if (!v.is_number_integer()) throw std::invalid_argument("session.sampler.\"" + k + "\" must be an integer");
+        if (k == "num_samples") o.sampler.num_samples = v.get<int>();
+        else if (k == "burn_in") o.sampler.burn_in = v.get<int>();
+        else throw std::invalid_argument("session.sampler: unknown key \"" + k + "\"");
+      }
+    } else if (key == "optimizer") o.optimizer = QueryOptimizerOptions::FromJson(value);
+    else if (key == "demonstration_starts") o.demonstrations.num_starts = static_cast<int>(integer());
+    else if (key == "seed") o.seed = static_cast<std::uint64_t>(integer());
+    else if (key == "csv_path") o.csv_path = text();
+    else if (key == "answers_path") o.answers_path = text();
+    else throw std::invalid_argument("session: unknown key \"" + key + "\"");
+  }
+  std::string why;
+  if (!o.IsValid(&why)) throw std::invalid_argument("session: " + why);
+  return o;
+}
+
+QueryOptimizerSummary InProcessQueryGenerator::Generate(const QueryProblem& problem,
+                                                        const QueryOptimizerOptions& options, int) {
+  return OptimizeQuery(problem, options);
+}
+
+namespace {
+
+// A simulated person behind the AnswerSource interface.
+class SimulatedAnswerSource : public AnswerSource {
+ public:
+  explicit SimulatedAnswerSource(std::unique_ptr<SimulatedHuman> human) : human_(std::move(human)) {}
+  Answer Ask(const ShownQuery& query) override { return human_->Respond(query.features, query.model); }
+
+ private:
+  std::unique_ptr<SimulatedHuman> human_;
+};
+
+}  // namespace
+
+std::unique_ptr<AnswerSource> MakeSimulatedAnswerSource(const SessionOptions& options,
+                                                        const Eigen::VectorXd& w_true) {
+  if (options.human == "noisy") {
+    return std::make_unique<SimulatedAnswerSource>(
+        std::make_unique<NoisyHuman>(w_true, options.human_beta, MixSeed(options.seed, kHumanStream)));
+  }
+  return std::make_unique<SimulatedAnswerSource>(std::make_unique<OptimalHuman>(w_true));
+}
+
+Session::Session(SessionOptions options, QueryGenerator* generator, AnswerSource* answers)
+    : options_(std::move(options)), generator_(generator), answers_(answers) {
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument("session: " + why);
+  if (!generator_ || !answers_) throw std::invalid_argument("session: needs a query generator and an answer source");
+  domain_ = MakeDomain(options_.domain, options_.domain_options);
+  workspace_ = domain_->MakeWorkspace();
+  w_true_ = options_.w_true.size() > 0 ? options_.w_true.normalized() : DefaultTrueWeight(options_.domain);
+  if (w_true_.size() != domain_->FeatureDim()) {
+    throw std::invalid_argument("session: w_true has " + std::to_string(w_true_.size()) + " values, the domain has " +
+                                std::to_string(domain_->FeatureDim()) + " features");
+  }
+  posterior_ = PosteriorModel(domain_->FeatureDim());
+  posterior_.beta_demo = options_.beta_demo;
+  posterior_.beta_pref = options_.beta_pref;
+}
+
+void Session::Resample(IterationRecord* record) {
+  SamplerOptions sampler = options_.sampler;
+  sampler.seed = MixSeed(options_.seed, kSamplerStream + static_cast<std::uint64_t>(record->iteration));
+  SamplerSummary summary;
+  samples_ = SamplePosterior(posterior_, sampler, &summary);
+  const PosteriorSummary s = SummarizeSamples(samples_);
+  record->m = ExpectedCosine(samples_, w_true_);
+  record->mean = s.mean;
+  record->variance = s.variance;
+  record->acceptance_rate = summary.acceptance_rate;
+  record->effective_sample_size = summary.effective_sample_size;
+  record->sample_seconds = summary.seconds;
+}
+
+const IterationRecord& Session::Start() {
+  records_.clear();
+  demonstrations_.clear();
+  if (!options_.demonstrations_path.empty()) {
+    DemonstrationSet set = LoadDemonstrations(options_.demonstrations_path);
+    const auto demo_domain = MakeDomain(set.domain, set.domain_options);
+    if (set.domain != options_.domain) {
+      throw std::invalid_argument(options_.demonstrations_path + ": demonstrations are for \"" + set.domain +
+                                  "\", the session is on \"" + options_.domain + "\"");
+    }
+    for (size_t i = 0; i < set.demonstrations.size(); ++i) {
+      const std::string where = options_.demonstrations_path + ".demonstrations[" + std::to_string(i) + "]";
+      ValidateTrajectory(*demo_domain, set.demonstrations[i], where);
+      demonstrations_.push_back(set.demonstrations[i]);
+    }
+  } else if (options_.num_demonstrations > 0) {
+    const auto demo_domain = MakeDomain(options_.domain, domain_->DemonstrationOptions());
+    DemonstrationOptions demo = options_.demonstrations;
+    demo.seed = MixSeed(options_.seed, kDemonstrationStream);
+    const Trajectory d = SimulateDemonstration(*demo_domain, w_true_, demo);
+    // Simulated demonstrations are deterministic given the seed: n copies, as in the reference.
+    for (int i = 0; i < options_.num_demonstrations; ++i) demonstrations_.push_back(d);
+  }
+  incumbents_.clear();
+  for (const auto& d : demonstrations_) {
+    posterior_.AddDemonstration(d.features);
+    if (options_.iterated_correction) incumbents_.push_back(domain_->IncumbentFromDemonstration(*workspace_, d));
+  }
+  IterationRecord record;
+  record.iteration = 0;
+  Resample(&record);
+  records_.push_back(record);
+  if (!options_.csv_path.empty()) {
+    std::ofstream out(options_.csv_path, std::ios::trunc);
+    if (!out) throw std::runtime_error(options_.csv_path + ": cannot open for writing");
+    out << "iteration,m,mean,variance,acceptance_rate,effective_sample_size,sample_seconds,query_seconds,"
+           "objective,evaluations,starts_done,answer\n";
+  }
+  AppendCsv(records_.back());
+  return records_.back();
+}
+
+const IterationRecord& Session::Step() {
+  if (records_.empty()) throw std::logic_error("session: Start() must come before Step()");
+  const int iteration = static_cast<int>(records_.size());
+  const int posterior_version = iteration - 1;
+
+  // IC: one option is a stored trajectory (drawn at random among the demonstrations' slots).
+  int slot = -1;
+  QueryProblem problem;
+  problem.domain = domain_.get();
+  if (options_.iterated_correction && !incumbents_.empty()) {
+    SplitMix64 rng(MixSeed(MixSeed(options_.seed, kIncumbentStream), incumbent_draws_++));
+    slot = static_cast<int>(rng.Next() % incumbents_.size());
+    problem.fixed_options = incumbents_[static_cast<size_t>(slot)].features.transpose();
+  }
+  const QueryObjective objective(options_.objective, options_.answer_model, options_.beta_pref,
+                                 options_.num_options, &samples_);
+  problem.objective = &objective;
+  QueryOptimizerOptions optimizer = options_.optimizer;
+  optimizer.seed = MixSeed(options_.seed, kQueryStream + static_cast<std::uint64_t>(iteration));
+  const QueryOptimizerSummary result = generator_->Generate(problem, optimizer, posterior_version);
+  if (result.best.x.size() == 0) throw std::runtime_error("session: no query candidate came back");
+
+  ShownQuery shown;
+  shown.query_index = iteration;
+  shown.posterior_version = posterior_version;
+  shown.model = options_.answer_model;
+  if (slot >= 0) shown.options.push_back(incumbents_[static_cast<size_t>(slot)]);
+  const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
+  for (int j = 0; j < problem.NumNew(); ++j) {
+    shown.options.push_back(domain_->Rollout(*workspace_, scenario, problem.ControlsOf(result.best.x, j)));
+  }
+  shown.features.resize(static_cast<Eigen::Index>(shown.options.size()), domain_->FeatureDim());
+  for (size_t i = 0; i < shown.options.size(); ++i) {
+    shown.features.row(static_cast<Eigen::Index>(i)) = shown.options[i].features.transpose();
+  }
+
+  const Answer answer = answers_->Ask(shown);
+  ValidateAnswer(options_.answer_model, options_.num_options, answer);
+  JournalAnswer(shown, answer);
+  posterior_.AddAnswer({shown.features, answer, options_.answer_model});
+  if (options_.iterated_correction) {
+    const Trajectory& chosen = shown.options[static_cast<size_t>(answer.front())];
+    if (slot >= 0) incumbents_[static_cast<size_t>(slot)] = chosen;
+    else incumbents_.push_back(chosen);  // no demonstration: the first pick becomes the stored one
+  }
+
+  IterationRecord record;
+  record.iteration = iteration;
+  record.query_seconds = result.seconds;
+  record.objective = result.best.value;
+  record.evaluations = result.evaluations;
+  record.starts_done = result.starts_done;
+  record.answer = answer;
+  Resample(&record);
+  records_.push_back(record);
+  AppendCsv(records_.back());
+  return records_.back();
+}
+
+void Session::Run(const std::function<void(const IterationRecord&)>& progress) {
+  Start();
+  if (progress) progress(records_.back());
+  for (int q = 0; q < options_.num_queries; ++q) {
+    Step();
+    if (progress) progress(records_.back());
+  }
+}
+
+void Session::AppendCsv(const IterationRecord& r) const {
+  if (options_.csv_path.empty()) return;
+  std::ofstream out(options_.csv_path, std::ios::app);
+  if (!out) throw std::runtime_error(options_.csv_path + ": cannot open for appending");
+  out << r.iteration << ',' << Number(r.m) << ',' << Join(r.mean) << ',' << Join(r.variance) << ','
+      << Number(r.acceptance_rate) << ',' << Number(r.effective_sample_size) << ',' << Number(r.sample_seconds)
+      << ',' << Number(r.query_seconds) << ',' << Number(r.objective) << ',' << r.evaluations << ','
+      << r.starts_done << ',' << Join(r.answer) << '\n';
+}
+
+void Session::JournalAnswer(const ShownQuery& query, const Answer& answer) const {
+  if (options_.answers_path.empty()) return;
+  std::ofstream out(options_.answers_path, std::ios::app);
+  if (!out) throw std::runtime_error(options_.answers_path + ": cannot open for appending");
+  const nlohmann::json line = {{"query_index", query.query_index},
+                               {"posterior_version", query.posterior_version},
+                               {"model", ToString(query.model)},
+                               {"options", MatrixToJson(query.features)},
+                               {"answer", answer}};
+  out << line.dump() << '\n';
+  out.flush();
+  if (!out) throw std::runtime_error(options_.answers_path + ": write failed");
+}
+
+}  // namespace dempref

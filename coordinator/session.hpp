@@ -1,0 +1,141 @@
+#pragma once
+// A learning session (paper §V): demonstrations give the prior; then each iteration samples the
+// posterior, optimises a query, shows it, and learns from the answer. Query optimisation and the
+// person are behind interfaces: in-process or over LCM, a simulated person or a real one.
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "domains/domain.hpp"
+#include "learning/posterior.hpp"
+#include "learning/query_objective.hpp"
+#include "learning/sampler.hpp"
+#include "optimisation/demonstrations.hpp"
+#include "optimisation/query_optimizer.hpp"
+
+namespace dempref {
+
+struct SessionOptions {
+  std::string domain = "driver";
+  nlohmann::json domain_options = nlohmann::json::object();  // the query-horizon domain's options
+  Eigen::VectorXd w_true;            // the simulated person's weight; empty = the domain's default
+  int num_demonstrations = 1;
+  std::string demonstrations_path;   // load demonstrations from this file instead of simulating them
+  int num_queries = 10;
+  int num_options = 3;               // options shown per query, the incumbent included
+  AnswerModel answer_model = AnswerModel::kRanking;
+  ObjectiveKind objective = ObjectiveKind::kVolumeRemoval;
+  bool iterated_correction = true;
+  double beta_demo = 0.1;
+  double beta_pref = 5.0;
+  std::string human = "optimal";     // "optimal" or "noisy" (simulated people)
+  double human_beta = 5.0;           // the noisy person's rationality
+  SamplerOptions sampler;
+  QueryOptimizerOptions optimizer;
+  DemonstrationOptions demonstrations;
+  std::uint64_t seed = 0;
+  std::string csv_path;              // per-iteration records; empty = none
+  std::string answers_path;          // every answer appended as it arrives (JSON lines); empty = none
+
+  bool IsValid(std::string* why) const;
+  nlohmann::json ToJson() const;
+  // Unknown keys and bad values are errors that name the key.
+  static SessionOptions FromJson(const nlohmann::json& json);
+};
+
+// The weight each domain's experiments use (reference facts §2–4), normalised.
+Eigen::VectorXd DefaultTrueWeight(const std::string& domain);
+
+// A query as shown to the person.
+struct ShownQuery {
+  int query_index = 0;
+  int posterior_version = 0;
+  AnswerModel model = AnswerModel::kRanking;
+  std::vector<Trajectory> options;   // option i is trajectories[i]
+  Eigen::MatrixXd features;          // one row per option
+};
+
+// Where queries are optimised: in this process, or by workers over LCM.
+class QueryGenerator {
+ public:
+  virtual ~QueryGenerator() = default;
+  virtual QueryOptimizerSummary Generate(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                                         int posterior_version) = 0;
+};
+
+class InProcessQueryGenerator : public QueryGenerator {
+ public:
+  QueryOptimizerSummary Generate(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                                 int posterior_version) override;
+};
+
+// Who answers: a simulated person here; a terminal or an LCM interface elsewhere.
+class AnswerSource {
+ public:
+  virtual ~AnswerSource() = default;
+  virtual Answer Ask(const ShownQuery& query) = 0;
+};
+
+// Makes the simulated person SessionOptions asks for.
+std::unique_ptr<AnswerSource> MakeSimulatedAnswerSource(const SessionOptions& options,
+                                                        const Eigen::VectorXd& w_true);
+
+struct IterationRecord {
+  int iteration = 0;                 // 0 = after the demonstrations, k = after k answers
+  double m = 0.0;                    // E[cos(w, w_true)]
+  Eigen::VectorXd mean, variance;
+  double acceptance_rate = 0.0;
+  double effective_sample_size = 0.0;
+  double sample_seconds = 0.0;
+  double query_seconds = 0.0;        // optimisation wall time of the query answered in this iteration
+  double objective = 0.0;
+  long evaluations = 0;
+  int starts_done = 0;
+  Answer answer;
+};
+
+class Session {
+ public:
+  // The generator and answer source must outlive the session.
+  Session(SessionOptions options, QueryGenerator* generator, AnswerSource* answers);
+
+  // Makes (or loads) the demonstrations, samples the demonstration posterior: iteration 0.
+  const IterationRecord& Start();
+  // One query: optimise, ask, learn, re-sample. Returns the new record.
+  const IterationRecord& Step();
+  // Start() then num_queries Step()s; `progress` (may be empty) sees each record.
+  void Run(const std::function<void(const IterationRecord&)>& progress = {});
+
+  const std::vector<IterationRecord>& records() const { return records_; }
+  const Eigen::MatrixXd& samples() const { return samples_; }
+  const PosteriorModel& posterior() const { return posterior_; }
+  const std::vector<Trajectory>& demonstrations() const { return demonstrations_; }
+  const std::vector<Trajectory>& incumbents() const { return incumbents_; }
+  const Eigen::VectorXd& w_true() const { return w_true_; }
+  const Domain& domain() const { return *domain_; }
+  const SessionOptions& options() const { return options_; }
+
+ private:
+  void Resample(IterationRecord* record);
+  void AppendCsv(const IterationRecord& record) const;
+  void JournalAnswer(const ShownQuery& query, const Answer& answer) const;
+
+  SessionOptions options_;
+  QueryGenerator* generator_;
+  AnswerSource* answers_;
+  std::unique_ptr<Domain> domain_;
+  std::unique_ptr<DomainWorkspace> workspace_;
+  Eigen::VectorXd w_true_;
+  PosteriorModel posterior_;
+  Eigen::MatrixXd samples_;
+  std::vector<Trajectory> demonstrations_;
+  std::vector<Trajectory> incumbents_;  // IC: one stored trajectory per demonstration
+  std::vector<IterationRecord> records_;
+  std::uint64_t incumbent_draws_ = 0;
+};
+
+}  // namespace dempref

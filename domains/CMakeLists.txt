@@ -1,0 +1,14 @@
+# The domain interface and trajectory files (no physics here).
+add_library(dempref_domain_api trajectory_io.cpp)
+add_library(dempref::domain_api ALIAS dempref_domain_api)
+target_include_directories(dempref_domain_api PUBLIC ${DEMPREF_SOURCE_DIR})
+target_link_libraries(dempref_domain_api PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)
+
+add_subdirectory(driver)
+add_subdirectory(lander)
+add_subdirectory(fetch)
+
+# MakeDomain(): the registry of every domain.
+add_library(dempref_domains domain_factory.cpp)
+add_library(dempref::domains ALIAS dempref_domains)
+target_link_libraries(dempref_domains PUBLIC dempref::domain_api dempref::driver dempref::lander dempref::fetch)

@@ -1,0 +1,104 @@
+#pragma once
+// How good a query is, given posterior samples W (S x F): the expected volume removed, minimised over
+// every possible answer (paper §IV), or the mutual information between answer and w. Both are taken
+// per posterior sample (not on the mean w, the reference's bug). The objective depends on a query only
+// through its options' features, so it returns d(value)/d(features); optimisers chain it with dΦ/dx.
+
+#include <Eigen/Core>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "learning/answer_model.hpp"
+
+namespace dempref {
+
+enum class ObjectiveKind {
+  kVolumeRemoval,     // max over queries of min over answers a of E_w[1 − P(a | w)]
+  kInformationGain,   // I(answer; w) = H(answer) − E_w H(answer | w)
+};
+std::string ToString(ObjectiveKind kind);
+ObjectiveKind ObjectiveKindFromString(const std::string& text);  // "volume_removal", "information_gain"
+
+// Scratch buffers for one thread's evaluations (no allocation in the hot loop). Sized by the first
+// Evaluate of an objective; later calls of the same shape allocate nothing. Samples are processed in
+// chunks of a few hundred rows so that the per-chunk buffers stay in cache.
+struct ObjectiveWorkspace {
+  Eigen::MatrixXd rewards;        // S x n: β w_s·Φ_i
+  Eigen::MatrixXd probabilities;  // chunk x |answers|: P(a | w_s)
+  Eigen::MatrixXd d_rewards;      // S x n: Σ_a c_a ∂P(a | w_s)/∂r_{s,i}, the per-sample gradient part
+  Eigen::MatrixXd exp_rewards;    // chunk x n: exp(r_i − max_j r_j)
+  Eigen::MatrixXd inverse_sums;   // chunk x subsets: 1 / Σ_{i in subset} exp_rewards
+  Eigen::MatrixXd log_sums;       // chunk x subsets: log Σ_{i in subset} exp_rewards
+  Eigen::MatrixXd item_weights;   // chunk x n, gradient accumulators
+  Eigen::MatrixXd subset_weights; // chunk x subsets, gradient accumulators
+  Eigen::VectorXd max_rewards;    // chunk
+  Eigen::VectorXd answer_probability;      // chunk
+  Eigen::VectorXd answer_log_probability;  // chunk
+  Eigen::VectorXd mean_probabilities;      // |answers|: (1/S) Σ_s P(a | w_s)
+  Eigen::VectorXd log_mean_probabilities;  // |answers|
+  Eigen::VectorXd sample_log_sums;         // subsets, one sample (exact path)
+  Eigen::VectorXd sample_item_weights;     // n, one sample (exact path)
+  Eigen::VectorXd sample_subset_weights;   // subsets, one sample (exact path)
+};
+
+class QueryObjective {
+ public:
+  // `samples` (S x F) must outlive the objective. Throws std::invalid_argument when the combination
+  // is not defined (information gain with kApproxPair, approx pair with n != 2).
+  QueryObjective(ObjectiveKind kind, AnswerModel model, double beta, int num_options,
+                 const Eigen::MatrixXd* samples);
+
+  // Value for the options (n x F, one row per option); when `gradient` is not null it gets
+  // d(value)/d(options) (n x F). For the volume-removal min, the gradient is that of the minimising answer.
+  double Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options, ObjectiveWorkspace& workspace,
+                  Eigen::MatrixXd* gradient = nullptr) const;
+
+  int num_options() const { return num_options_; }
+  int feature_dim() const;
+  ObjectiveKind kind() const { return kind_; }
+  AnswerModel model() const { return model_; }
+  double beta() const { return beta_; }
+  const std::vector<Answer>& answers() const { return answers_; }
+
+  // Samples whose rewards spread more than this (in units of β·r) take the slow log-space path,
+  // where exp(r − max r) could underflow; everything else runs vectorised.
+  static constexpr double kSafeSpread = 600.0;
+  // For tests: send every sample through the slow log-space path.
+  void set_force_exact(bool force_exact) { force_exact_ = force_exact; }
+
+ private:
+  // An answer is a sequence of choices: at step k the person picks `item` out of the subset `subset`
+  // of options still available (index into subsets_). Ranking: n − 1 steps; pick-best: one step.
+  struct Step {
+    int item;
+    int subset;
+  };
+  void PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
+                    bool need_logs) const;
+  bool ChunkIsSafe(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows) const;
+  void AccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
+                       double* sum_p_log_p) const;
+  void GradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
+                     int best_answer) const;
+  // Slow, robust versions for one sample (log-sum-exp per subset).
+  void SampleLogSums(ObjectiveWorkspace& ws, Eigen::Index sample) const;
+  double SampleLogProbability(const ObjectiveWorkspace& ws, Eigen::Index sample, int answer) const;
+  double EvaluateApproxPair(ObjectiveWorkspace& ws, Eigen::MatrixXd* gradient) const;
+
+  ObjectiveKind kind_;
+  AnswerModel model_;
+  double beta_;
+  int num_options_;
+  const Eigen::MatrixXd* samples_;
+  std::vector<Answer> answers_;
+  std::vector<unsigned> subsets_;                   // bit masks of options
+  std::vector<std::vector<int>> subset_members_;    // options in each subset
+  std::vector<std::vector<int>> subsets_of_item_;   // subsets holding each option
+  std::vector<Step> steps_;                         // |answers| x steps_per_answer_, answer-major
+  int steps_per_answer_ = 0;
+  Eigen::Index chunk_rows_ = 0;
+  bool force_exact_ = false;
+};
+
+}  // namespace dempref

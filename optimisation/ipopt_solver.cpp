@@ -1,0 +1,93 @@
+#include "optimisation/ipopt_solver.hpp"
+
+#include <coin/IpIpoptApplication.hpp>
+#include <coin/IpTNLP.hpp>
+#include <stdexcept>
+
+namespace dempref {
+namespace {
+
+using Ipopt::Index;
+using Ipopt::Number;
+
+// The query as an Ipopt NLP with bounds only: minimise −f.
+class BoundedProblem : public Ipopt::TNLP {
+ public:
+  BoundedProblem(const IpoptCallbacks& callbacks, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
+                 const Eigen::VectorXd& x0)
+      : callbacks_(callbacks), lower_(lower), upper_(upper), x0_(x0) {}
+
+  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& style) override {
+    n = static_cast<Index>(x0_.size());
+    m = 0;
+    nnz_jac_g = 0;
+    nnz_h_lag = 0;
+    style = TNLP::C_STYLE;
+    return true;
+  }
+  bool get_bounds_info(Index n, Number* x_l, Number* x_u, Index, Number*, Number*) override {
+    for (Index i = 0; i < n; ++i) {
+      x_l[i] = lower_[i];
+      x_u[i] = upper_[i];
+    }
+    return true;
+  }
+  bool get_starting_point(Index n, bool, Number* x, bool, Number*, Number*, Index, bool, Number*) override {
+    for (Index i = 0; i < n; ++i) x[i] = x0_[i];
+    return true;
+  }
+  bool eval_f(Index n, const Number* x, bool, Number& obj_value) override {
+    obj_value = -callbacks_.value_and_gradient(Eigen::Map<const Eigen::VectorXd>(x, n), nullptr);
+    return std::isfinite(obj_value);
+  }
+  bool eval_grad_f(Index n, const Number* x, bool, Number* grad_f) override {
+    const double v = callbacks_.value_and_gradient(Eigen::Map<const Eigen::VectorXd>(x, n), grad_f);
+    for (Index i = 0; i < n; ++i) grad_f[i] = -grad_f[i];
+    return std::isfinite(v);
+  }
+  bool eval_g(Index, const Number*, bool, Index, Number*) override { return true; }
+  bool eval_jac_g(Index, const Number*, bool, Index, Index, Index*, Index*, Number*) override { return true; }
+  bool intermediate_callback(Ipopt::AlgorithmMode, Index, Number, Number, Number, Number, Number, Number,
+                             Number, Number, Index, const Ipopt::IpoptData*,
+                             Ipopt::IpoptCalculatedQuantities*) override {
+    return !callbacks_.should_stop();
+  }
+  void finalize_solution(Ipopt::SolverReturn, Index, const Number*, const Number*, const Number*, Index,
+                         const Number*, const Number*, Number, const Ipopt::IpoptData*,
+                         Ipopt::IpoptCalculatedQuantities*) override {}
+
+ private:
+  const IpoptCallbacks& callbacks_;
+  const Eigen::VectorXd& lower_;
+  const Eigen::VectorXd& upper_;
+  const Eigen::VectorXd& x0_;
+};
+
+}  // namespace
+
+bool MaximizeWithIpopt(const IpoptCallbacks& callbacks, const Eigen::VectorXd& lower,
+                       const Eigen::VectorXd& upper, const Eigen::VectorXd& x0, int max_iterations,
+                       double tolerance, std::string* message) {
+  Ipopt::SmartPtr<Ipopt::TNLP> problem = new BoundedProblem(callbacks, lower, upper, x0);
+  Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
+  app->Options()->SetIntegerValue("print_level", 0);
+  app->Options()->SetStringValue("sb", "yes");
+  app->Options()->SetStringValue("hessian_approximation", "limited-memory");
+  app->Options()->SetIntegerValue("max_iter", max_iterations);
+  app->Options()->SetNumericValue("tol", std::max(tolerance, 1e-10));
+  app->Options()->SetNumericValue("acceptable_tol", std::max(10 * tolerance, 1e-8));
+  // Bounded variables may sit on their bounds; keep them there rather than relaxing them.
+  app->Options()->SetNumericValue("bound_relax_factor", 0.0);
+  app->Options()->SetStringValue("honor_original_bounds", "yes");
+  if (app->Initialize() != Ipopt::Solve_Succeeded) {
+    *message = "ipopt: initialisation failed";
+    return false;
+  }
+  const Ipopt::ApplicationReturnStatus status = app->OptimizeTNLP(problem);
+  *message = "ipopt status " + std::to_string(static_cast<int>(status));
+  return status >= Ipopt::Solve_Succeeded || status == Ipopt::User_Requested_Stop ||
+         status == Ipopt::Maximum_Iterations_Exceeded || status == Ipopt::Restoration_Failed ||
+         status == Ipopt::Error_In_Step_Computation;
+}
+
+}  // namespace dempref

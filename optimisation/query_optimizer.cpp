@@ -1,0 +1,421 @@
+#include "optimisation/query_optimizer.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <nlopt.hpp>
+#include <stdexcept>
+#include <thread>
+
+#include "optimisation/ipopt_solver.hpp"
+#include "optimisation/random.hpp"
+
+namespace dempref {
+
+double SteadyNow() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::string ToString(LocalOptimizer optimizer) {
+  switch (optimizer) {
+    case LocalOptimizer::kNloptLbfgs: return "lbfgs";
+    case LocalOptimizer::kNloptSlsqp: return "slsqp";
+    case LocalOptimizer::kNloptMma: return "mma";
+    case LocalOptimizer::kIpopt: return "ipopt";
+  }
+  return "?";
+}
+
+LocalOptimizer LocalOptimizerFromString(const std::string& text) {
+  for (auto o : {LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp, LocalOptimizer::kNloptMma,
+                 LocalOptimizer::kIpopt}) {
+    if (ToString(o) == text) return o;
+  }
+  throw std::invalid_argument("unknown optimizer \"" + text + "\" (known: lbfgs, slsqp, mma, ipopt)");
+}
+
+std::string ToString(StartStatus status) {
+  switch (status) {
+    case StartStatus::kConverged: return "converged";
+    case StartStatus::kEvaluationLimit: return "evaluation_limit";
+    case StartStatus::kDeadline: return "deadline";
+    case StartStatus::kFailed: return "failed";
+  }
+  return "?";
+}
+
+bool QueryOptimizerOptions::IsValid(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (num_starts < 1) return fail("num_starts must be >= 1");
+  if (max_evaluations_per_start < 1) return fail("max_evaluations_per_start must be >= 1");
+  if (!(relative_tolerance >= 0.0)) return fail("relative_tolerance must be >= 0");
+  if (!(deadline_seconds > 0.0)) return fail("deadline_seconds must be > 0");
+  if (threads < 1 || threads > 1024) return fail("threads must be in [1, 1024]");
+  return true;
+}
+
+nlohmann::json QueryOptimizerOptions::ToJson() const {
+  nlohmann::json j = {{"optimizer", ToString(optimizer)},
+                      {"gradient", gradient == GradientMode::kAnalytic ? "analytic" : "finite_difference"},
+                      {"num_starts", num_starts},
+                      {"max_evaluations_per_start", max_evaluations_per_start},
+                      {"relative_tolerance", relative_tolerance},
+                      {"threads", threads},
+                      {"seed", seed}};
+  if (std::isfinite(deadline_seconds)) j["deadline_seconds"] = deadline_seconds;
+  return j;
+}
+
+QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json) {
+  QueryOptimizerOptions o;
+  if (json.is_null()) return o;
+  if (!json.is_object()) throw std::invalid_argument("optimizer options: expected a JSON object");
+  for (const auto& [key, value] : json.items()) {
+    const std::string where = "optimizer options: \"" + key + "\"";
+    auto integer = [&]() {
+      if (!value.is_number_integer()) throw std::invalid_argument(where + " must be an integer");
+      return value.get<long long>();
+    };
+    auto number = [&]() {
+      if (!value.is_number()) throw std::invalid_argument(where + " must be a number");
+      return value.get<double>();
+    };
+    if (key == "optimizer") {
+      if (!value.is_string()) throw std::invalid_argument(where + " must be a string");
+      o.optimizer = LocalOptimizerFromString(value.get<std::string>());
+    } else if (key == "gradient") {
+      const std::string g = value.is_string() ? value.get<std::string>() : "";
+      if (g == "analytic") o.gradient = GradientMode::kAnalytic;
+      else if (g == "finite_difference") o.gradient = GradientMode::kFiniteDifferenceObjective;
+      else throw std::invalid_argument(where + " must be \"analytic\" or \"finite_difference\"");
+    } else if (key == "num_starts") {
+      o.num_starts = static_cast<int>(integer());
+    } else if (key == "max_evaluations_per_start") {
+      o.max_evaluations_per_start = static_cast<int>(integer());
+    } else if (key == "relative_tolerance") {
+      o.relative_tolerance = number();
+    } else if (key == "deadline_seconds") {
+      o.deadline_seconds = number();
+    } else if (key == "threads") {
+      o.threads = static_cast<int>(integer());
+    } else if (key == "seed") {
+      o.seed = static_cast<std::uint64_t>(integer());
+    } else {
+      throw std::invalid_argument("optimizer options: unknown key \"" + key + "\"");
+    }
+  }
+  std::string why;
+  if (!o.IsValid(&why)) throw std::invalid_argument("optimizer options: " + why);
+  return o;
+}
+
+int QueryProblem::ScenarioVariables() const {
+  return optimise_scenario ? domain->ScenarioDim() : 0;
+}
+
+int QueryProblem::NumVariables() const {
+  return ScenarioVariables() + NumNew() * domain->ControlDim();
+}
+
+bool QueryProblem::IsValid(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (!domain || !objective) return fail("query problem needs a domain and an objective");
+  if (objective->feature_dim() != domain->FeatureDim()) {
+    return fail("the objective's samples have " + std::to_string(objective->feature_dim()) +
+                " dimensions, the domain has " + std::to_string(domain->FeatureDim()) + " features");
+  }
+  if (fixed_options.rows() > 0 && fixed_options.cols() != domain->FeatureDim()) {
+    return fail("fixed options have " + std::to_string(fixed_options.cols()) + " features, need " +
+                std::to_string(domain->FeatureDim()));
+  }
+  if (NumNew() < 1) return fail("a query needs at least one new option");
+  if (!fixed_options.allFinite()) return fail("fixed options contain a value that is not finite");
+  if (!optimise_scenario && scenario.size() != 0 && scenario.size() != domain->ScenarioDim()) {
+    return fail("scenario has " + std::to_string(scenario.size()) + " values, need " +
+                std::to_string(domain->ScenarioDim()));
+  }
+  return true;
+}
+
+void QueryProblem::Bounds(Eigen::VectorXd* lower, Eigen::VectorXd* upper) const {
+  lower->resize(NumVariables());
+  upper->resize(NumVariables());
+  const int s = ScenarioVariables(), c = domain->ControlDim();
+  if (s > 0) domain->ScenarioBounds(lower->head(s), upper->head(s));
+  for (int j = 0; j < NumNew(); ++j) {
+    domain->ControlBounds(lower->segment(s + j * c, c), upper->segment(s + j * c, c));
+  }
+}
+
+Eigen::VectorXd QueryProblem::ScenarioOf(const Eigen::Ref<const Eigen::VectorXd>& x) const {
+  if (ScenarioVariables() > 0) return x.head(ScenarioVariables());
+  return scenario.size() == domain->ScenarioDim() ? scenario : domain->DefaultScenario();
+}
+
+Eigen::VectorXd QueryProblem::ControlsOf(const Eigen::Ref<const Eigen::VectorXd>& x, int new_option) const {
+  return x.segment(ScenarioVariables() + new_option * domain->ControlDim(), domain->ControlDim());
+}
+
+QueryEvaluator::QueryEvaluator(const QueryProblem& problem)
+    : problem_(problem), domain_workspace_(problem.domain->MakeWorkspace()) {
+  const int f = problem.domain->FeatureDim(), n = problem.objective->num_options();
+  options_.resize(n, f);
+  if (problem.fixed_options.rows() > 0) options_.topRows(problem.fixed_options.rows()) = problem.fixed_options;
+  d_options_.resize(n, f);
+  d_scenario_.assign(static_cast<size_t>(problem.NumNew()),
+                     Eigen::MatrixXd::Zero(f, problem.domain->ScenarioDim()));
+  d_controls_.assign(static_cast<size_t>(problem.NumNew()),
+                     Eigen::MatrixXd::Zero(f, problem.domain->ControlDim()));
+  features_.resize(f);
+  scenario_ = problem.ScenarioOf(Eigen::VectorXd::Zero(problem.NumVariables()));
+}
+
+double QueryEvaluator::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd* gradient) {
+  ++evaluations_;
+  const Domain& domain = *problem_.domain;
+  const int s = problem_.ScenarioVariables(), c = domain.ControlDim();
+  const int k = static_cast<int>(problem_.fixed_options.rows());
+  if (s > 0) scenario_ = x.head(s);
+  if (!gradient) {
+    for (int j = 0; j < problem_.NumNew(); ++j) {
+      domain.Features(*domain_workspace_, scenario_, x.segment(s + j * c, c), features_);
+      options_.row(k + j) = features_.transpose();
+    }
+    return problem_.objective->Evaluate(options_, objective_workspace_, nullptr);
+  }
+  gradient->setZero(x.size());
+  // Jacobians first (one per new option), then the objective's gradient with respect to features.
+  for (int j = 0; j < problem_.NumNew(); ++j) {
+    domain.FeaturesAndJacobians(*domain_workspace_, scenario_, x.segment(s + j * c, c), features_,
+                                d_scenario_[j], d_controls_[j]);
+    options_.row(k + j) = features_.transpose();
+  }
+  const double value = problem_.objective->Evaluate(options_, objective_workspace_, &d_options_);
+  for (int j = 0; j < problem_.NumNew(); ++j) {
+    const auto g = d_options_.row(k + j).transpose();
+    if (s > 0) gradient->head(s).noalias() += d_scenario_[j].transpose() * g;
+    gradient->segment(s + j * c, c).noalias() = d_controls_[j].transpose() * g;
+  }
+  return value;
+}
+
+Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index) {
+  Eigen::VectorXd lower, upper;
+  problem.Bounds(&lower, &upper);
+  SplitMix64 rng(MixSeed(seed, static_cast<std::uint64_t>(start_index)));
+  Eigen::VectorXd x(lower.size());
+  for (Eigen::Index i = 0; i < x.size(); ++i) x[i] = lower[i] + (upper[i] - lower[i]) * rng.Uniform();
+  return x;
+}
+
+namespace {
+
+// The state one start's local solver sees through its callbacks.
+class StartContext {
+ public:
+  StartContext(const QueryProblem& problem, const QueryOptimizerOptions& options, double deadline,
+               const std::atomic<bool>* stop)
+      : evaluator_(problem),
+        options_(options),
+        deadline_(deadline),
+        stop_(stop),
+        num_fixed_(static_cast<int>(problem.fixed_options.rows())) {
+    problem.Bounds(&lower_, &upper_);
+  }
+
+  // True when the start must end now (deadline, stop flag or evaluation budget).
+  bool ShouldStop() {
+    if ((stop_ && stop_->load(std::memory_order_relaxed)) || SteadyNow() > deadline_) {
+      stopped_by_deadline_ = true;
+      return true;
+    }
+    if (evaluator_.evaluations() >= options_.max_evaluations_per_start) {
+      hit_evaluation_limit_ = true;
+      return true;
+    }
+    return false;
+  }
+
+  // Objective at x and, when grad is not null, its analytic or finite-difference gradient.
+  double ValueAndGradient(const Eigen::Ref<const Eigen::VectorXd>& x, double* grad) {
+    const Eigen::Index n = x.size();
+    const bool analytic = grad && options_.gradient == GradientMode::kAnalytic;
+    const double value = evaluator_.Evaluate(x, analytic ? &gradient_ : nullptr);
+    Record(x, value);
+    if (!grad) return value;
+    if (!analytic) {
+      probe_ = x;
+      gradient_.resize(n);
+      for (Eigen::Index i = 0; i < n; ++i) {
+        // Forward differences with scipy's default step, stepping back inside the upper bound.
+        const double h = (x[i] + 1e-8 <= upper_[i]) ? 1e-8 : -1e-8;
+        probe_[i] = x[i] + h;
+        gradient_[i] = (evaluator_.Evaluate(probe_, nullptr) - value) / h;
+        probe_[i] = x[i];
+      }
+    }
+    Eigen::Map<Eigen::VectorXd>(grad, n) = gradient_;
+    return value;
+  }
+
+  StartResult Result(int start_index, StartStatus solver_status, double seconds, std::string message) const {
+    StartResult r;
+    r.start_index = start_index;
+    r.status = stopped_by_deadline_    ? StartStatus::kDeadline
+               : hit_evaluation_limit_ ? StartStatus::kEvaluationLimit
+                                       : solver_status;
+    if (best_x.size() == 0) r.status = StartStatus::kFailed;
+    r.value = best_value;
+    r.x = best_x;
+    r.new_features = best_new_features;
+    r.evaluations = evaluator_.evaluations();
+    r.seconds = seconds;
+    r.message = std::move(message);
+    return r;
+  }
+
+  const Eigen::VectorXd& lower() const { return lower_; }
+  const Eigen::VectorXd& upper() const { return upper_; }
+
+ private:
+  void Record(const Eigen::Ref<const Eigen::VectorXd>& x, double value) {
+    if (std::isfinite(value) && value > best_value) {
+      best_value = value;
+      best_x = x;
+      best_new_features = evaluator_.options().bottomRows(evaluator_.options().rows() - num_fixed_);
+    }
+  }
+
+  QueryEvaluator evaluator_;
+  const QueryOptimizerOptions& options_;
+  double deadline_;
+  const std::atomic<bool>* stop_;
+  int num_fixed_;
+  Eigen::VectorXd lower_, upper_, gradient_, probe_;
+  bool stopped_by_deadline_ = false;
+  bool hit_evaluation_limit_ = false;
+  // The best point evaluated so far: whatever the solver does, this is the start's answer.
+  double best_value = -std::numeric_limits<double>::infinity();
+  Eigen::VectorXd best_x;
+  Eigen::MatrixXd best_new_features;
+};
+
+double NloptObjective(unsigned n, const double* x, double* grad, void* data) {
+  auto* ctx = static_cast<StartContext*>(data);
+  if (ctx->ShouldStop()) throw nlopt::forced_stop();
+  return ctx->ValueAndGradient(Eigen::Map<const Eigen::VectorXd>(x, n), grad);
+}
+
+nlopt::algorithm NloptAlgorithm(LocalOptimizer optimizer) {
+  switch (optimizer) {
+    case LocalOptimizer::kNloptSlsqp: return nlopt::LD_SLSQP;
+    case LocalOptimizer::kNloptMma: return nlopt::LD_MMA;
+    default: return nlopt::LD_LBFGS;
+  }
+}
+
+StartStatus RunNlopt(StartContext& ctx, const QueryOptimizerOptions& options, Eigen::VectorXd x0,
+                     std::string* message) {
+  const auto n = static_cast<unsigned>(x0.size());
+  nlopt::opt opt(NloptAlgorithm(options.optimizer), n);
+  opt.set_lower_bounds(std::vector<double>(ctx.lower().data(), ctx.lower().data() + n));
+  opt.set_upper_bounds(std::vector<double>(ctx.upper().data(), ctx.upper().data() + n));
+  opt.set_max_objective(NloptObjective, &ctx);
+  // One more than the budget so that our own counter, not NLopt's, ends the start.
+  opt.set_maxeval(options.max_evaluations_per_start + 1);
+  opt.set_xtol_rel(options.relative_tolerance);
+  opt.set_ftol_rel(options.relative_tolerance);
+  std::vector<double> x(x0.data(), x0.data() + n);
+  double value = 0.0;
+  try {
+    const nlopt::result result = opt.optimize(x, value);
+    *message = "nlopt result " + std::to_string(static_cast<int>(result));
+    return result == nlopt::MAXEVAL_REACHED ? StartStatus::kEvaluationLimit : StartStatus::kConverged;
+  } catch (const nlopt::forced_stop&) {
+    *message = "stopped";
+    return StartStatus::kConverged;  // Result() turns this into the deadline or evaluation status
+  } catch (const nlopt::roundoff_limited&) {
+    *message = "nlopt: roundoff limited";
+    return StartStatus::kConverged;
+  } catch (const std::exception& e) {
+    *message = std::string("nlopt: ") + e.what();
+    return StartStatus::kFailed;
+  }
+}
+
+}  // namespace
+
+StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& options, int start_index,
+                     double deadline, const std::atomic<bool>* stop) {
+  const double t0 = SteadyNow();
+  StartContext ctx(problem, options, deadline, stop);
+  const Eigen::VectorXd x0 = StartingPoint(problem, options.seed, start_index);
+  std::string message;
+  StartStatus status;
+  if (options.optimizer == LocalOptimizer::kIpopt) {
+    IpoptCallbacks callbacks;
+    callbacks.should_stop = [&ctx]() { return ctx.ShouldStop(); };
+    callbacks.value_and_gradient = [&ctx](const Eigen::Ref<const Eigen::VectorXd>& x, double* grad) {
+      return ctx.ValueAndGradient(x, grad);
+    };
+    status = MaximizeWithIpopt(callbacks, ctx.lower(), ctx.upper(), x0, options.max_evaluations_per_start,
+                               options.relative_tolerance, &message)
+                 ? StartStatus::kConverged
+                 : StartStatus::kFailed;
+  } else {
+    status = RunNlopt(ctx, options, x0, &message);
+  }
+  // A start whose solver never evaluated (stopped at once) still reports its initial point.
+  StartResult result = ctx.Result(start_index, status, SteadyNow() - t0, message);
+  if (result.x.size() == 0 && !(stop && stop->load())) {
+    ctx.ValueAndGradient(x0, nullptr);
+    result = ctx.Result(start_index, StartStatus::kDeadline, SteadyNow() - t0, message);
+  }
+  return result;
+}
+
+QueryOptimizerSummary OptimizeQuery(const QueryProblem& problem, const QueryOptimizerOptions& options) {
+  std::string why;
+  if (!problem.IsValid(&why)) throw std::invalid_argument("query problem: " + why);
+  if (!options.IsValid(&why)) throw std::invalid_argument("optimizer options: " + why);
+  const double t0 = SteadyNow();
+  const double deadline = t0 + options.deadline_seconds;
+  QueryOptimizerSummary summary;
+  summary.starts_requested = options.num_starts;
+  std::vector<StartResult> results(static_cast<size_t>(options.num_starts));
+  std::vector<char> done(results.size(), 0);
+  std::atomic<int> next{0};
+  auto worker = [&]() {
+    for (int k = next++; k < options.num_starts; k = next++) {
+      if (SteadyNow() > deadline) break;
+      results[static_cast<size_t>(k)] = RunStart(problem, options, k, deadline);
+      done[static_cast<size_t>(k)] = 1;
+    }
+  };
+  const int threads = std::min(options.threads, options.num_starts);
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& t : pool) t.join();
+
+  for (size_t k = 0; k < results.size(); ++k) {
+    if (!done[k]) continue;
+    StartResult& r = results[k];
+    ++summary.starts_done;
+    summary.evaluations += r.evaluations;
+    summary.deadline_hit |= r.status == StartStatus::kDeadline;
+    if (r.x.size() > 0 && (summary.best.x.size() == 0 || r.value > summary.best.value)) summary.best = r;
+    summary.starts.push_back(std::move(r));
+  }
+  summary.deadline_hit |= summary.starts_done < summary.starts_requested;
+  summary.seconds = SteadyNow() - t0;
+  return summary;
+}
+
+}  // namespace dempref

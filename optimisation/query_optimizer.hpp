@@ -1,0 +1,124 @@
+#pragma once
+// Multi-start local optimisation of a query: the new options' controls (and, where the domain has
+// one, the shared scenario) are chosen to maximise a QueryObjective. The gradient is
+// (∂objective/∂Φ)(∂Φ/∂x): the objective is never differentiated numerically over the samples unless
+// the paper-style baseline is asked for.
+//
+// Start k's initial point depends only on (seed, k), so any process that runs start k gets the same
+// candidate: starts can be shared out between threads, processes and machines.
+
+#include <Eigen/Core>
+#include <atomic>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "domains/domain.hpp"
+#include "learning/query_objective.hpp"
+
+namespace dempref {
+
+enum class LocalOptimizer { kNloptLbfgs, kNloptSlsqp, kNloptMma, kIpopt };
+std::string ToString(LocalOptimizer optimizer);
+// "lbfgs", "slsqp", "mma", "ipopt"; throws std::invalid_argument naming the text otherwise.
+LocalOptimizer LocalOptimizerFromString(const std::string& text);
+
+enum class GradientMode {
+  kAnalytic,                   // chain rule through the features (the default)
+  kFiniteDifferenceObjective,  // forward differences of the whole objective (the paper's baseline)
+};
+
+struct QueryOptimizerOptions {
+  LocalOptimizer optimizer = LocalOptimizer::kNloptLbfgs;
+  GradientMode gradient = GradientMode::kAnalytic;
+  int num_starts = 8;                 // independent random starts
+  int max_evaluations_per_start = 150;
+  double relative_tolerance = 1e-5;   // on x and on the objective, per start
+  double deadline_seconds = std::numeric_limits<double>::infinity();  // for all starts together
+  int threads = 1;                    // starts run in parallel on this many threads
+  std::uint64_t seed = 0;
+
+  bool IsValid(std::string* why) const;
+  nlohmann::json ToJson() const;
+  static QueryOptimizerOptions FromJson(const nlohmann::json& json);  // unknown keys are errors
+};
+
+// What is being optimised: fixed options (IC incumbents, features only) plus num_new new options.
+struct QueryProblem {
+  const Domain* domain = nullptr;
+  const QueryObjective* objective = nullptr;
+  Eigen::MatrixXd fixed_options;     // k x F rows, shown first; may have zero rows
+  bool optimise_scenario = true;     // ignored where domain->ScenarioDim() == 0
+  Eigen::VectorXd scenario;          // used when the scenario is not optimised (defaults if empty)
+
+  int NumNew() const { return objective->num_options() - static_cast<int>(fixed_options.rows()); }
+  int ScenarioVariables() const;     // scenario variables in x (0 when fixed)
+  int NumVariables() const;          // x = [scenario variables, controls of new option 1, 2, ...]
+  bool IsValid(std::string* why) const;
+  void Bounds(Eigen::VectorXd* lower, Eigen::VectorXd* upper) const;
+  Eigen::VectorXd ScenarioOf(const Eigen::Ref<const Eigen::VectorXd>& x) const;
+  Eigen::VectorXd ControlsOf(const Eigen::Ref<const Eigen::VectorXd>& x, int new_option) const;
+};
+
+enum class StartStatus { kConverged, kEvaluationLimit, kDeadline, kFailed };
+std::string ToString(StartStatus status);
+
+struct StartResult {
+  int start_index = -1;
+  StartStatus status = StartStatus::kFailed;
+  double value = -std::numeric_limits<double>::infinity();
+  Eigen::VectorXd x;
+  Eigen::MatrixXd new_features;  // NumNew x F
+  int evaluations = 0;
+  double seconds = 0.0;
+  std::string message;
+};
+
+// Per-thread buffers for one start's evaluations.
+class QueryEvaluator {
+ public:
+  explicit QueryEvaluator(const QueryProblem& problem);
+  // Objective of x; fills `gradient` (size NumVariables) when not null. Also keeps the new options'
+  // features of the last call in last_new_features().
+  double Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd* gradient);
+  const Eigen::MatrixXd& options() const { return options_; }
+  int evaluations() const { return evaluations_; }
+
+ private:
+  const QueryProblem& problem_;
+  std::unique_ptr<DomainWorkspace> domain_workspace_;
+  ObjectiveWorkspace objective_workspace_;
+  Eigen::MatrixXd options_, d_options_;
+  std::vector<Eigen::MatrixXd> d_scenario_, d_controls_;  // one Jacobian pair per new option
+  Eigen::VectorXd features_, scenario_;
+  int evaluations_ = 0;
+};
+
+// The initial point of start `start_index`: uniform in the bounds, from (seed, start_index) only.
+Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index);
+
+// Runs one start. `stop` (may be null) ends it early when set; `deadline` is a steady-clock time in
+// seconds since epoch of std::chrono::steady_clock (infinity for none).
+StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& options, int start_index,
+                     double deadline, const std::atomic<bool>* stop = nullptr);
+
+struct QueryOptimizerSummary {
+  StartResult best;              // the best start (highest value; ties go to the lower index)
+  int starts_done = 0;
+  int starts_requested = 0;
+  long evaluations = 0;
+  double seconds = 0.0;
+  bool deadline_hit = false;
+  std::vector<StartResult> starts;  // every finished start, by index
+};
+
+// Runs options.num_starts starts on options.threads threads. Throws std::invalid_argument on an
+// invalid problem or options.
+QueryOptimizerSummary OptimizeQuery(const QueryProblem& problem, const QueryOptimizerOptions& options);
+
+// Steady-clock seconds now, the clock deadlines are measured on.
+double SteadyNow();
+
+}  // namespace dempref

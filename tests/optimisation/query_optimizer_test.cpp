@@ -1,0 +1,142 @@
+#include "optimisation/query_optimizer.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "domains/driver/driver_domain.hpp"
+#include "learning/posterior.hpp"
+#include "learning/sampler.hpp"
+
+namespace dempref {
+namespace {
+
+// Samples of a posterior with a demonstration term, so queries have something to discriminate.
+Eigen::MatrixXd DemoSamples(int n) {
+  PosteriorModel model(4);
+  model.AddDemonstration(Eigen::Vector4d(40, -10, 45, -40));
+  SamplerOptions options;
+  options.num_samples = n;
+  options.seed = 7;
+  return SamplePosterior(model, options);
+}
+
+struct Fixture {
+  DriverDomain domain{DriverOptions{}};
+  Eigen::MatrixXd samples = DemoSamples(2000);
+  QueryObjective objective{ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 3, &samples};
+  QueryProblem problem;
+  Fixture() {
+    problem.domain = &domain;
+    problem.objective = &objective;
+    problem.fixed_options = Eigen::RowVector4d(9.0, -3.0, 9.5, -6.0);
+  }
+};
+
+TEST(QueryOptimizer, GradientOfTheQueryObjectiveMatchesCentralDifferences) {
+  Fixture f;
+  QueryEvaluator evaluator(f.problem);
+  for (int start = 0; start < 3; ++start) {
+    const Eigen::VectorXd x = StartingPoint(f.problem, 1, start);
+    Eigen::VectorXd grad;
+    evaluator.Evaluate(x, &grad);
+    ASSERT_EQ(grad.size(), f.problem.NumVariables());
+    const double h = 1e-6;
+    for (Eigen::Index i = 0; i < x.size(); ++i) {
+      Eigen::VectorXd p = x, m = x;
+      p[i] += h;
+      m[i] -= h;
+      const double num = (evaluator.Evaluate(p, nullptr) - evaluator.Evaluate(m, nullptr)) / (2 * h);
+      EXPECT_NEAR(num, grad[i], 1e-5 + 1e-4 * std::abs(num)) << "variable " << i;
+    }
+  }
+}
+
+TEST(QueryOptimizer, StartsImproveOnTheirStartingPoint) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.num_starts = 3;
+  options.seed = 4;
+  const QueryOptimizerSummary s = OptimizeQuery(f.problem, options);
+  ASSERT_EQ(s.starts_done, 3);
+  QueryEvaluator evaluator(f.problem);
+  for (const auto& r : s.starts) {
+    const double initial = evaluator.Evaluate(StartingPoint(f.problem, 4, r.start_index), nullptr);
+    EXPECT_GE(r.value, initial) << "start " << r.start_index;
+    EXPECT_LE(r.evaluations, options.max_evaluations_per_start);
+  }
+  EXPECT_GT(s.best.value, 0.0);
+  EXPECT_EQ(s.best.new_features.rows(), 2);
+  // The bounds hold.
+  Eigen::VectorXd lo, hi;
+  f.problem.Bounds(&lo, &hi);
+  EXPECT_TRUE(((s.best.x.array() >= lo.array()) && (s.best.x.array() <= hi.array())).all());
+}
+
+TEST(QueryOptimizer, SameSeedSameResultOnAnyNumberOfThreads) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.num_starts = 4;
+  options.seed = 9;
+  const QueryOptimizerSummary one = OptimizeQuery(f.problem, options);
+  options.threads = 2;
+  const QueryOptimizerSummary two = OptimizeQuery(f.problem, options);
+  EXPECT_EQ(one.best.start_index, two.best.start_index);
+  EXPECT_EQ(one.best.x, two.best.x);
+  EXPECT_EQ(one.best.value, two.best.value);
+  // A single start run on its own gives the same candidate as inside a multi-start run.
+  const StartResult alone = RunStart(f.problem, options, one.best.start_index, std::numeric_limits<double>::infinity());
+  EXPECT_EQ(alone.x, one.best.x);
+}
+
+TEST(QueryOptimizer, EveryLocalOptimizerImprovesTheObjective) {
+  Fixture f;
+  QueryEvaluator evaluator(f.problem);
+  const double initial = evaluator.Evaluate(StartingPoint(f.problem, 2, 0), nullptr);
+  for (auto algorithm : {LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp, LocalOptimizer::kNloptMma,
+                         LocalOptimizer::kIpopt}) {
+    QueryOptimizerOptions options;
+    options.optimizer = algorithm;
+    options.seed = 2;
+    options.num_starts = 1;
+    options.max_evaluations_per_start = 60;
+    const QueryOptimizerSummary s = OptimizeQuery(f.problem, options);
+    EXPECT_GT(s.best.value, initial + 1e-3) << ToString(algorithm);
+  }
+}
+
+TEST(QueryOptimizer, FiniteDifferenceBaselineCountsItsEvaluations) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.gradient = GradientMode::kFiniteDifferenceObjective;
+  options.num_starts = 1;
+  options.max_evaluations_per_start = 500;
+  options.seed = 2;
+  const QueryOptimizerSummary s = OptimizeQuery(f.problem, options);
+  // Each gradient costs NumVariables extra objective evaluations.
+  EXPECT_GE(s.evaluations, f.problem.NumVariables() + 1);
+  QueryEvaluator evaluator(f.problem);
+  EXPECT_GT(s.best.value, evaluator.Evaluate(StartingPoint(f.problem, 2, 0), nullptr));
+}
+
+TEST(QueryOptimizer, AnExpiredDeadlineStillReturnsACandidateOrNone) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.num_starts = 50;
+  options.deadline_seconds = 0.05;
+  const QueryOptimizerSummary s = OptimizeQuery(f.problem, options);
+  EXPECT_TRUE(s.deadline_hit);
+  EXPECT_LT(s.starts_done, 50);
+}
+
+TEST(QueryOptimizer, InvalidProblemsAndOptionsAreErrors) {
+  Fixture f;
+  f.problem.fixed_options = Eigen::MatrixXd::Zero(3, 4);  // no room for a new option
+  EXPECT_THROW(OptimizeQuery(f.problem, {}), std::invalid_argument);
+  EXPECT_THROW(QueryOptimizerOptions::FromJson({{"num_startz", 3}}), std::invalid_argument);
+  EXPECT_THROW(QueryOptimizerOptions::FromJson({{"optimizer", "newton"}}), std::invalid_argument);
+  EXPECT_THROW(QueryOptimizerOptions::FromJson({{"num_starts", 0}}), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace dempref

@@ -1,0 +1,240 @@
+// `dempref`: the user-facing tool. Every subcommand reads and writes JSON files (see the README).
+
+#include <CLI/CLI.hpp>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+
+#include "coordinator/session.hpp"
+#include "domains/trajectory_io.hpp"
+#include "learning/posterior_summary.hpp"
+#include "tools/cli_json.hpp"
+
+namespace dempref {
+namespace {
+
+void Emit(const nlohmann::json& json, const std::string& path) {
+  if (path.empty() || path == "-") {
+    std::cout << json.dump(1) << std::endl;
+  } else {
+    WriteJsonFile(path, json);
+  }
+}
+
+nlohmann::json ReadInput(const std::string& path) {
+  if (path == "-") {
+    try {
+      return nlohmann::json::parse(std::cin);
+    } catch (const nlohmann::json::parse_error& e) {
+      throw std::runtime_error(std::string("standard input: invalid JSON: ") + e.what());
+    }
+  }
+  return ReadJsonFile(path);
+}
+
+std::string Text(const nlohmann::json& j, const char* key, const std::string& where, const std::string& fallback) {
+  if (!j.contains(key)) {
+    if (fallback.empty()) throw std::invalid_argument(where + ": missing field \"" + key + "\"");
+    return fallback;
+  }
+  if (!j[key].is_string()) throw std::invalid_argument(where + "." + key + ": expected a string");
+  return j[key].get<std::string>();
+}
+
+// evaluate: {"domain", "domain_options"?, "scenario"?, "controls"} -> trajectory + viewer geometry.
+int Evaluate(const std::string& input, const std::string& output) {
+  const nlohmann::json in = ReadInput(input);
+  const auto domain = MakeDomain(Text(in, "domain", input, ""), in.value("domain_options", nlohmann::json::object()));
+  const Eigen::VectorXd scenario =
+      in.contains("scenario") ? VectorFromJson(in["scenario"], input + ".scenario") : domain->DefaultScenario();
+  if (!in.contains("controls")) throw std::invalid_argument(input + ": missing field \"controls\"");
+  const Eigen::VectorXd controls = VectorFromJson(in["controls"], input + ".controls");
+  if (scenario.size() != domain->ScenarioDim() || controls.size() != domain->ControlDim()) {
+    throw std::invalid_argument(input + ": " + domain->Name() + " needs " + std::to_string(domain->ScenarioDim()) +
+                                " scenario values and " + std::to_string(domain->ControlDim()) + " controls, got " +
+                                std::to_string(scenario.size()) + " and " + std::to_string(controls.size()));
+  }
+  auto ws = domain->MakeWorkspace();
+  const Trajectory t = domain->Rollout(*ws, scenario, controls);
+  nlohmann::json out = TrajectoryToJson(t);
+  out["feature_names"] = domain->FeatureNames();
+  out["viewer"] = domain->ViewerJson(t);
+  Emit(out, output);
+  return 0;
+}
+
+// posterior: a PosteriorSpec -> summary (mean, variance, m, acceptance rate, ESS).
+int Posterior(const std::string& input, const std::string& output) {
+  const PosteriorSpec spec = PosteriorSpecFromJson(ReadInput(input), input);
+  SamplerSummary summary;
+  const Eigen::MatrixXd samples = SamplePosterior(spec.model, spec.sampler, &summary);
+  Emit(PosteriorSummaryJson(samples, summary, spec.w_true), output);
+  return 0;
+}
+
+// query: a PosteriorSpec plus the query to optimise -> the options to show.
+int Query(const std::string& input, const std::string& output) {
+  const nlohmann::json in = ReadInput(input);
+  const PosteriorSpec spec = PosteriorSpecFromJson(in, input);
+  const auto domain = MakeDomain(Text(in, "domain", input, ""), in.value("domain_options", nlohmann::json::object()));
+  const int num_options = in.value("num_options", 3);
+  const AnswerModel model = AnswerModelFromString(Text(in, "answer_model", input, "ranking"));
+  const ObjectiveKind kind = ObjectiveKindFromString(Text(in, "objective", input, "volume_removal"));
+  SamplerSummary sampler_summary;
+  const Eigen::MatrixXd samples = SamplePosterior(spec.model, spec.sampler, &sampler_summary);
+  const QueryObjective objective(kind, model, spec.model.beta_pref, num_options, &samples);
+  QueryProblem problem;
+  problem.domain = domain.get();
+  problem.objective = &objective;
+  std::vector<Trajectory> shown;
+  if (in.contains("incumbent")) {
+    Trajectory inc = TrajectoryFromJson(in["incumbent"], input + ".incumbent");
+    ValidateTrajectory(*domain, inc, input + ".incumbent");
+    problem.fixed_options = inc.features.transpose();
+    shown.push_back(inc);
+  }
+  const QueryOptimizerOptions options =
+      QueryOptimizerOptions::FromJson(in.value("optimizer", nlohmann::json::object()));
+  std::string why;
+  if (!problem.IsValid(&why)) throw std::invalid_argument(input + ": " + why);
+  const QueryOptimizerSummary result = OptimizeQuery(problem, options);
+  auto ws = domain->MakeWorkspace();
+  const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
+  for (int j = 0; j < problem.NumNew(); ++j) shown.push_back(domain->Rollout(*ws, scenario, problem.ControlsOf(result.best.x, j)));
+  nlohmann::json options_json = nlohmann::json::array();
+  for (const auto& t : shown) options_json.push_back(TrajectoryToJson(t));
+  Emit({{"options", options_json},
+        {"objective", result.best.value},
+        {"objective_kind", ToString(kind)},
+        {"answer_model", ToString(model)},
+        {"evaluations", result.evaluations},
+        {"starts_done", result.starts_done},
+        {"seconds", result.seconds},
+        {"posterior", PosteriorSummaryJson(samples, sampler_summary, spec.w_true)}},
+       output);
+  return 0;
+}
+
+std::string Format(const Eigen::VectorXd& v) {
+  std::string s = "(";
+  for (Eigen::Index i = 0; i < v.size(); ++i) {
+    char buf[24];
+    std::snprintf(buf, sizeof buf, "%s%+.3f", i ? ", " : "", v[i]);
+    s += buf;
+  }
+  return s + ")";
+}
+
+// simulate: a whole session with a simulated person, printing per-query progress.
+int Simulate(SessionOptions options, const std::string& result_path) {
+  InProcessQueryGenerator generator;
+  const Eigen::VectorXd w_true =
+      options.w_true.size() > 0 ? Eigen::VectorXd(options.w_true.normalized()) : DefaultTrueWeight(options.domain);
+  auto human = MakeSimulatedAnswerSource(options, w_true);
+  Session session(options, &generator, human.get());
+  std::printf("DemPref simulated session: domain %s, %d demonstration(s), %d queries of %d options (%s, %s%s), "
+              "%d samples, %d starts, seed %llu\n",
+              options.domain.c_str(), options.num_demonstrations, options.num_queries, options.num_options,
+              ToString(options.answer_model).c_str(), ToString(options.objective).c_str(),
+              options.iterated_correction ? ", iterated correction" : "", options.sampler.num_samples,
+              options.optimizer.num_starts, static_cast<unsigned long long>(options.seed));
+  std::printf("%5s %7s %9s %9s %7s %7s  %s\n", "query", "m", "query_s", "objective", "accept", "ess", "answer");
+  session.Run([](const IterationRecord& r) {
+    std::string answer;
+    for (int a : r.answer) answer += std::to_string(a) + " ";
+    std::printf("%5d %7.4f %9.3f %9.4f %7.3f %7.0f  %s\n", r.iteration, r.m, r.query_seconds, r.objective,
+                r.acceptance_rate, r.effective_sample_size, answer.c_str());
+    std::fflush(stdout);
+  });
+  const IterationRecord& last = session.records().back();
+  std::printf("result: m = %.4f after %d queries; posterior mean %s; true weight %s\n", last.m, last.iteration,
+              Format(last.mean).c_str(), Format(session.w_true()).c_str());
+  if (!result_path.empty()) {
+    nlohmann::json records = nlohmann::json::array();
+    for (const auto& r : session.records()) {
+      records.push_back({{"iteration", r.iteration},
+                         {"m", r.m},
+                         {"mean", VectorToJson(r.mean)},
+                         {"variance", VectorToJson(r.variance)},
+                         {"query_seconds", r.query_seconds},
+                         {"objective", r.objective},
+                         {"answer", r.answer}});
+    }
+    WriteJsonFile(result_path, {{"options", options.ToJson()},
+                                {"w_true", VectorToJson(session.w_true())},
+                                {"records", records}});
+  }
+  return 0;
+}
+
+int Main(int argc, char** argv) {
+  CLI::App app{"DemPref: learn a reward function from demonstrations and ranked queries"};
+  app.require_subcommand(1);
+  std::string input = "-", output = "-";
+
+  auto* evaluate = app.add_subcommand("evaluate", "Roll out controls: states and features out");
+  evaluate->add_option("-i,--input", input, "JSON file ({domain, controls, scenario?}); - for stdin")->required();
+  evaluate->add_option("-o,--output", output, "JSON file to write; - for stdout");
+
+  auto* posterior = app.add_subcommand("posterior", "Sample the posterior of demonstrations and answers");
+  posterior->add_option("-i,--input", input, "JSON posterior specification; - for stdin")->required();
+  posterior->add_option("-o,--output", output, "JSON summary to write; - for stdout");
+
+  auto* query = app.add_subcommand("query", "Optimise one query for a posterior");
+  query->add_option("-i,--input", input, "JSON query request; - for stdin")->required();
+  query->add_option("-o,--output", output, "JSON file to write; - for stdout");
+
+  auto* simulate = app.add_subcommand("simulate", "Run a simulated learning session");
+  std::string config, csv, result, domain, answer_model, objective, human;
+  int queries = -1, demos = -1, num_options = -1, samples = -1, starts = -1, threads = -1;
+  long long seed = -1;
+  bool no_ic = false;
+  simulate->add_option("-c,--config", config, "session JSON (defaults: Driver, 1 demonstration, 10 queries)");
+  simulate->add_option("--domain", domain, "driver, lander or fetch");
+  simulate->add_option("--queries", queries, "number of queries");
+  simulate->add_option("--demos", demos, "number of demonstrations");
+  simulate->add_option("--options", num_options, "options per query");
+  simulate->add_option("--answer-model", answer_model, "ranking, pick_best or approx_pair");
+  simulate->add_option("--objective", objective, "volume_removal or information_gain");
+  simulate->add_option("--human", human, "optimal or noisy");
+  simulate->add_flag("--no-ic", no_ic, "turn iterated correction off");
+  simulate->add_option("--samples", samples, "posterior samples");
+  simulate->add_option("--starts", starts, "optimisation starts per query");
+  simulate->add_option("--threads", threads, "optimisation threads");
+  simulate->add_option("--seed", seed, "session seed");
+  simulate->add_option("--csv", csv, "per-iteration CSV to write");
+  simulate->add_option("--result", result, "JSON result to write");
+
+  CLI11_PARSE(app, argc, argv);
+  if (evaluate->parsed()) return Evaluate(input, output);
+  if (posterior->parsed()) return Posterior(input, output);
+  if (query->parsed()) return Query(input, output);
+
+  nlohmann::json json = config.empty() ? nlohmann::json::object() : ReadJsonFile(config);
+  if (!domain.empty()) json["domain"] = domain;
+  if (queries >= 0) json["num_queries"] = queries;
+  if (demos >= 0) json["num_demonstrations"] = demos;
+  if (num_options >= 0) json["num_options"] = num_options;
+  if (!answer_model.empty()) json["answer_model"] = answer_model;
+  if (!objective.empty()) json["objective"] = objective;
+  if (!human.empty()) json["human"] = human;
+  if (no_ic) json["iterated_correction"] = false;
+  if (samples >= 0) json["sampler"]["num_samples"] = samples;
+  if (starts >= 0) json["optimizer"]["num_starts"] = starts;
+  if (threads >= 0) json["optimizer"]["threads"] = threads;
+  if (seed >= 0) json["seed"] = seed;
+  if (!csv.empty()) json["csv_path"] = csv;
+  return Simulate(SessionOptions::FromJson(json), result);
+}
+
+}  // namespace
+}  // namespace dempref
+
+int main(int argc, char** argv) {
+  try {
+    return dempref::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dempref: error: %s\n", e.what());
+    return 2;
+  }
+}
