@@ -11,7 +11,8 @@ namespace {
 
 bool IsChannelWord(std::string_view text) {
   for (char c : text) {
-    const bool ok = (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_';
+    const bool ok =
+        (c >= 'A' && c <= 'Z') || (c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_';
     if (!ok) return false;
   }
   return true;
@@ -31,7 +32,8 @@ bool BusOptions::IsValid(std::string* why) const {
     return false;
   };
   if (!IsChannelWord(channel_prefix)) {
-    return fail("BusOptions.channel_prefix '" + channel_prefix + "' may hold only letters, digits and '_'");
+    return fail("BusOptions.channel_prefix '" + channel_prefix +
+                "' may hold only letters, digits and '_'");
   }
   if (queue_capacity < 1) return fail("BusOptions.queue_capacity must be >= 1");
   return true;
@@ -257,7 +259,8 @@ void Bus::CountDrop(std::string_view name, const std::string& reason, const std:
     count = ++c.drops[reason];
     if (!detail.empty()) c.last_problem = reason + ": " + detail;
   }
-  if (ShouldLog(count)) spdlog::info("bus: dropped on {} (#{} {}): {}", channel, count, reason, detail);
+  if (ShouldLog(count))
+    spdlog::debug("bus: dropped on {} (#{} {}): {}", channel, count, reason, detail);
 }
 
 }  // namespace dempref::bus

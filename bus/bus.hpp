@@ -7,10 +7,9 @@
 // Threads: Publish() and the counter accessors may be called from any thread. Subscribe(),
 // Unsubscribe() and the Handle*() pumps belong to one thread, the one that handles messages.
 
-#include <lcm/lcm-cpp.hpp>
-
 #include <cstdint>
 #include <exception>
+#include <lcm/lcm-cpp.hpp>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -82,7 +81,8 @@ struct HasSetLengths<T, std::void_t<decltype(SetLengths(std::declval<T*>()))>> :
 template <class T, class = void>
 struct HasIsValid : std::false_type {};
 template <class T>
-struct HasIsValid<T, std::void_t<decltype(IsValid(std::declval<const T&>(), std::declval<std::string*>()))>>
+struct HasIsValid<
+    T, std::void_t<decltype(IsValid(std::declval<const T&>(), std::declval<std::string*>()))>>
     : std::true_type {};
 
 // The object LCM 1.3.1 calls back (it has no lambda subscribe, only member functions).
@@ -257,8 +257,8 @@ void Bus::Publish(std::string_view name, T msg) {
   if constexpr (internal::HasIsValid<T>::value) {
     std::string why;
     if (options_.validate && !IsValid(msg, &why)) {
-      throw std::invalid_argument("Bus::Publish on " + channel + ": invalid " +
-                                  T::getTypeName() + ": " + why);
+      throw std::invalid_argument("Bus::Publish on " + channel + ": invalid " + T::getTypeName() +
+                                  ": " + why);
     }
   }
   const int size = msg.getEncodedSize();
@@ -274,12 +274,13 @@ void Bus::Publish(std::string_view name, T msg) {
 
 template <class T, class Handler>
 Bus::SubscriptionId Bus::Subscribe(std::string_view name, Handler handler) {
-  static_assert(std::is_invocable_v<Handler&, const T&> ||
-                    std::is_invocable_v<Handler&, const T&, const MessageInfo&>,
-                "handler must be callable as handler(const T&) or handler(const T&, const MessageInfo&)");
+  static_assert(
+      std::is_invocable_v<Handler&, const T&> ||
+          std::is_invocable_v<Handler&, const T&, const MessageInfo&>,
+      "handler must be callable as handler(const T&) or handler(const T&, const MessageInfo&)");
   if (in_handle_) throw std::logic_error("Bus::Subscribe called from inside a message handler");
-  return AddSubscription(
-      std::make_unique<internal::TypedSubscription<T, Handler>>(this, Channel(name), std::move(handler)));
+  return AddSubscription(std::make_unique<internal::TypedSubscription<T, Handler>>(
+      this, Channel(name), std::move(handler)));
 }
 
 }  // namespace dempref::bus

@@ -16,8 +16,12 @@ int64_t NowUtime() {
 int64_t NewSessionId() {
   std::random_device device;
   // Mix in the clock: random_device may be deterministic on some platforms.
-  std::seed_seq seed{device(), device(), device(), device(),
-                     static_cast<unsigned>(NowUtime()), static_cast<unsigned>(getpid())};
+  std::seed_seq seed{device(),
+                     device(),
+                     device(),
+                     device(),
+                     static_cast<unsigned>(NowUtime()),
+                     static_cast<unsigned>(getpid())};
   std::mt19937_64 rng(seed);
   int64_t id = 0;
   while (id == 0) id = static_cast<int64_t>(rng() >> 1);
@@ -26,7 +30,8 @@ int64_t NewSessionId() {
 
 std::string MakeProcessId() {
   char host[256] = {0};
-  if (gethostname(host, sizeof host - 1) != 0 || host[0] == '\0') std::snprintf(host, sizeof host, "host");
+  if (gethostname(host, sizeof host - 1) != 0 || host[0] == '\0')
+    std::snprintf(host, sizeof host, "host");
   std::random_device device;
   char suffix[16];
   std::snprintf(suffix, sizeof suffix, "%04x", device() & 0xffffU);

@@ -35,17 +35,50 @@ inline constexpr char kSessionStatusChannel[] = "SESSION_STATUS";
 // The default short channel of a message type (Bus::Publish(msg) / Subscribe<T>(handler) use it).
 template <class T>
 struct DefaultChannel;
-template <> struct DefaultChannel<dempref_lcm::worker_heartbeat_t> { static constexpr std::string_view kName = kWorkerHeartbeatChannel; };
-template <> struct DefaultChannel<dempref_lcm::sample_chunk_t> { static constexpr std::string_view kName = kSampleChunkChannel; };
-template <> struct DefaultChannel<dempref_lcm::sample_resend_t> { static constexpr std::string_view kName = kSampleResendChannel; };
-template <> struct DefaultChannel<dempref_lcm::query_request_t> { static constexpr std::string_view kName = kQueryRequestChannel; };
-template <> struct DefaultChannel<dempref_lcm::work_request_t> { static constexpr std::string_view kName = kWorkRequestChannel; };
-template <> struct DefaultChannel<dempref_lcm::work_grant_t> { static constexpr std::string_view kName = kWorkGrantChannel; };
-template <> struct DefaultChannel<dempref_lcm::candidate_t> { static constexpr std::string_view kName = kCandidateChannel; };
-template <> struct DefaultChannel<dempref_lcm::query_t> { static constexpr std::string_view kName = kQueryChannel; };
-template <> struct DefaultChannel<dempref_lcm::answer_t> { static constexpr std::string_view kName = kAnswerChannel; };
-template <> struct DefaultChannel<dempref_lcm::answer_ack_t> { static constexpr std::string_view kName = kAnswerAckChannel; };
-template <> struct DefaultChannel<dempref_lcm::session_status_t> { static constexpr std::string_view kName = kSessionStatusChannel; };
+template <>
+struct DefaultChannel<dempref_lcm::worker_heartbeat_t> {
+  static constexpr std::string_view kName = kWorkerHeartbeatChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::sample_chunk_t> {
+  static constexpr std::string_view kName = kSampleChunkChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::sample_resend_t> {
+  static constexpr std::string_view kName = kSampleResendChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::query_request_t> {
+  static constexpr std::string_view kName = kQueryRequestChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::work_request_t> {
+  static constexpr std::string_view kName = kWorkRequestChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::work_grant_t> {
+  static constexpr std::string_view kName = kWorkGrantChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::candidate_t> {
+  static constexpr std::string_view kName = kCandidateChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::query_t> {
+  static constexpr std::string_view kName = kQueryChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::answer_t> {
+  static constexpr std::string_view kName = kAnswerChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::answer_ack_t> {
+  static constexpr std::string_view kName = kAnswerAckChannel;
+};
+template <>
+struct DefaultChannel<dempref_lcm::session_status_t> {
+  static constexpr std::string_view kName = kSessionStatusChannel;
+};
 
 // Answer models (query_request_t / query_t / answer_t .answer_model).
 inline constexpr char kAnswerModelPickBest[] = "pick_best";

@@ -53,7 +53,8 @@ bool UrlAllowed(const std::string& url, std::string* why) {
     if (host == "127.0.0.1" || host == "localhost") return true;
     return fail("tcpq URL '" + url + "' is not on 127.0.0.1 (tcpq is only allowed on loopback)");
   }
-  return fail("LCM URL '" + url + "' has a provider this project does not allow (memq, file, udpm, tcpq)");
+  return fail("LCM URL '" + url +
+              "' has a provider this project does not allow (memq, file, udpm, tcpq)");
 }
 
 }  // namespace dempref::bus

@@ -31,11 +31,13 @@ std::vector<sample_chunk_t> MakeSampleChunks(int64_t session_id, int64_t posteri
                                              const std::vector<double>& row_major,
                                              int32_t values_per_chunk) {
   const char* where = "MakeSampleChunks";
-  if (session_id == 0) throw std::invalid_argument(std::string(where) + ": session_id must be non-zero");
-  if (posterior_version < 0) throw std::invalid_argument(std::string(where) + ": posterior_version must be >= 0");
+  if (session_id == 0)
+    throw std::invalid_argument(std::string(where) + ": session_id must be non-zero");
+  if (posterior_version < 0)
+    throw std::invalid_argument(std::string(where) + ": posterior_version must be >= 0");
   if (num_samples < 1 || dim < 1 || dim > kMaxFeatureDim) {
-    throw std::invalid_argument(std::string(where) + ": shape " + std::to_string(num_samples) + " x " +
-                                std::to_string(dim) + " is not >= 1 x [1, " +
+    throw std::invalid_argument(std::string(where) + ": shape " + std::to_string(num_samples) +
+                                " x " + std::to_string(dim) + " is not >= 1 x [1, " +
                                 std::to_string(kMaxFeatureDim) + "]");
   }
   if (values_per_chunk < 1 || values_per_chunk > kMaxValuesPerChunk) {
@@ -98,7 +100,8 @@ bool SampleSetSenderOptions::IsValid(std::string* why) const {
     return fail("SampleSetSenderOptions.values_per_chunk " + std::to_string(values_per_chunk) +
                 " is outside [1, " + std::to_string(kMaxValuesPerChunk) + "]");
   }
-  if (min_resend_interval_ms < 0) return fail("SampleSetSenderOptions.min_resend_interval_ms must be >= 0");
+  if (min_resend_interval_ms < 0)
+    return fail("SampleSetSenderOptions.min_resend_interval_ms must be >= 0");
   if (!ChannelOk(chunk_channel) || !ChannelOk(resend_channel)) {
     return fail("SampleSetSenderOptions: channel names must be letters, digits and '_'");
   }
@@ -200,8 +203,9 @@ int SampleSetSender::HandleResend(const sample_resend_t& request) {
   }
   if (ignored != nullptr) {
     ++stats_.resend_requests_ignored;
-    bus_->CountDrop(options_.resend_channel, ignored,
-                    request.worker_id + " asked for version " + std::to_string(request.posterior_version));
+    bus_->CountDrop(
+        options_.resend_channel, ignored,
+        request.worker_id + " asked for version " + std::to_string(request.posterior_version));
     return 0;
   }
   ++stats_.resend_requests;
@@ -247,15 +251,24 @@ SampleSetSender::Stats SampleSetSender::stats() const {
 
 const char* ToString(ChunkResult result) {
   switch (result) {
-    case ChunkResult::kAdded: return "added";
-    case ChunkResult::kCompleted: return "completed";
-    case ChunkResult::kDuplicate: return "duplicate";
-    case ChunkResult::kStale: return "stale_version";
-    case ChunkResult::kOtherSession: return "other_session";
-    case ChunkResult::kInvalid: return "invalid";
-    case ChunkResult::kConflict: return "conflicting_set";
-    case ChunkResult::kTooLarge: return "too_large";
-    case ChunkResult::kSetChecksumMismatch: return "set_checksum_mismatch";
+    case ChunkResult::kAdded:
+      return "added";
+    case ChunkResult::kCompleted:
+      return "completed";
+    case ChunkResult::kDuplicate:
+      return "duplicate";
+    case ChunkResult::kStale:
+      return "stale_version";
+    case ChunkResult::kOtherSession:
+      return "other_session";
+    case ChunkResult::kInvalid:
+      return "invalid";
+    case ChunkResult::kConflict:
+      return "conflicting_set";
+    case ChunkResult::kTooLarge:
+      return "too_large";
+    case ChunkResult::kSetChecksumMismatch:
+      return "set_checksum_mismatch";
   }
   return "unknown";
 }
@@ -277,14 +290,15 @@ SampleSetReceiver::SampleSetReceiver(Bus* bus, SampleSetReceiverOptions options)
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument("SampleSetReceiver: " + why);
   if (bus_ != nullptr) {
-    subscription_ = bus_->Subscribe<sample_chunk_t>(options_.chunk_channel, [this](const sample_chunk_t& chunk) {
-      const ChunkResult result = Accept(chunk);
-      if (result != ChunkResult::kAdded && result != ChunkResult::kCompleted) {
-        bus_->CountDrop(options_.chunk_channel, ToString(result),
-                        "chunk " + std::to_string(chunk.chunk_index) + " of version " +
-                            std::to_string(chunk.posterior_version));
-      }
-    });
+    subscription_ = bus_->Subscribe<sample_chunk_t>(
+        options_.chunk_channel, [this](const sample_chunk_t& chunk) {
+          const ChunkResult result = Accept(chunk);
+          if (result != ChunkResult::kAdded && result != ChunkResult::kCompleted) {
+            bus_->CountDrop(options_.chunk_channel, ToString(result),
+                            "chunk " + std::to_string(chunk.chunk_index) + " of version " +
+                                std::to_string(chunk.posterior_version));
+          }
+        });
   }
 }
 
@@ -372,8 +386,9 @@ ChunkResult SampleSetReceiver::Accept(const sample_chunk_t& chunk) {
 
       if (HashDoubles(buffer_.data(), buffer_.size()) != set_checksum_) {
         // Only a chunk-checksum collision or a sender bug gets here; start the version over.
-        spdlog::warn("SampleSetReceiver: version {} reassembled with a wrong set checksum; asking again",
-                     version_);
+        spdlog::warn(
+            "SampleSetReceiver: version {} reassembled with a wrong set checksum; asking again",
+            version_);
         have_.assign(have_.size(), false);
         received_ = 0;
         return ChunkResult::kSetChecksumMismatch;
@@ -440,17 +455,19 @@ std::vector<int32_t> SampleSetReceiver::MissingChunks() const {
   return missing;
 }
 
-std::optional<sample_resend_t> SampleSetReceiver::MakeResendRequest(const std::string& worker_id) const {
+std::optional<sample_resend_t> SampleSetReceiver::MakeResendRequest(
+    const std::string& worker_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
   if (session_id_ == 0 || version_ < 0 || complete_) return std::nullopt;
-  sample_resend_t request;
+  sample_resend_t request{};
   request.utime = NowUtime();
   request.session_id = session_id_;
   request.posterior_version = version_;
   request.worker_id = worker_id;
   request.request_all = !shape_known_;
   if (shape_known_) {
-    for (std::size_t i = 0; i < have_.size() && request.chunk_indices.size() < kMaxResendIndices; ++i) {
+    for (std::size_t i = 0; i < have_.size() && request.chunk_indices.size() < kMaxResendIndices;
+         ++i) {
       if (!have_[i]) request.chunk_indices.push_back(static_cast<int32_t>(i));
     }
   }
@@ -466,7 +483,8 @@ bool SampleSetReceiver::RequestMissing(const std::string& worker_id) {
   return true;
 }
 
-void SampleSetReceiver::SetOnComplete(std::function<void(std::shared_ptr<const SampleSet>)> callback) {
+void SampleSetReceiver::SetOnComplete(
+    std::function<void(std::shared_ptr<const SampleSet>)> callback) {
   std::lock_guard<std::mutex> lock(mutex_);
   on_complete_ = std::move(callback);
 }

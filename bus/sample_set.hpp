@@ -1,12 +1,11 @@
 #pragma once
 // Sample-set transfer. A posterior sample set (S x F doubles, 1.6 MB for 50,000 x 4) travels as
 // sample_chunk_t messages of ~48 kB, each small enough for one UDP datagram, so one lost fragment
-// costs one chunk. Each chunk carries its own checksum and the whole set's; receivers reassemble per
-// (session_id, posterior_version), keep only the newest version, and ask for missing chunks with
-// sample_resend_t. Lost, duplicated, reordered and corrupted chunks are all harmless.
+// costs one chunk. Each chunk carries its own checksum and the whole set's; receivers reassemble
+// per (session_id, posterior_version), keep only the newest version, and ask for missing chunks
+// with sample_resend_t. Lost, duplicated, reordered and corrupted chunks are all harmless.
 
 #include <Eigen/Core>
-
 #include <array>
 #include <chrono>
 #include <cstdint>
@@ -36,11 +35,9 @@ inline constexpr int32_t kDefaultValuesPerChunk = 6000;
 
 // Splits a row-major set into checksummed chunks (what SampleSetSender publishes). Throws
 // std::invalid_argument for sizes that do not match or non-finite values (naming the first).
-std::vector<dempref_lcm::sample_chunk_t> MakeSampleChunks(int64_t session_id,
-                                                          int64_t posterior_version,
-                                                          int32_t num_samples, int32_t dim,
-                                                          const std::vector<double>& row_major,
-                                                          int32_t values_per_chunk = kDefaultValuesPerChunk);
+std::vector<dempref_lcm::sample_chunk_t> MakeSampleChunks(
+    int64_t session_id, int64_t posterior_version, int32_t num_samples, int32_t dim,
+    const std::vector<double>& row_major, int32_t values_per_chunk = kDefaultValuesPerChunk);
 
 // Row-major copy of a matrix (one sample per row), the order chunks carry.
 std::vector<double> RowMajorValues(const Eigen::Ref<const Eigen::MatrixXd>& samples);
@@ -67,7 +64,7 @@ class SampleSetSender {
     int64_t resend_requests = 0;          // requests of this session answered
     int64_t resend_requests_ignored = 0;  // other session, newer version than held, or no set yet
     int64_t chunks_resent = 0;
-    int64_t chunks_throttled = 0;         // skipped by min_resend_interval_ms
+    int64_t chunks_throttled = 0;  // skipped by min_resend_interval_ms
   };
 
   // Subscribes to resend requests on bus, which must outlive the sender. session_id != 0.

@@ -25,7 +25,8 @@ class Checker {
     if (ok_) {
       ok_ = false;
       if (why_ != nullptr) {
-        *why_ = fmt::format("{}.{}: {}", type_, field, fmt::format(format, std::forward<Args>(args)...));
+        *why_ = fmt::format("{}.{}: {}", type_, field,
+                            fmt::format(format, std::forward<Args>(args)...));
       }
     }
     return false;
@@ -45,7 +46,8 @@ class Checker {
 
   bool Session(int64_t session_id) {
     if (!ok_) return false;
-    if (session_id == 0) return Fail("session_id", "0 is not a session (ids are random and non-zero)");
+    if (session_id == 0)
+      return Fail("session_id", "0 is not a session (ids are random and non-zero)");
     return true;
   }
 
@@ -70,13 +72,14 @@ class Checker {
     if (declared != static_cast<int64_t>(values.size())) {
       return Fail(field, "length field says {} but the array has {}", declared, values.size());
     }
-    if (declared != expected) return Fail(field, "has {} elements, the dimensions need {}", declared, expected);
+    if (declared != expected)
+      return Fail(field, "has {} elements, the dimensions need {}", declared, expected);
     return true;
   }
 
   // Printable text without NUL (LCM strings end at the first NUL, so encode would cut it).
-  bool Text(const char* field, const std::string& text, std::size_t min_length, std::size_t max_length,
-            bool allow_newlines) {
+  bool Text(const char* field, const std::string& text, std::size_t min_length,
+            std::size_t max_length, bool allow_newlines) {
     if (!ok_) return false;
     if (text.size() < min_length || text.size() > max_length) {
       return Fail(field, "length {} is outside [{}, {}]", text.size(), min_length, max_length);

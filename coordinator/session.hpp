@@ -28,7 +28,10 @@ struct SessionOptions {
   int num_queries = 10;
   int num_options = 3;               // options shown per query, the incumbent included
   AnswerModel answer_model = AnswerModel::kRanking;
-  ObjectiveKind objective = ObjectiveKind::kVolumeRemoval;
+  // Information gain by default: the volume-removal maximum is reached by identical options (every
+  // answer then has probability 1/n), which multi-start optimisation finds; measured on Driver it
+  // learns less per query (see the README).
+  ObjectiveKind objective = ObjectiveKind::kInformationGain;
   bool iterated_correction = true;
   double beta_demo = 0.1;
   double beta_pref = 5.0;

@@ -22,17 +22,18 @@ ObjectiveKind ObjectiveKindFromString(const std::string& text);  // "volume_remo
 
 // Scratch buffers for one thread's evaluations (no allocation in the hot loop). Sized by the first
 // Evaluate of an objective; later calls of the same shape allocate nothing. Samples are processed in
-// chunks of a few hundred rows so that the per-chunk buffers stay in cache.
+// chunks of a few hundred rows; "rows" below is S when the per-sample terms fit the storage budget
+// (they are then kept from the value pass for the gradient pass), else one chunk.
 struct ObjectiveWorkspace {
   Eigen::MatrixXd rewards;        // S x n: β w_s·Φ_i
   Eigen::MatrixXd probabilities;  // chunk x |answers|: P(a | w_s)
-  Eigen::MatrixXd d_rewards;      // S x n: Σ_a c_a ∂P(a | w_s)/∂r_{s,i}, the per-sample gradient part
-  Eigen::MatrixXd exp_rewards;    // chunk x n: exp(r_i − max_j r_j)
-  Eigen::MatrixXd inverse_sums;   // chunk x subsets: 1 / Σ_{i in subset} exp_rewards
-  Eigen::MatrixXd log_sums;       // chunk x subsets: log Σ_{i in subset} exp_rewards
+  Eigen::MatrixXd d_rewards;      // chunk x n: Σ_a c_a ∂P(a | w_s)/∂r_{s,i}, the per-sample gradient part
+  Eigen::MatrixXd gradient_sum;   // n x F: Σ_s d_rewards(s, i) w_s
+  Eigen::MatrixXd exp_rewards;    // rows x n: exp(r_i − r_0)
+  Eigen::MatrixXd inverse_sums;   // rows x subsets: 1 / Σ_{i in subset} exp_rewards
+  Eigen::MatrixXd log_sums;       // rows x subsets: log Σ_{i in subset} exp_rewards (information gain)
   Eigen::MatrixXd item_weights;   // chunk x n, gradient accumulators
   Eigen::MatrixXd subset_weights; // chunk x subsets, gradient accumulators
-  Eigen::VectorXd max_rewards;    // chunk
   Eigen::VectorXd answer_probability;      // chunk
   Eigen::VectorXd answer_log_probability;  // chunk
   Eigen::VectorXd mean_probabilities;      // |answers|: (1/S) Σ_s P(a | w_s)
@@ -40,6 +41,7 @@ struct ObjectiveWorkspace {
   Eigen::VectorXd sample_log_sums;         // subsets, one sample (exact path)
   Eigen::VectorXd sample_item_weights;     // n, one sample (exact path)
   Eigen::VectorXd sample_subset_weights;   // subsets, one sample (exact path)
+  std::vector<unsigned char> chunk_is_fast;  // per chunk: took the vectorised path
 };
 
 class QueryObjective {
@@ -61,8 +63,8 @@ class QueryObjective {
   double beta() const { return beta_; }
   const std::vector<Answer>& answers() const { return answers_; }
 
-  // Samples whose rewards spread more than this (in units of β·r) take the slow log-space path,
-  // where exp(r − max r) could underflow; everything else runs vectorised.
+  // Chunks where some |β w·(Φ_i − Φ_0)| exceeds this take the slow log-space path (exp(r_i − r_0)
+  // would leave the range where sums and products are safe); everything else runs vectorised.
   static constexpr double kSafeSpread = 600.0;
   // For tests: send every sample through the slow log-space path.
   void set_force_exact(bool force_exact) { force_exact_ = force_exact; }
@@ -74,17 +76,28 @@ class QueryObjective {
     int item;
     int subset;
   };
+  // Chunks are rows [begin, begin + rows) of the samples; `offset` is where they sit in the
+  // rows-sized buffers (begin when stored, else 0).
+  bool ChunkIsSafe(const ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows) const;
   void PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
-                    bool need_logs) const;
-  bool ChunkIsSafe(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows) const;
+                    Eigen::Index offset, bool need_logs) const;
   void AccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
-                       double* sum_p_log_p) const;
+                       Eigen::Index offset, double* sum_p_log_p) const;
+  void AccumulateChunkExact(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
+                            double* sum_p_log_p) const;
   void GradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
-                     int best_answer) const;
+                     Eigen::Index offset, int best_answer) const;
+  void GradientChunkExact(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
+                          int best_answer) const;
+  // rewards rows [begin, begin + rows) = β samples·optionsᵀ; gradient_sum += d_rewardsᵀ samples.
+  void RewardsChunk(const Eigen::Ref<const Eigen::MatrixXd>& options, ObjectiveWorkspace& ws,
+                    Eigen::Index begin, Eigen::Index rows) const;
+  void AddGradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows) const;
   // Slow, robust versions for one sample (log-sum-exp per subset).
   void SampleLogSums(ObjectiveWorkspace& ws, Eigen::Index sample) const;
   double SampleLogProbability(const ObjectiveWorkspace& ws, Eigen::Index sample, int answer) const;
-  double EvaluateApproxPair(ObjectiveWorkspace& ws, Eigen::MatrixXd* gradient) const;
+  double EvaluateApproxPair(const Eigen::Ref<const Eigen::MatrixXd>& options,
+                            ObjectiveWorkspace& ws, Eigen::MatrixXd* gradient) const;
 
   ObjectiveKind kind_;
   AnswerModel model_;
@@ -98,6 +111,7 @@ class QueryObjective {
   std::vector<Step> steps_;                         // |answers| x steps_per_answer_, answer-major
   int steps_per_answer_ = 0;
   Eigen::Index chunk_rows_ = 0;
+  double max_sample_norm_ = 0.0;  // to reject options whose rewards would overflow
   bool force_exact_ = false;
 };
 

@@ -211,12 +211,14 @@ double EffectiveSampleSize(const Eigen::Ref<const Eigen::VectorXd>& chain) {
   const Eigen::Index n = chain.size();
   if (n < 4) return static_cast<double>(n);
   if (!chain.allFinite()) throw std::invalid_argument("EffectiveSampleSize: non-finite value in chain");
+  // A constant chain (never moved) carries no information about its spread.
+  if (chain.maxCoeff() == chain.minCoeff()) return 0.0;
   const Eigen::VectorXd centred = chain.array() - chain.mean();
   auto autocovariance = [&](Eigen::Index lag) {
     return centred.head(n - lag).dot(centred.tail(n - lag)) / static_cast<double>(n);
   };
   const double gamma0 = autocovariance(0);
-  if (!(gamma0 > 0.0)) return 0.0;  // a constant chain carries no information about its spread
+  if (!(gamma0 > 0.0)) return 0.0;
   // Geyer (1992): pair sums Γ_m = γ_{2m} + γ_{2m+1} while positive, forced non-increasing.
   double sum_pairs = 0.0;
   double previous = std::numeric_limits<double>::infinity();

@@ -22,7 +22,7 @@ double Percentile(std::vector<double> v, double p) {
 
 int Main(int argc, char** argv) {
   CLI::App app{"Benchmark of one query optimisation in this process"};
-  std::string domain_name = "driver", optimizer = "lbfgs";
+  std::string domain_name = "driver", optimizer = "lbfgs", objective_name = "information_gain";
   int samples = 50000, starts = 4, repeats = 7, threads = 1, options = 3, evaluations = 150;
   bool baseline = false;
   app.add_option("--domain", domain_name, "driver, lander or fetch");
@@ -33,6 +33,7 @@ int Main(int argc, char** argv) {
   app.add_option("--threads", threads, "threads");
   app.add_option("--options", options, "options per query (one is the IC incumbent)");
   app.add_option("--optimizer", optimizer, "lbfgs, slsqp, mma or ipopt");
+  app.add_option("--objective", objective_name, "information_gain or volume_removal");
   app.add_flag("--paper-baseline", baseline,
                "optimise like the paper: one start, finite differences over the whole objective");
   CLI11_PARSE(app, argc, argv);
@@ -44,6 +45,7 @@ int Main(int argc, char** argv) {
   so.optimizer.num_starts = baseline ? 1 : starts;
   so.optimizer.max_evaluations_per_start = baseline ? 15000 : evaluations;
   so.optimizer.threads = threads;
+  so.objective = ObjectiveKindFromString(objective_name);
   so.optimizer.optimizer = LocalOptimizerFromString(optimizer);
   if (baseline) so.optimizer.gradient = GradientMode::kFiniteDifferenceObjective;
   so.num_queries = 0;
@@ -68,8 +70,8 @@ int Main(int argc, char** argv) {
     values.push_back(s.best.value);
     total_evaluations += s.evaluations;
   }
-  std::printf("bench_query domain=%s samples=%d options=%d starts=%d threads=%d optimizer=%s gradient=%s\n",
-              domain_name.c_str(), samples, options, so.optimizer.num_starts, threads, optimizer.c_str(),
+  std::printf("bench_query domain=%s objective=%s samples=%d options=%d starts=%d threads=%d optimizer=%s gradient=%s\n",
+              domain_name.c_str(), objective_name.c_str(), samples, options, so.optimizer.num_starts, threads, optimizer.c_str(),
               baseline ? "finite_difference(objective)" : "analytic");
   std::printf("  seconds per query: median %.4f  p95 %.4f  (repeats %d)\n", Percentile(seconds, 0.5),
               Percentile(seconds, 0.95), repeats);

@@ -1,6 +1,7 @@
 // `dempref`: the user-facing tool. Every subcommand reads and writes JSON files (see the README).
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <iostream>
@@ -167,6 +168,50 @@ int Simulate(SessionOptions options, const std::string& result_path) {
   return 0;
 }
 
+// experiment: the same session for seeds 0..n-1; the mean m per iteration (the paper's curves).
+int Experiment(SessionOptions options, int seeds, const std::string& csv_path) {
+  std::vector<std::vector<double>> m;  // [seed][iteration]
+  std::vector<double> query_seconds;
+  for (int seed = 0; seed < seeds; ++seed) {
+    options.seed = static_cast<std::uint64_t>(seed);
+    options.csv_path.clear();
+    InProcessQueryGenerator generator;
+    const Eigen::VectorXd w_true =
+        options.w_true.size() > 0 ? Eigen::VectorXd(options.w_true.normalized()) : DefaultTrueWeight(options.domain);
+    auto human = MakeSimulatedAnswerSource(options, w_true);
+    Session session(options, &generator, human.get());
+    session.Run();
+    m.emplace_back();
+    for (const auto& r : session.records()) {
+      m.back().push_back(r.m);
+      if (r.iteration > 0) query_seconds.push_back(r.query_seconds);
+    }
+    std::printf("seed %d: m after %d queries = %.4f\n", seed, options.num_queries, m.back().back());
+    std::fflush(stdout);
+  }
+  std::FILE* csv = csv_path.empty() ? nullptr : std::fopen(csv_path.c_str(), "w");
+  if (!csv_path.empty() && !csv) throw std::runtime_error(csv_path + ": cannot open for writing");
+  if (csv) std::fprintf(csv, "iteration,mean_m,min_m,max_m\n");
+  std::printf("%5s %8s %8s %8s\n", "query", "mean_m", "min_m", "max_m");
+  for (size_t it = 0; it < m.front().size(); ++it) {
+    double sum = 0, lo = 1e9, hi = -1e9;
+    for (const auto& run : m) {
+      sum += run[it];
+      lo = std::min(lo, run[it]);
+      hi = std::max(hi, run[it]);
+    }
+    std::printf("%5zu %8.4f %8.4f %8.4f\n", it, sum / seeds, lo, hi);
+    if (csv) std::fprintf(csv, "%zu,%.6f,%.6f,%.6f\n", it, sum / seeds, lo, hi);
+  }
+  if (csv) std::fclose(csv);
+  std::sort(query_seconds.begin(), query_seconds.end());
+  if (!query_seconds.empty()) {
+    std::printf("median query optimisation time: %.3f s over %zu queries\n",
+                query_seconds[query_seconds.size() / 2], query_seconds.size());
+  }
+  return 0;
+}
+
 int Main(int argc, char** argv) {
   CLI::App app{"DemPref: learn a reward function from demonstrations and ranked queries"};
   app.require_subcommand(1);
@@ -205,11 +250,28 @@ int Main(int argc, char** argv) {
   simulate->add_option("--csv", csv, "per-iteration CSV to write");
   simulate->add_option("--result", result, "JSON result to write");
 
+  auto* experiment = app.add_subcommand("experiment", "Run the session for seeds 0..n-1 and average m");
+  int seeds = 8;
+  std::string experiment_config, experiment_csv;
+  experiment->add_option("-c,--config", experiment_config, "session JSON");
+  experiment->add_option("--seeds", seeds, "number of seeds")->check(CLI::PositiveNumber);
+  experiment->add_option("--csv", experiment_csv, "CSV of the mean m per iteration");
+  for (auto* sub : {experiment}) {
+    sub->add_option("--domain", domain, "driver, lander or fetch");
+    sub->add_option("--queries", queries, "number of queries");
+    sub->add_option("--objective", objective, "volume_removal or information_gain");
+    sub->add_option("--starts", starts, "optimisation starts per query");
+    sub->add_option("--threads", threads, "optimisation threads");
+    sub->add_option("--samples", samples, "posterior samples");
+    sub->add_flag("--no-ic", no_ic, "turn iterated correction off");
+  }
+
   CLI11_PARSE(app, argc, argv);
   if (evaluate->parsed()) return Evaluate(input, output);
   if (posterior->parsed()) return Posterior(input, output);
   if (query->parsed()) return Query(input, output);
 
+  if (experiment->parsed()) config = experiment_config;
   nlohmann::json json = config.empty() ? nlohmann::json::object() : ReadJsonFile(config);
   if (!domain.empty()) json["domain"] = domain;
   if (queries >= 0) json["num_queries"] = queries;
@@ -224,6 +286,7 @@ int Main(int argc, char** argv) {
   if (threads >= 0) json["optimizer"]["threads"] = threads;
   if (seed >= 0) json["seed"] = seed;
   if (!csv.empty()) json["csv_path"] = csv;
+  if (experiment->parsed()) return Experiment(SessionOptions::FromJson(json), seeds, experiment_csv);
   return Simulate(SessionOptions::FromJson(json), result);
 }
 

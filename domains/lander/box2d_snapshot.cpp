@@ -8,9 +8,9 @@
 namespace dempref {
 namespace {
 
-// Box2D keeps the state we must copy in private members. An explicit instantiation may name private
-// members ([temp.spec]/6 in C++17), so Grant<> hands out member pointers without touching the
-// library or its headers. Each Tag names one member; Member(Tag{}) returns its pointer.
+// Box2D keeps the state we must copy in private members. Access checks do not apply to the names in
+// an explicit instantiation ([temp.explicit]), so Grant<> hands out member pointers without touching
+// the library or its headers. Each Tag names one member; Member(Tag{}) returns its pointer.
 template <typename Tag, typename Tag::Type kMember>
 struct Grant {
   friend typename Tag::Type Member(Tag) { return kMember; }
@@ -61,7 +61,8 @@ DEMPREF_B2_MEMBER(TreeInsertionCount, b2DynamicTree, int32, m_insertionCount);
 
 #undef DEMPREF_B2_MEMBER
 
-// The world's contact manager is only exposed const; the world itself is not const, so this is sound.
+// The world's contact manager is only exposed const; the world itself is not const, so this is
+// sound.
 b2ContactManager& ContactManager(b2World* world) {
   return const_cast<b2ContactManager&>(world->GetContactManager());
 }
@@ -88,8 +89,8 @@ int LeafProxyIndex(const Box2dWorldLayout& layout, const void* user_data) {
 
 void RequireSameStructure(const Box2dSnapshot& snapshot, const Box2dWorldLayout& layout) {
   auto mismatch = [](const std::string& what, std::size_t captured, std::size_t target) {
-    return std::invalid_argument("RestoreWorld: the target world has " + std::to_string(target) + " " +
-                                 what + ", the snapshot " + std::to_string(captured));
+    return std::invalid_argument("RestoreWorld: the target world has " + std::to_string(target) +
+                                 " " + what + ", the snapshot " + std::to_string(captured));
   };
   if (snapshot.bodies.size() != layout.bodies.size()) {
     throw mismatch("bodies", snapshot.bodies.size(), layout.bodies.size());
@@ -117,7 +118,8 @@ Box2dWorldLayout Box2dWorldLayout::Of(b2World* world) {
   layout.world = world;
   for (b2Body* body = world->GetBodyList(); body != nullptr; body = body->GetNext()) {
     layout.bodies.push_back(body);
-    for (b2Fixture* fixture = body->GetFixtureList(); fixture != nullptr; fixture = fixture->GetNext()) {
+    for (b2Fixture* fixture = body->GetFixtureList(); fixture != nullptr;
+         fixture = fixture->GetNext()) {
       layout.fixtures.push_back(fixture);
       b2FixtureProxy* proxies = fixture->*Member(FixtureProxies{});
       const int count = fixture->*Member(FixtureProxyCount{});
@@ -140,7 +142,8 @@ void CaptureWorld(const Box2dWorldLayout& layout, Box2dSnapshot* snapshot) {
   b2BroadPhase& broad_phase = manager.m_broadPhase;
   if (broad_phase.*Member(BroadPhaseMoveCount{}) != 0) {
     // Pending moves are only possible before the first Step() or after teleporting a body.
-    throw std::logic_error("CaptureWorld: broad-phase moves are pending; capture right after Step()");
+    throw std::logic_error(
+        "CaptureWorld: broad-phase moves are pending; capture right after Step()");
   }
   Box2dSnapshot& s = *snapshot;
   s.inv_dt0 = world->*Member(WorldInvDt0{});
@@ -236,7 +239,8 @@ void RestoreWorld(const Box2dSnapshot& s, const Box2dWorldLayout& layout) {
   tree.*Member(TreeInsertionCount{}) = s.tree_insertion_count;
   broad_phase.*Member(BroadPhaseProxyCount{}) = s.proxy_count;
   broad_phase.*Member(BroadPhaseMoveCount{}) = 0;
-  for (std::size_t i = 0; i < layout.proxies.size(); ++i) layout.proxies[i]->aabb = s.proxy_aabbs[i];
+  for (std::size_t i = 0; i < layout.proxies.size(); ++i)
+    layout.proxies[i]->aabb = s.proxy_aabbs[i];
 
   // AddPair prepends, so creating the contacts oldest first rebuilds the world list and every
   // body's contact list in the captured order (the solver visits contacts in that order).
@@ -246,8 +250,9 @@ void RestoreWorld(const Box2dSnapshot& s, const Box2dWorldLayout& layout) {
     b2Contact* before = manager.m_contactList;
     manager.AddPair(proxy_a, proxy_b);
     b2Contact* c = manager.m_contactList;
-    if (c == before || c->GetFixtureA() != proxy_a->fixture || c->GetFixtureB() != proxy_b->fixture ||
-        c->GetChildIndexA() != proxy_a->childIndex || c->GetChildIndexB() != proxy_b->childIndex) {
+    if (c == before || c->GetFixtureA() != proxy_a->fixture ||
+        c->GetFixtureB() != proxy_b->fixture || c->GetChildIndexA() != proxy_a->childIndex ||
+        c->GetChildIndexB() != proxy_b->childIndex) {
       manager.m_contactListener = listener;
       throw std::logic_error("RestoreWorld: Box2D did not recreate a captured contact as it was");
     }
@@ -290,6 +295,15 @@ void RestoreWorld(const Box2dSnapshot& s, const Box2dWorldLayout& layout) {
 void InitializeBox2dOnce() {
   static std::once_flag once;
   std::call_once(once, [] {
+    // The member pointers above are compiled against the 2.4.1 headers (restitution thresholds are
+    // new in 2.4.1); another library would lay its objects out differently. 2.4.1 itself still
+    // reports 2.4.0: upstream did not bump b2_version for that release.
+    if (b2_version.major != 2 || b2_version.minor != 4 || b2_version.revision > 1) {
+      throw std::runtime_error("Box2D snapshots need Box2D 2.4.1, the loaded library reports " +
+                               std::to_string(b2_version.major) + "." +
+                               std::to_string(b2_version.minor) + "." +
+                               std::to_string(b2_version.revision));
+    }
     // One contact between every shape pair we use (edge-polygon) fills b2Contact's registry;
     // the registry is global and filled for all types at once.
     b2World world(b2Vec2(0.0f, -10.0f));
@@ -306,7 +320,8 @@ void InitializeBox2dOnce() {
     shape.SetAsBox(0.1f, 0.1f);
     box->CreateFixture(&shape, 1.0f);
     world.Step(0.02f, 1, 1);
-    if (world.GetContactCount() == 0) throw std::logic_error("InitializeBox2dOnce: no contact was made");
+    if (world.GetContactCount() == 0)
+      throw std::logic_error("InitializeBox2dOnce: no contact was made");
   });
 }
 

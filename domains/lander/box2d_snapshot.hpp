@@ -1,9 +1,10 @@
 #pragma once
-// Exact snapshots of a Box2D 2.4.1 world, restored into another world that the same code built (same
-// bodies, fixtures and joints, created in the same order). Box2D has no world copy; stepping depends on
-// state its API cannot set (joint warm-start impulses, sleep timers, contact manifolds and their order,
-// the broad-phase tree), so the snapshot reads and writes those members directly. After RestoreWorld
-// the target world steps bit-for-bit like the source would have; lander_domain_test checks this.
+// Exact snapshots of a Box2D 2.4.1 world, restored into another world that the same code built
+// (same bodies, fixtures and joints, created in the same order). Box2D has no world copy; stepping
+// depends on state its API cannot set (joint warm-start impulses, sleep timers, contact manifolds
+// and their order, the broad-phase tree), so the snapshot reads and writes those members directly.
+// After RestoreWorld the target world steps bit-for-bit like the source would have;
+// lander_domain_test checks this.
 //
 // Limits: revolute joints only; a snapshot must be taken between steps (not inside a callback).
 
@@ -84,7 +85,10 @@ void CaptureWorld(const Box2dWorldLayout& layout, Box2dSnapshot* snapshot);
 void RestoreWorld(const Box2dSnapshot& snapshot, const Box2dWorldLayout& layout);
 
 // Box2D fills its contact-type table lazily on the first contact, unsynchronised; call this (it is
-// idempotent and thread-safe) before worlds step on several threads.
+// idempotent and thread-safe) before worlds step on several threads. Also checks that the loaded
+// library is 2.4.1 (std::runtime_error otherwise). Box2D's profiling counters (b2_gjkCalls,
+// b2_toi*) stay unsynchronised globals that concurrent worlds race on; Box2D never reads them while
+// simulating, so results are unaffected, but ThreadSanitizer will report them.
 void InitializeBox2dOnce();
 
 }  // namespace dempref

@@ -6,7 +6,8 @@
 namespace dempref {
 namespace {
 
-// FIPS 180-4 §4.2.3: first 64 bits of the fractional parts of the cube roots of the first 80 primes.
+// FIPS 180-4 §4.2.3: first 64 bits of the fractional parts of the cube roots of the first 80
+// primes.
 constexpr std::array<std::uint64_t, 80> kSha512RoundConstants = {
     0x428a2f98d728ae22ull, 0x7137449123ef65cdull, 0xb5c0fbcfec4d3b2full, 0xe9b5dba58189dbbcull,
     0x3956c25bf348b538ull, 0x59f111f1b605d019ull, 0x923f82a4af194f9bull, 0xab1c5ed5da6d8118ull,
@@ -44,8 +45,10 @@ void CompressBlock(const std::uint8_t* block, std::array<std::uint64_t, 8>& h) {
     w[t] = word;
   }
   for (int t = 16; t < 80; ++t) {
-    const std::uint64_t s0 = RotateRight(w[t - 15], 1) ^ RotateRight(w[t - 15], 8) ^ (w[t - 15] >> 7);
-    const std::uint64_t s1 = RotateRight(w[t - 2], 19) ^ RotateRight(w[t - 2], 61) ^ (w[t - 2] >> 6);
+    const std::uint64_t s0 =
+        RotateRight(w[t - 15], 1) ^ RotateRight(w[t - 15], 8) ^ (w[t - 15] >> 7);
+    const std::uint64_t s1 =
+        RotateRight(w[t - 2], 19) ^ RotateRight(w[t - 2], 61) ^ (w[t - 2] >> 6);
     w[t] = w[t - 16] + s0 + w[t - 7] + s1;
   }
   std::uint64_t a = h[0], b = h[1], c = h[2], d = h[3], e = h[4], f = h[5], g = h[6], k = h[7];
@@ -78,7 +81,8 @@ void CompressBlock(const std::uint8_t* block, std::array<std::uint64_t, 8>& h) {
 }  // namespace
 
 std::array<std::uint8_t, 64> Sha512(const std::string& message) {
-  // Padding: 0x80, zeros, then the 128-bit big-endian bit length (messages here are far below 2^61 bytes).
+  // Padding: 0x80, zeros, then the 128-bit big-endian bit length (messages here are far below 2^61
+  // bytes).
   std::vector<std::uint8_t> data(message.begin(), message.end());
   const std::uint64_t bit_length = static_cast<std::uint64_t>(message.size()) * 8;
   data.push_back(0x80);
@@ -127,7 +131,8 @@ NumpyRandomState::NumpyRandomState(const std::vector<std::uint32_t>& key) {
     if (j >= length) j = 0;
   }
   for (int k = kN - 1; k > 0; --k) {
-    mt_[i] = (mt_[i] ^ ((mt_[i - 1] ^ (mt_[i - 1] >> 30)) * 1566083941u)) - static_cast<std::uint32_t>(i);
+    mt_[i] = (mt_[i] ^ ((mt_[i - 1] ^ (mt_[i - 1] >> 30)) * 1566083941u)) -
+             static_cast<std::uint32_t>(i);
     ++i;
     if (i >= kN) {
       mt_[0] = mt_[kN - 1];
@@ -180,6 +185,8 @@ double NumpyRandomState::RandomSample() {
   return (a * 67108864.0 + b) / 9007199254740992.0;
 }
 
-double NumpyRandomState::Uniform(double low, double high) { return low + (high - low) * RandomSample(); }
+double NumpyRandomState::Uniform(double low, double high) {
+  return low + (high - low) * RandomSample();
+}
 
 }  // namespace dempref

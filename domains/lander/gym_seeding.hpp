@@ -2,7 +2,8 @@
 // The random stream of the reference's Lunar Lander: gym 0.10.8 turns an integer seed into a NumPy
 // RandomState (MT19937) key by SHA-512, and the environment draws NumPy's 53-bit uniforms from it.
 // Reproducing the stream makes every seed the same scenario (terrain, initial force, dispersion) as
-// gym's LunarLanderContinuous-v2 after env.seed(seed); seed 77 is the one all reference experiments use.
+// gym's LunarLanderContinuous-v2 after env.seed(seed); seed 77 is the one all reference experiments
+// use.
 
 #include <array>
 #include <cstdint>
@@ -14,8 +15,9 @@ namespace dempref {
 // SHA-512 digest (FIPS 180-4) of `message`.
 std::array<std::uint8_t, 64> Sha512(const std::string& message);
 
-// gym.utils.seeding: the MT19937 init_by_array key for an integer seed (little-endian 32-bit words of
-// the first 8 digest bytes of SHA-512(decimal seed), high zero words dropped). 77 -> {2270856836, 2852140377}.
+// gym.utils.seeding: the MT19937 init_by_array key for an integer seed (little-endian 32-bit words
+// of the first 8 digest bytes of SHA-512(decimal seed), high zero words dropped). 77 ->
+// {2270856836, 2852140377}.
 std::vector<std::uint32_t> GymSeedKey(std::uint64_t seed);
 
 // MT19937 with the reference seeding routines, and NumPy's legacy RandomState doubles on top.

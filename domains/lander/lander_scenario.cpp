@@ -9,7 +9,8 @@ namespace dempref {
 
 LanderScenario MakeLanderScenario(std::uint64_t seed, int steps) {
   if (steps < 0) {
-    throw std::invalid_argument("MakeLanderScenario: steps must be >= 0 (got " + std::to_string(steps) + ")");
+    throw std::invalid_argument("MakeLanderScenario: steps must be >= 0 (got " +
+                                std::to_string(steps) + ")");
   }
   using C = LanderConstants;
   constexpr int kChunks = C::kTerrainChunks;

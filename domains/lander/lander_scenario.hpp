@@ -1,7 +1,8 @@
 #pragma once
-// The fixed part of one Lunar Lander episode: the constants of gym 0.10.8's LunarLanderContinuous-v2
-// and what its seeded RNG draws at reset (terrain, initial force) and every step (engine dispersion).
-// A scenario is a pure function of (seed, number of steps), so rollouts are deterministic in the controls.
+// The fixed part of one Lunar Lander episode: the constants of gym 0.10.8's
+// LunarLanderContinuous-v2 and what its seeded RNG draws at reset (terrain, initial force) and
+// every step (engine dispersion). A scenario is a pure function of (seed, number of steps), so
+// rollouts are deterministic in the controls.
 
 #include <array>
 #include <cstdint>

@@ -1,6 +1,7 @@
 #pragma once
-// One Lunar Lander episode in its own Box2D world: gym 0.10.8's LunarLanderContinuous-v2 reset() and
-// step() (without the decorative particles), driven by a LanderScenario. Not thread-safe; one per thread.
+// One Lunar Lander episode in its own Box2D world: gym 0.10.8's LunarLanderContinuous-v2 reset()
+// and step() (without the decorative particles), driven by a LanderScenario. Not thread-safe; one
+// per thread.
 
 #include <box2d/box2d.h>
 
@@ -42,13 +43,13 @@ class LanderWorld {
   LanderWorld(const LanderWorld&) = delete;
   LanderWorld& operator=(const LanderWorld&) = delete;
 
-  // One env step: clip the action to [-1, 1] (then to float32, as gym does), fire the engines with this
-  // step's dispersion, world.Step(1/50, 180, 60). Env step 0 is reset()'s (0, 0) step. Throws
+  // One env step: clip the action to [-1, 1] (then to float32, as gym does), fire the engines with
+  // this step's dispersion, world.Step(1/50, 180, 60). Env step 0 is reset()'s (0, 0) step. Throws
   // std::out_of_range when the scenario has no dispersion left for this step.
   void Step(double main_engine, double side_engine);
 
-  // The 8-value observation (x, y, vx, vy, angle, angular velocity, leg contacts), rounded to float32
-  // like gym's.
+  // The 8-value observation (x, y, vx, vy, angle, angular velocity, leg contacts), rounded to
+  // float32 like gym's.
   void Observe(double* observation) const;
 
   // gym's done flag for the current state, with the reason.

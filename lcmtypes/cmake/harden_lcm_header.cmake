@@ -8,11 +8,14 @@
 # rewrite expects (a newer lcm-gen), rather than silently shipping unguarded headers.
 #
 # Usage: cmake -DIN=<raw header> -DOUT=<hardened header> -P harden_lcm_header.cmake
+cmake_policy(SET CMP0007 NEW)
 if(NOT DEFINED IN OR NOT DEFINED OUT)
   message(FATAL_ERROR "harden_lcm_header.cmake: pass -DIN=<header> -DOUT=<header>")
 endif()
 file(READ "${IN}" text)
 
+string(REGEX MATCHALL "> maxlen - pos\\) return -1" string_checks "${text}")
+list(LENGTH string_checks num_string_checks)
 string(REGEX MATCHALL "\\.resize\\(" all_resizes "${text}")
 list(LENGTH all_resizes num_resizes)
 string(REGEX REPLACE
@@ -27,8 +30,6 @@ if(NOT num_guards EQUAL num_resizes)
                       "are not supported, or lcm-gen changed its output)")
 endif()
 
-string(REGEX MATCHALL "> maxlen - pos\\) return -1;" string_checks "${text}")
-list(LENGTH string_checks num_string_checks)
 string(REGEX REPLACE
   "if\\((__[A-Za-z0-9_]+) > maxlen - pos\\) return -1;"
   "if(\\1 < 1 || \\1 > maxlen - pos) return -1;  /* dempref: string guard */"

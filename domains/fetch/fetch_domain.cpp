@@ -1,0 +1,393 @@
+#include "domains/fetch/fetch_domain.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <stdexcept>
+#include <thread>
+
+namespace dempref {
+namespace {
+
+constexpr int kAction = FetchSimulator::kActionDim;
+constexpr int kState = FetchSimulator::kStateDim;
+constexpr double kTorsoUpper = 0.3861;  // the torso lift joint's upper limit
+constexpr int kMaxThreads = 256;
+
+[[noreturn]] void BadOption(const std::string& key, const std::string& what) {
+  throw std::invalid_argument("fetch options: \"" + key + "\" " + what);
+}
+
+int IntOption(const std::string& key, const nlohmann::json& value) {
+  if (!value.is_number_integer()) BadOption(key, "must be an integer, got " + value.dump());
+  const auto v = value.get<long long>();
+  if (v < -(1LL << 30) || v > (1LL << 30)) BadOption(key, "is out of range: " + value.dump());
+  return static_cast<int>(v);
+}
+
+double NumberOption(const std::string& key, const nlohmann::json& value) {
+  if (!value.is_number()) BadOption(key, "must be a number, got " + value.dump());
+  return value.get<double>();
+}
+
+std::string StringOption(const std::string& key, const nlohmann::json& value) {
+  if (!value.is_string()) BadOption(key, "must be a string, got " + value.dump());
+  return value.get<std::string>();
+}
+
+const char* SchemeName(FetchOptions::FdScheme s) {
+  return s == FetchOptions::FdScheme::kCentral ? "central" : "forward";
+}
+
+nlohmann::json Vec3Json(const Eigen::Vector3d& v) { return nlohmann::json::array({v[0], v[1], v[2]}); }
+
+}  // namespace
+
+bool FetchOptions::IsValid(std::string* why) const {
+  const auto fail = [why](const std::string& message) {
+    if (why != nullptr) *why = message;
+    return false;
+  };
+  if (scene != "train" && scene != "test") return fail("\"scene\" must be \"train\" or \"test\", got \"" + scene + "\"");
+  if (chunks < 1) return fail("\"chunks\" must be at least 1, got " + std::to_string(chunks));
+  if (steps < 1) return fail("\"steps\" must be at least 1, got " + std::to_string(steps));
+  if (steps % chunks != 0) {
+    return fail("\"steps\" (" + std::to_string(steps) + ") must be a multiple of \"chunks\" (" +
+                std::to_string(chunks) + ")");
+  }
+  if (jacobian_threads < 1 || jacobian_threads > kMaxThreads) {
+    return fail("\"jacobian_threads\" must be in [1, " + std::to_string(kMaxThreads) + "], got " +
+                std::to_string(jacobian_threads));
+  }
+  if (!(std::isfinite(torso_lift) && torso_lift >= 0.0 && torso_lift <= kTorsoUpper)) {
+    return fail("\"torso_lift\" must be in [0, 0.3861] m, got " + std::to_string(torso_lift));
+  }
+  if (fd_scheme != FdScheme::kForward && fd_scheme != FdScheme::kCentral) {
+    return fail("\"fd_scheme\" has an unknown value");
+  }
+  if (!(std::isfinite(fd_step) && fd_step > 0.0 && fd_step <= 0.1)) {
+    return fail("\"fd_step\" must be in (0, 0.1], got " + std::to_string(fd_step));
+  }
+  return true;
+}
+
+FetchOptions FetchOptionsFromJson(const nlohmann::json& json) {
+  FetchOptions o;
+  if (json.is_null()) return o;
+  if (!json.is_object()) throw std::invalid_argument("fetch options: expected a JSON object, got " + json.dump());
+  for (const auto& [key, value] : json.items()) {
+    if (key == "scene") {
+      o.scene = StringOption(key, value);
+    } else if (key == "chunks") {
+      o.chunks = IntOption(key, value);
+    } else if (key == "steps") {
+      o.steps = IntOption(key, value);
+    } else if (key == "model_path") {
+      o.model_path = StringOption(key, value);
+    } else if (key == "jacobian_threads") {
+      o.jacobian_threads = IntOption(key, value);
+    } else if (key == "torso_lift") {
+      o.torso_lift = NumberOption(key, value);
+    } else if (key == "fd_scheme") {
+      const std::string s = StringOption(key, value);
+      if (s == "forward") {
+        o.fd_scheme = FetchOptions::FdScheme::kForward;
+      } else if (s == "central") {
+        o.fd_scheme = FetchOptions::FdScheme::kCentral;
+      } else {
+        BadOption(key, "must be \"forward\" or \"central\", got \"" + s + "\"");
+      }
+    } else if (key == "fd_step") {
+      o.fd_step = NumberOption(key, value);
+    } else {
+      throw std::invalid_argument("fetch options: unknown key \"" + key +
+                                  "\" (known: scene, chunks, steps, model_path, jacobian_threads, torso_lift, "
+                                  "fd_scheme, fd_step)");
+    }
+  }
+  std::string why;
+  if (!o.IsValid(&why)) throw std::invalid_argument("fetch options: " + why);
+  return o;
+}
+
+nlohmann::json FetchOptionsToJson(const FetchOptions& o) {
+  return nlohmann::json{{"scene", o.scene},
+                        {"chunks", o.chunks},
+                        {"steps", o.steps},
+                        {"model_path", o.model_path},
+                        {"jacobian_threads", o.jacobian_threads},
+                        {"torso_lift", o.torso_lift},
+                        {"fd_scheme", SchemeName(o.fd_scheme)},
+                        {"fd_step", o.fd_step}};
+}
+
+Eigen::Vector3d FetchStateFeatures(const Eigen::Vector3d& grip, const FetchScene& scene) {
+  return Eigen::Vector3d(-25.0 * std::exp(-(grip - scene.goal.center).norm()),
+                         -5.0 * std::exp(-std::abs(grip[2] - scene.table.center[2])),
+                         40.0 * (1.0 - std::exp(-(grip - scene.obstacle.center).norm())));
+}
+
+// Per-thread memory: one mjData per Jacobian thread, the chunk snapshots of the last base rollout,
+// its states and per-row features.
+class FetchDomain::Workspace : public DomainWorkspace {
+ public:
+  explicit Workspace(const FetchDomain& domain) : owner(&domain) {
+    const FetchSimulator& sim = domain.simulator();
+    for (int t = 0; t < domain.options().jacobian_threads; ++t) data.push_back(sim.MakeData());
+    checkpoints.assign(domain.options().chunks, sim.MakeCheckpoint());
+    states.resize(domain.options().steps + 1, kState);
+    row_features.resize(kFeatureDim, domain.options().steps + 1);
+    clipped.resize(domain.ControlDim());
+    perturbed.assign(data.size(), Eigen::VectorXd(domain.ControlDim()));
+  }
+
+  const FetchDomain* owner;
+  std::vector<MjDataPtr> data;
+  std::vector<FetchSimulator::Checkpoint> checkpoints;  // state at the start of each chunk
+  Eigen::MatrixXd states;                               // (steps + 1) x 10
+  Eigen::MatrixXd row_features;                         // 3 x (steps + 1)
+  Eigen::VectorXd clipped;                              // controls clipped to [-1, 1]
+  std::vector<Eigen::VectorXd> perturbed;               // per thread
+};
+
+FetchDomain::FetchDomain(const FetchOptions& options) : options_(options) {
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument("fetch options: " + why);
+  const FetchScene scene = FetchSceneByName(options_.scene);
+  if (options_.model_path.empty()) {
+    simulator_ = std::make_unique<const FetchSimulator>(FetchSimulator::Embedded(scene, options_.torso_lift));
+  } else {
+    simulator_ = std::make_unique<const FetchSimulator>(LoadMjcfFromFile(options_.model_path), scene,
+                                                        options_.torso_lift,
+                                                        "MJCF file \"" + options_.model_path + "\"");
+  }
+  // A model whose start state is already broken fails here rather than in the first query.
+  MjDataPtr probe = simulator_->MakeData();
+  simulator_->Reset(probe.get());
+}
+
+FetchDomain::~FetchDomain() = default;
+
+std::vector<std::string> FetchDomain::FeatureNames() const { return {"goal", "table", "obstacle"}; }
+
+void FetchDomain::ScenarioBounds(VecRef lower, VecRef upper) const {
+  if (lower.size() != 0 || upper.size() != 0) {
+    throw std::invalid_argument("fetch: ScenarioBounds takes empty vectors (ScenarioDim() == 0)");
+  }
+}
+
+void FetchDomain::ControlBounds(VecRef lower, VecRef upper) const {
+  if (lower.size() != ControlDim() || upper.size() != ControlDim()) {
+    throw std::invalid_argument("fetch: ControlBounds vectors must have size " + std::to_string(ControlDim()));
+  }
+  lower.setConstant(-1.0);
+  upper.setConstant(1.0);
+}
+
+std::unique_ptr<DomainWorkspace> FetchDomain::MakeWorkspace() const { return std::make_unique<Workspace>(*this); }
+
+FetchDomain::Workspace& FetchDomain::CheckedWorkspace(DomainWorkspace& workspace) const {
+  auto* ws = dynamic_cast<Workspace*>(&workspace);
+  if (ws == nullptr || ws->owner != this) {
+    throw std::invalid_argument("fetch: the workspace was not made by this FetchDomain's MakeWorkspace()");
+  }
+  return *ws;
+}
+
+void FetchDomain::CheckInputs(const ConstVecRef& scenario, const ConstVecRef& controls) const {
+  if (scenario.size() != 0) {
+    throw std::invalid_argument("fetch: scenario must be empty (ScenarioDim() == 0), got size " +
+                                std::to_string(scenario.size()));
+  }
+  if (controls.size() != ControlDim()) {
+    throw std::invalid_argument("fetch: controls has size " + std::to_string(controls.size()) + ", expected " +
+                                std::to_string(ControlDim()));
+  }
+  for (Eigen::Index i = 0; i < controls.size(); ++i) {
+    if (!std::isfinite(controls[i])) {
+      throw std::invalid_argument("fetch: controls[" + std::to_string(i) + "] is not finite");
+    }
+  }
+}
+
+void FetchDomain::BaseRollout(Workspace& ws, const ConstVecRef& controls, bool snapshots) const {
+  const FetchSimulator& sim = *simulator_;
+  const int per_chunk = StepsPerChunk();
+  ws.clipped = controls.cwiseMax(-1.0).cwiseMin(1.0);
+  mjData* d = ws.data[0].get();
+  sim.Reset(d);
+  double state[kState];
+  const auto record = [&](int row) {
+    sim.ReadState(d, state);
+    for (int k = 0; k < kState; ++k) ws.states(row, k) = state[k];
+    ws.row_features.col(row) = FetchStateFeatures(Eigen::Vector3d(state[7], state[8], state[9]), sim.scene());
+  };
+  record(0);
+  for (int step = 0; step < options_.steps; ++step) {
+    const int chunk = step / per_chunk;
+    if (snapshots && step % per_chunk == 0) sim.Save(d, &ws.checkpoints[chunk]);
+    sim.Step(d, ws.clipped.data() + kAction * chunk);
+    record(step + 1);
+  }
+}
+
+Eigen::Vector3d FetchDomain::SuffixFeatureSum(Workspace& ws, mjData* d, const double* controls, int chunk) const {
+  const FetchSimulator& sim = *simulator_;
+  const int per_chunk = StepsPerChunk();
+  sim.Restore(ws.checkpoints[chunk], d);
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  double state[kState];
+  for (int step = chunk * per_chunk; step < options_.steps; ++step) {
+    sim.Step(d, controls + kAction * (step / per_chunk));
+    sim.ReadState(d, state);
+    sum += FetchStateFeatures(Eigen::Vector3d(state[7], state[8], state[9]), sim.scene());
+  }
+  return sum;
+}
+
+void FetchDomain::Features(DomainWorkspace& workspace, const ConstVecRef& scenario, const ConstVecRef& controls,
+                           VecRef features) const {
+  Workspace& ws = CheckedWorkspace(workspace);
+  CheckInputs(scenario, controls);
+  if (features.size() != kFeatureDim) throw std::invalid_argument("fetch: features must have size 3");
+  BaseRollout(ws, controls, /*snapshots=*/false);
+  features = ws.row_features.rowwise().mean();
+}
+
+void FetchDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                                       const ConstVecRef& controls, VecRef features, MatRef d_scenario,
+                                       MatRef d_controls) const {
+  Workspace& ws = CheckedWorkspace(workspace);
+  CheckInputs(scenario, controls);
+  if (features.size() != kFeatureDim) throw std::invalid_argument("fetch: features must have size 3");
+  if (d_scenario.rows() != kFeatureDim || d_scenario.cols() != 0) {
+    throw std::invalid_argument("fetch: d_scenario must be 3 x 0");
+  }
+  if (d_controls.rows() != kFeatureDim || d_controls.cols() != ControlDim()) {
+    throw std::invalid_argument("fetch: d_controls must be 3 x " + std::to_string(ControlDim()));
+  }
+  BaseRollout(ws, controls, /*snapshots=*/true);
+  features = ws.row_features.rowwise().mean();
+
+  // Suffix sums of the base rollout's rows that each chunk's perturbation can change, so a
+  // difference subtracts sums of the same rows in the same order.
+  const int per_chunk = StepsPerChunk();
+  const int rows = options_.steps + 1;
+  std::vector<Eigen::Vector3d> base_suffix(options_.chunks);
+  for (int c = 0; c < options_.chunks; ++c) {
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    for (int r = c * per_chunk + 1; r < rows; ++r) sum += ws.row_features.col(r);
+    base_suffix[c] = sum;
+  }
+
+  const bool central = options_.fd_scheme == FetchOptions::FdScheme::kCentral;
+  const double h = options_.fd_step;
+  const int n = ControlDim();
+  const auto column = [&](int t, int j) {
+    Eigen::VectorXd& u = ws.perturbed[t];
+    u = ws.clipped;
+    const int chunk = j / kAction;
+    mjData* d = ws.data[t].get();
+    const double x = controls[j];
+    const bool up_ok = x + h <= 1.0, down_ok = x - h >= -1.0;
+    Eigen::Vector3d derivative;
+    if (central && up_ok && down_ok) {
+      u[j] = x + h;
+      const Eigen::Vector3d plus = SuffixFeatureSum(ws, d, u.data(), chunk);
+      u[j] = x - h;
+      const Eigen::Vector3d minus = SuffixFeatureSum(ws, d, u.data(), chunk);
+      derivative = (plus - minus) / (2.0 * h);
+    } else {
+      const double step = up_ok ? h : -h;  // one-sided inward at the upper bound
+      u[j] = std::clamp(x + step, -1.0, 1.0);
+      derivative = (SuffixFeatureSum(ws, d, u.data(), chunk) - base_suffix[chunk]) / step;
+    }
+    d_controls.col(j) = derivative / rows;
+  };
+
+  // Longest-first onto the least-loaded thread: a chunk-c column costs (chunks - c) chunks.
+  const int threads = std::min<int>(static_cast<int>(ws.data.size()), n);
+  std::vector<std::vector<int>> assignment(std::max(threads, 1));
+  {
+    std::vector<int> order(n);
+    for (int j = 0; j < n; ++j) order[j] = j;
+    std::stable_sort(order.begin(), order.end(), [](int a, int b) { return a / kAction < b / kAction; });
+    std::vector<long> load(assignment.size(), 0);
+    for (int j : order) {
+      const auto t = std::min_element(load.begin(), load.end()) - load.begin();
+      assignment[t].push_back(j);
+      load[t] += options_.chunks - j / kAction;
+    }
+  }
+  std::vector<std::exception_ptr> errors(assignment.size());
+  const auto work = [&](int t) {
+    try {
+      for (int j : assignment[t]) column(t, j);
+    } catch (...) {
+      errors[t] = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
+  work(0);
+  for (std::thread& thread : pool) thread.join();
+  for (const std::exception_ptr& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+}
+
+Trajectory FetchDomain::Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                                const ConstVecRef& controls) const {
+  Workspace& ws = CheckedWorkspace(workspace);
+  CheckInputs(scenario, controls);
+  BaseRollout(ws, controls, /*snapshots=*/false);
+  Trajectory t;
+  t.domain = Name();
+  t.scenario = Eigen::VectorXd(0);
+  t.controls = controls;
+  t.states = ws.states;
+  t.features = ws.row_features.rowwise().mean();
+  return t;
+}
+
+nlohmann::json FetchDomain::ViewerJson(const Trajectory& trajectory) const {
+  if (trajectory.states.cols() != kState || trajectory.states.rows() < 1) {
+    throw std::invalid_argument("fetch ViewerJson: trajectory.states must be N x 10 with N >= 1, got " +
+                                std::to_string(trajectory.states.rows()) + " x " +
+                                std::to_string(trajectory.states.cols()));
+  }
+  if (!trajectory.domain.empty() && trajectory.domain != Name()) {
+    throw std::invalid_argument("fetch ViewerJson: trajectory.domain is \"" + trajectory.domain + "\", not \"fetch\"");
+  }
+  nlohmann::json path = nlohmann::json::array(), joints = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < trajectory.states.rows(); ++r) {
+    const auto row = trajectory.states.row(r);
+    path.push_back({row[7], row[8], row[9]});
+    nlohmann::json q = nlohmann::json::array();
+    for (int k = 0; k < FetchSimulator::kArmJoints; ++k) q.push_back(row[k]);
+    joints.push_back(q);
+  }
+  const FetchScene& scene = simulator_->scene();
+  nlohmann::json boxes = nlohmann::json::array();
+  const auto box = [&](const char* name, const FetchBox& b) {
+    boxes.push_back({{"name", name}, {"center", Vec3Json(b.center)}, {"half_size", Vec3Json(b.half_size)}});
+  };
+  box("table", scene.table);
+  box("obstacle", scene.obstacle);
+  box("goal", scene.goal);
+  nlohmann::json names = nlohmann::json::array();
+  for (const char* name : FetchSimulator::ArmJointNames()) names.push_back(name);
+  return nlohmann::json{{"domain", Name()},
+                        {"scene", scene.name},
+                        {"dt", simulator_->ControlStepSeconds()},
+                        {"gripper_path", path},
+                        {"arm_joints", joints},
+                        {"joint_names", names},
+                        {"boxes", boxes}};
+}
+
+std::unique_ptr<Domain> MakeFetchDomain(const nlohmann::json& options) {
+  return std::make_unique<FetchDomain>(FetchOptionsFromJson(options));
+}
+
+}  // namespace dempref

@@ -1,0 +1,522 @@
+#include "domains/lander/lander_domain.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <exception>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+namespace dempref {
+namespace {
+
+using StateRows =
+    Eigen::Matrix<double, Eigen::Dynamic, LanderWorld::kObservationSize, Eigen::RowMajor>;
+constexpr int kFeatureDim = 4;
+constexpr int kObs = LanderWorld::kObservationSize;
+
+const char* SchemeName(LanderOptions::FdScheme s) {
+  return s == LanderOptions::FdScheme::kCentral ? "central" : "forward";
+}
+const char* RestartName(LanderOptions::JacobianRestart r) {
+  return r == LanderOptions::JacobianRestart::kSnapshot ? "snapshot" : "replay";
+}
+
+// The one feature formula, shared by rollouts and LanderFeatures() so both round identically.
+Eigen::Vector4d FeaturesOfRows(const double* rows, int n, bool mask_bug) {
+  double distance = 0.0;
+  double angle = 0.0;
+  double velocity = 0.0;
+  // The reference writes `i > len(states) // 5`; its len() counted agents (1), hence the bug.
+  const int last_masked = mask_bug ? 0 : n / 5;
+  for (int i = 0; i < n; ++i) {
+    const double* s = rows + static_cast<std::ptrdiff_t>(kObs) * i;
+    distance += -15.0 * std::exp(-std::sqrt(s[0] * s[0] + s[1] * s[1]));
+    angle += 15.0 * std::exp(-std::abs(s[4]));
+    if (i > last_masked) velocity += -10.0 * std::exp(-std::sqrt(s[2] * s[2] + s[3] * s[3]));
+  }
+  const double* last = rows + static_cast<std::ptrdiff_t>(kObs) * (n - 1);
+  Eigen::Vector4d phi;
+  phi << distance / n, angle / n, velocity / n,
+      -30.0 * std::exp(-std::sqrt(last[0] * last[0] + last[1] * last[1]));
+  return phi;
+}
+
+struct RunResult {
+  int states = 0;  // stored states s0..s_{states-1}
+  LanderTermination termination = LanderTermination::kRunning;
+};
+
+// Continues an episode whose world has taken `t0` steps after reset (rows 0..t0 of `states` filled)
+// until done or the horizon. Captures the world at each chunk start when `snapshots` is given.
+RunResult Continue(LanderWorld& world, const double* controls, int t0, int steps, int chunk_steps,
+                   StateRows& states, std::vector<LanderWorldSnapshot>* snapshots) {
+  for (int t = t0; t < steps; ++t) {
+    const int chunk = t / chunk_steps;
+    if (snapshots != nullptr && t % chunk_steps == 0) world.Capture(&(*snapshots)[chunk]);
+    world.Step(controls[2 * chunk], controls[2 * chunk + 1]);
+    world.Observe(states.row(t + 1).data());
+    const LanderTermination termination = world.Termination();
+    if (termination != LanderTermination::kRunning) return {t + 2, termination};
+  }
+  return {steps + 1, LanderTermination::kRunning};
+}
+
+[[noreturn]] void BadOption(const std::string& key, const std::string& what) {
+  throw std::invalid_argument("lander options: \"" + key + "\" " + what);
+}
+
+int IntOption(const std::string& key, const nlohmann::json& value) {
+  if (!value.is_number_integer()) BadOption(key, "must be an integer, got " + value.dump());
+  const std::int64_t v = value.get<std::int64_t>();
+  if (value.is_number_unsigned() &&
+      value.get<std::uint64_t>() > static_cast<std::uint64_t>(INT32_MAX)) {
+    BadOption(key, "is out of range: " + value.dump());
+  }
+  if (v < INT32_MIN || v > INT32_MAX) BadOption(key, "is out of range: " + value.dump());
+  return static_cast<int>(v);
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Options
+
+bool LanderOptions::IsValid(std::string* why) const {
+  auto fail = [why](const std::string& message) {
+    if (why != nullptr) *why = message;
+    return false;
+  };
+  if (chunks < 1) return fail("\"chunks\" must be >= 1 (got " + std::to_string(chunks) + ")");
+  if (steps < 1 || steps > LanderConstants::kMaxEpisodeSteps) {
+    return fail("\"steps\" must be in [1, " + std::to_string(LanderConstants::kMaxEpisodeSteps) +
+                "] (gym's TimeLimit) (got " + std::to_string(steps) + ")");
+  }
+  if (steps % chunks != 0) {
+    return fail("\"steps\" (" + std::to_string(steps) + ") must be a multiple of \"chunks\" (" +
+                std::to_string(chunks) + ")");
+  }
+  if (jacobian_threads < 1 || jacobian_threads > 256) {
+    return fail("\"jacobian_threads\" must be in [1, 256] (got " +
+                std::to_string(jacobian_threads) + ")");
+  }
+  if (!std::isfinite(fd_step) || fd_step <= 0.0 || fd_step > 0.5) {
+    std::ostringstream s;
+    s << "\"fd_step\" must be in (0, 0.5] (got " << fd_step << ")";
+    return fail(s.str());
+  }
+  if (fd_scheme != FdScheme::kCentral && fd_scheme != FdScheme::kForward) {
+    return fail("\"fd_scheme\" has an unknown value");
+  }
+  if (jacobian_restart != JacobianRestart::kSnapshot &&
+      jacobian_restart != JacobianRestart::kReplay) {
+    return fail("\"jacobian_restart\" has an unknown value");
+  }
+  return true;
+}
+
+LanderOptions LanderOptionsFromJson(const nlohmann::json& json) {
+  LanderOptions o;
+  if (json.is_null()) return o;
+  if (!json.is_object()) {
+    throw std::invalid_argument("lander options: expected a JSON object, got " + json.dump());
+  }
+  for (const auto& [key, value] : json.items()) {
+    if (key == "seed") {
+      if (!value.is_number_integer() ||
+          (!value.is_number_unsigned() && value.get<std::int64_t>() < 0)) {
+        BadOption(key, "must be a non-negative integer, got " + value.dump());
+      }
+      o.seed = value.get<std::uint64_t>();
+    } else if (key == "chunks") {
+      o.chunks = IntOption(key, value);
+    } else if (key == "steps") {
+      o.steps = IntOption(key, value);
+    } else if (key == "jacobian_threads") {
+      o.jacobian_threads = IntOption(key, value);
+    } else if (key == "reproduce_velocity_mask_bug") {
+      if (!value.is_boolean()) BadOption(key, "must be true or false, got " + value.dump());
+      o.reproduce_velocity_mask_bug = value.get<bool>();
+    } else if (key == "fd_step") {
+      if (!value.is_number()) BadOption(key, "must be a number, got " + value.dump());
+      o.fd_step = value.get<double>();
+    } else if (key == "fd_scheme") {
+      const std::string s = value.is_string() ? value.get<std::string>() : "";
+      if (s == "central") {
+        o.fd_scheme = LanderOptions::FdScheme::kCentral;
+      } else if (s == "forward") {
+        o.fd_scheme = LanderOptions::FdScheme::kForward;
+      } else {
+        BadOption(key, "must be \"central\" or \"forward\", got " + value.dump());
+      }
+    } else if (key == "jacobian_restart") {
+      const std::string s = value.is_string() ? value.get<std::string>() : "";
+      if (s == "snapshot") {
+        o.jacobian_restart = LanderOptions::JacobianRestart::kSnapshot;
+      } else if (s == "replay") {
+        o.jacobian_restart = LanderOptions::JacobianRestart::kReplay;
+      } else {
+        BadOption(key, "must be \"snapshot\" or \"replay\", got " + value.dump());
+      }
+    } else {
+      throw std::invalid_argument("lander options: unknown key \"" + key +
+                                  "\" (known: seed, chunks, steps, reproduce_velocity_mask_bug, "
+                                  "jacobian_threads, fd_scheme, "
+                                  "fd_step, jacobian_restart)");
+    }
+  }
+  std::string why;
+  if (!o.IsValid(&why)) throw std::invalid_argument("lander options: " + why);
+  return o;
+}
+
+nlohmann::json LanderOptionsToJson(const LanderOptions& o) {
+  return nlohmann::json{{"seed", o.seed},
+                        {"chunks", o.chunks},
+                        {"steps", o.steps},
+                        {"reproduce_velocity_mask_bug", o.reproduce_velocity_mask_bug},
+                        {"jacobian_threads", o.jacobian_threads},
+                        {"fd_scheme", SchemeName(o.fd_scheme)},
+                        {"fd_step", o.fd_step},
+                        {"jacobian_restart", RestartName(o.jacobian_restart)}};
+}
+
+Eigen::Vector4d LanderFeatures(const Eigen::MatrixXd& states, bool reproduce_velocity_mask_bug) {
+  if (states.rows() < 1 || states.cols() != kObs) {
+    throw std::invalid_argument("LanderFeatures: states must be N x 8 with N >= 1, got " +
+                                std::to_string(states.rows()) + " x " +
+                                std::to_string(states.cols()));
+  }
+  const StateRows rows = states;
+  return FeaturesOfRows(rows.data(), static_cast<int>(rows.rows()), reproduce_velocity_mask_bug);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Workspace
+
+// One perturbed rollout: control `column` set to `value`, result into task_features.col(slot).
+struct LanderDomain::Task {
+  int column = 0;
+  double value = 0.0;
+};
+
+class LanderDomain::Workspace final : public DomainWorkspace {
+ public:
+  // What one Jacobian thread owns; nothing in it is shared while threads run.
+  struct Lane {
+    std::unique_ptr<LanderWorld> world;  // restore target, built once
+    StateRows states;
+    Eigen::VectorXd controls;
+    std::exception_ptr error;
+  };
+
+  Workspace(std::shared_ptr<const LanderScenario> scenario, const LanderOptions& options)
+      : scenario_(std::move(scenario)) {
+    states_.resize(options.steps + 1, kObs);
+    snapshots_.resize(options.chunks);
+    lanes_.resize(options.jacobian_threads);
+    for (Lane& lane : lanes_) {
+      lane.world = std::make_unique<LanderWorld>(*scenario_);
+      lane.states.resize(options.steps + 1, kObs);
+      lane.controls.resize(2 * options.chunks);
+    }
+    tasks_.reserve(4 * options.chunks);
+    task_features_.resize(kFeatureDim, 4 * options.chunks);
+  }
+
+  std::shared_ptr<const LanderScenario> scenario_;  // keeps the worlds' scenario alive
+  std::unique_ptr<LanderWorld> world_;              // rebuilt for every full rollout
+  StateRows states_;
+  std::vector<LanderWorldSnapshot> snapshots_;
+  std::vector<Lane> lanes_;
+  std::vector<Task> tasks_;
+  Eigen::MatrixXd task_features_;
+};
+
+// ---------------------------------------------------------------------------------------------
+// Domain
+
+LanderDomain::LanderDomain(const LanderOptions& options) : options_(options) {
+  std::string why;
+  if (!options_.IsValid(&why)) throw std::invalid_argument("lander options: " + why);
+  scenario_ =
+      std::make_shared<const LanderScenario>(MakeLanderScenario(options_.seed, options_.steps));
+  InitializeBox2dOnce();
+}
+
+LanderDomain::~LanderDomain() = default;
+
+std::vector<std::string> LanderDomain::FeatureNames() const {
+  return {"distance_to_pad", "angle", "velocity", "final_distance"};
+}
+
+void LanderDomain::ScenarioBounds(VecRef lower, VecRef upper) const {
+  if (lower.size() != 0 || upper.size() != 0) {
+    throw std::invalid_argument("lander: ScenarioBounds takes empty vectors (ScenarioDim() == 0)");
+  }
+}
+
+void LanderDomain::ControlBounds(VecRef lower, VecRef upper) const {
+  if (lower.size() != ControlDim() || upper.size() != ControlDim()) {
+    throw std::invalid_argument("lander: ControlBounds vectors must have size " +
+                                std::to_string(ControlDim()));
+  }
+  lower.setConstant(-1.0);
+  upper.setConstant(1.0);
+}
+
+std::unique_ptr<DomainWorkspace> LanderDomain::MakeWorkspace() const {
+  return std::make_unique<Workspace>(scenario_, options_);
+}
+
+LanderDomain::Workspace& LanderDomain::CheckedWorkspace(DomainWorkspace& workspace) const {
+  auto* ws = dynamic_cast<Workspace*>(&workspace);
+  if (ws == nullptr || ws->scenario_ != scenario_) {
+    throw std::invalid_argument(
+        "lander: the workspace was not made by this LanderDomain's MakeWorkspace()");
+  }
+  return *ws;
+}
+
+void LanderDomain::CheckInputs(const ConstVecRef& scenario, const ConstVecRef& controls) const {
+  if (scenario.size() != 0) {
+    throw std::invalid_argument("lander: scenario must be empty (ScenarioDim() == 0), got size " +
+                                std::to_string(scenario.size()));
+  }
+  if (controls.size() != ControlDim()) {
+    throw std::invalid_argument("lander: controls has size " + std::to_string(controls.size()) +
+                                ", expected " + std::to_string(ControlDim()) + " (2 per chunk)");
+  }
+  for (Eigen::Index i = 0; i < controls.size(); ++i) {
+    if (!std::isfinite(controls[i])) {
+      throw std::invalid_argument("lander: controls[" + std::to_string(i) + "] is not finite");
+    }
+  }
+}
+
+int LanderDomain::FullRollout(Workspace& ws, const double* controls, bool capture,
+                              LanderTermination* termination) const {
+  ws.world_ = std::make_unique<LanderWorld>(*scenario_);
+  ws.world_->Step(0.0, 0.0);  // reset()'s zero-action step; its done flag is ignored, as in gym
+  ws.world_->Observe(ws.states_.row(0).data());
+  const RunResult r =
+      Continue(*ws.world_, controls, 0, options_.steps, options_.steps / options_.chunks,
+               ws.states_, capture ? &ws.snapshots_ : nullptr);
+  if (termination != nullptr) *termination = r.termination;
+  return r.states;
+}
+
+void LanderDomain::Features(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                            const ConstVecRef& controls, VecRef features) const {
+  CheckInputs(scenario, controls);
+  if (features.size() != kFeatureDim)
+    throw std::invalid_argument("lander: features must have size 4");
+  Workspace& ws = CheckedWorkspace(workspace);
+  const int n = FullRollout(ws, controls.data(), false, nullptr);
+  features = FeaturesOfRows(ws.states_.data(), n, options_.reproduce_velocity_mask_bug);
+}
+
+void LanderDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                                        const ConstVecRef& controls, VecRef features,
+                                        MatRef d_scenario, MatRef d_controls) const {
+  CheckInputs(scenario, controls);
+  if (features.size() != kFeatureDim)
+    throw std::invalid_argument("lander: features must have size 4");
+  if (d_scenario.rows() != kFeatureDim || d_scenario.cols() != 0) {
+    throw std::invalid_argument("lander: d_scenario must be 4 x 0");
+  }
+  if (d_controls.rows() != kFeatureDim || d_controls.cols() != ControlDim()) {
+    throw std::invalid_argument("lander: d_controls must be 4 x " + std::to_string(ControlDim()));
+  }
+  Workspace& ws = CheckedWorkspace(workspace);
+  const ConstVecRef& u = controls;  // Ref<const VectorXd> is contiguous
+  const int chunk_steps = options_.steps / options_.chunks;
+  const bool snapshot = options_.jacobian_restart == LanderOptions::JacobianRestart::kSnapshot;
+  const bool mask_bug = options_.reproduce_velocity_mask_bug;
+
+  const int base_states = FullRollout(ws, u.data(), snapshot, nullptr);
+  const Eigen::Vector4d base = FeaturesOfRows(ws.states_.data(), base_states, mask_bug);
+  features = base;
+  d_controls.setZero();
+
+  // A chunk that starts at or after the last step taken never acts, so its columns are exactly 0.
+  const int env_steps = base_states - 1;
+  const int active_chunks = std::min(options_.chunks, (env_steps + chunk_steps - 1) / chunk_steps);
+  const double h = options_.fd_step;
+  struct Column {
+    int hi = -1;  // task slot of the upper point, -1: the base point
+    int lo = -1;
+    double hi_value = 0.0;
+    double lo_value = 0.0;
+  };
+  std::vector<Column> columns(2 * active_chunks);
+  ws.tasks_.clear();
+  for (int j = 0; j < 2 * active_chunks; ++j) {
+    Column& c = columns[j];
+    const bool up_ok = u[j] + h <= 1.0;
+    const bool down_ok = u[j] - h >= -1.0;
+    const bool central = options_.fd_scheme == LanderOptions::FdScheme::kCentral;
+    c.hi_value = u[j];
+    c.lo_value = u[j];
+    if (up_ok) {
+      c.hi_value = u[j] + h;
+      c.hi = static_cast<int>(ws.tasks_.size());
+      ws.tasks_.push_back({j, c.hi_value});
+    }
+    if (!up_ok || (central && down_ok)) {
+      c.lo_value = u[j] - h;
+      c.lo = static_cast<int>(ws.tasks_.size());
+      ws.tasks_.push_back({j, c.lo_value});
+    }
+  }
+
+  const int task_count = static_cast<int>(ws.tasks_.size());
+  const int lane_count = std::max(1, std::min(static_cast<int>(ws.lanes_.size()), task_count));
+  auto run_lane = [&](int lane_index) {
+    Workspace::Lane& lane = ws.lanes_[lane_index];
+    try {
+      // Round-robin over tasks ordered by chunk balances the suffix lengths between lanes.
+      for (int k = lane_index; k < task_count; k += lane_count) {
+        const Task& task = ws.tasks_[k];
+        lane.controls = u;
+        lane.controls[task.column] = task.value;
+        const int chunk = task.column / 2;
+        int n = 0;
+        if (snapshot) {
+          const int t0 = chunk * chunk_steps;
+          lane.world->Restore(ws.snapshots_[chunk]);
+          lane.states.topRows(t0 + 1) = ws.states_.topRows(t0 + 1);
+          n = Continue(*lane.world, lane.controls.data(), t0, options_.steps, chunk_steps,
+                       lane.states, nullptr)
+                  .states;
+        } else {
+          LanderWorld world(*scenario_);
+          world.Step(0.0, 0.0);
+          world.Observe(lane.states.row(0).data());
+          n = Continue(world, lane.controls.data(), 0, options_.steps, chunk_steps, lane.states,
+                       nullptr)
+                  .states;
+        }
+        ws.task_features_.col(k) = FeaturesOfRows(lane.states.data(), n, mask_bug);
+      }
+    } catch (...) {
+      lane.error = std::current_exception();
+    }
+  };
+  std::vector<std::thread> threads;
+  try {
+    threads.reserve(lane_count - 1);
+    for (int lane = 1; lane < lane_count; ++lane) threads.emplace_back(run_lane, lane);
+  } catch (const std::exception&) {
+    // No more threads to be had: the calling thread takes the lanes that got none.
+  }
+  for (int lane = static_cast<int>(threads.size()) + 1; lane < lane_count; ++lane) run_lane(lane);
+  run_lane(0);
+  for (std::thread& t : threads) t.join();
+  std::exception_ptr error;
+  for (int lane = 0; lane < lane_count; ++lane) {
+    if (ws.lanes_[lane].error && !error) error = ws.lanes_[lane].error;
+    ws.lanes_[lane].error = nullptr;
+  }
+  if (error) std::rethrow_exception(error);
+
+  for (int j = 0; j < static_cast<int>(columns.size()); ++j) {
+    const Column& c = columns[j];
+    const Eigen::Vector4d f_hi = c.hi >= 0 ? Eigen::Vector4d(ws.task_features_.col(c.hi)) : base;
+    const Eigen::Vector4d f_lo = c.lo >= 0 ? Eigen::Vector4d(ws.task_features_.col(c.lo)) : base;
+    d_controls.col(j) = (f_hi - f_lo) / (c.hi_value - c.lo_value);
+  }
+}
+
+LanderRollout LanderDomain::Simulate(DomainWorkspace& workspace,
+                                     const ConstVecRef& controls) const {
+  CheckInputs(Eigen::VectorXd(0), controls);
+  Workspace& ws = CheckedWorkspace(workspace);
+  const Eigen::VectorXd u = controls;
+  LanderRollout out;
+  const int n = FullRollout(ws, u.data(), false, &out.termination);
+  Trajectory& t = out.trajectory;
+  t.domain = Name();
+  t.scenario = Eigen::VectorXd(0);
+  t.controls = u;
+  t.states = ws.states_.topRows(n);
+  t.features = FeaturesOfRows(ws.states_.data(), n, options_.reproduce_velocity_mask_bug);
+  return out;
+}
+
+Trajectory LanderDomain::Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                                 const ConstVecRef& controls) const {
+  CheckInputs(scenario, controls);
+  return Simulate(workspace, controls).trajectory;
+}
+
+nlohmann::json LanderDomain::ViewerJson(const Trajectory& trajectory) const {
+  if (trajectory.domain != Name()) {
+    throw std::invalid_argument("lander ViewerJson: trajectory.domain is \"" + trajectory.domain +
+                                "\", expected \"lander\"");
+  }
+  CheckInputs(trajectory.scenario, trajectory.controls);
+  using C = LanderConstants;
+  const LanderScenario& s = *scenario_;
+  nlohmann::json terrain = nlohmann::json::array();
+  for (int i = 0; i < C::kTerrainChunks; ++i) terrain.push_back({s.chunk_x[i], s.smooth_y[i]});
+
+  StateRows states(options_.steps + 1, kObs);
+  nlohmann::json frames = nlohmann::json::array();
+  LanderWorld world(s);
+  auto point = [](const b2Body& body, double x, double y) {
+    const b2Vec2 p =
+        b2Mul(body.GetTransform(), b2Vec2(static_cast<float>(x), static_cast<float>(y)));
+    return nlohmann::json::array({p.x, p.y});
+  };
+  auto add_frame = [&](int row) {
+    nlohmann::json hull = nlohmann::json::array();
+    for (const auto& v : C::kLanderPolyPx)
+      hull.push_back(point(world.lander(), v[0] / C::kScale, v[1] / C::kScale));
+    nlohmann::json legs = nlohmann::json::array();
+    const double hx = C::kLegWPx / C::kScale;
+    const double hy = C::kLegHPx / C::kScale;
+    for (int i = 0; i < 2; ++i) {
+      const b2Body& leg = world.leg(i);
+      legs.push_back(
+          {point(leg, -hx, -hy), point(leg, hx, -hy), point(leg, hx, hy), point(leg, -hx, hy)});
+    }
+    frames.push_back({{"lander", hull},
+                      {"legs", legs},
+                      {"leg_contact", {states(row, 6) != 0.0, states(row, 7) != 0.0}}});
+  };
+  world.Step(0.0, 0.0);
+  world.Observe(states.row(0).data());
+  add_frame(0);
+  const int chunk_steps = options_.steps / options_.chunks;
+  LanderTermination termination = LanderTermination::kRunning;
+  int n = options_.steps + 1;
+  for (int t = 0; t < options_.steps; ++t) {
+    const int chunk = t / chunk_steps;
+    world.Step(trajectory.controls[2 * chunk], trajectory.controls[2 * chunk + 1]);
+    world.Observe(states.row(t + 1).data());
+    add_frame(t + 1);
+    termination = world.Termination();
+    if (termination != LanderTermination::kRunning) {
+      n = t + 2;
+      break;
+    }
+  }
+  const bool matches = trajectory.states.rows() == n && trajectory.states.cols() == kObs &&
+                       trajectory.states == Eigen::MatrixXd(states.topRows(n));
+  return nlohmann::json{
+      {"domain", Name()},
+      {"world", {{"width", C::kWorldW}, {"height", C::kWorldH}}},
+      {"terrain", terrain},
+      {"helipad", {{"x1", s.helipad_x1}, {"x2", s.helipad_x2}, {"y", s.helipad_y}}},
+      {"termination", LanderTerminationName(termination)},
+      {"states_match", matches},
+      {"frames", frames}};
+}
+
+std::unique_ptr<Domain> MakeLanderDomain(const nlohmann::json& options) {
+  return std::make_unique<LanderDomain>(LanderOptionsFromJson(options));
+}
+
+}  // namespace dempref

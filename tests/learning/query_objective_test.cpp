@@ -1,0 +1,319 @@
+#include "learning/query_objective.hpp"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <numeric>
+#include <random>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+// Counts heap allocations while `g_count_allocations` is set (for the no-allocation test).
+namespace {
+std::atomic<bool> g_count_allocations{false};
+std::atomic<long> g_allocations{0};
+}  // namespace
+// GCC flags malloc/free inside replacement operators as mismatched; they are the replacement.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void* operator new(std::size_t size) {
+  if (g_count_allocations) ++g_allocations;
+  if (void* p = std::malloc(size == 0 ? 1 : size)) return p;
+  throw std::bad_alloc();
+}
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+#pragma GCC diagnostic pop
+
+namespace dempref {
+namespace {
+
+struct Case {
+  ObjectiveKind kind;
+  AnswerModel model;
+  int n;
+};
+
+std::string Name(const Case& c) {
+  return ToString(c.kind) + "/" + ToString(c.model) + "/n=" + std::to_string(c.n);
+}
+
+std::vector<Case> AllCases() {
+  std::vector<Case> cases;
+  for (ObjectiveKind kind : {ObjectiveKind::kVolumeRemoval, ObjectiveKind::kInformationGain}) {
+    for (AnswerModel model : {AnswerModel::kPickBest, AnswerModel::kRanking}) {
+      for (int n = 2; n <= 4; ++n) cases.push_back({kind, model, n});
+    }
+  }
+  cases.push_back({ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPair, 2});
+  return cases;
+}
+
+// Posterior-like samples: unit directions around `center` with some spread (S x F).
+Eigen::MatrixXd Samples(int count, int dim, double spread, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> normal;
+  Eigen::VectorXd center(dim);
+  for (int j = 0; j < dim; ++j) center[j] = normal(rng);
+  center.normalize();
+  Eigen::MatrixXd samples(count, dim);
+  for (int s = 0; s < count; ++s) {
+    for (int j = 0; j < dim; ++j) samples(s, j) = center[j] + spread * normal(rng);
+    samples.row(s).normalize();
+  }
+  return samples;
+}
+
+Eigen::MatrixXd Options(int n, int dim, double scale, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> uniform(-scale, scale);
+  Eigen::MatrixXd options(n, dim);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < dim; ++j) options(i, j) = uniform(rng);
+  }
+  return options;
+}
+
+// Mean over samples of P(a | w_s) for every answer, from the answer model itself.
+Eigen::VectorXd BruteMeanProbabilities(const Case& c, double beta, const Eigen::MatrixXd& samples,
+                                       const Eigen::MatrixXd& options, double* mean_entropy) {
+  const size_t num_answers = AllAnswers(c.model, c.n).size();
+  Eigen::VectorXd mean = Eigen::VectorXd::Zero(num_answers);
+  double entropy = 0.0;
+  for (Eigen::Index s = 0; s < samples.rows(); ++s) {
+    const Eigen::VectorXd rewards = options * samples.row(s).transpose();
+    const Eigen::VectorXd p = AnswerProbabilities(c.model, beta, rewards);
+    mean += p;
+    for (Eigen::Index a = 0; a < p.size(); ++a) entropy -= p[a] > 0.0 ? p[a] * std::log(p[a]) : 0.0;
+  }
+  *mean_entropy = entropy / samples.rows();
+  return mean / samples.rows();
+}
+
+double BruteValue(const Case& c, double beta, const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options) {
+  double mean_entropy = 0.0;
+  const Eigen::VectorXd mean = BruteMeanProbabilities(c, beta, samples, options, &mean_entropy);
+  if (c.kind == ObjectiveKind::kVolumeRemoval) return 1.0 - mean.maxCoeff();
+  double entropy = 0.0;
+  for (Eigen::Index a = 0; a < mean.size(); ++a) entropy -= mean[a] > 0.0 ? mean[a] * std::log(mean[a]) : 0.0;
+  return entropy - mean_entropy;
+}
+
+// For volume removal, how far the minimising answer is from the runner-up (ties make the min kinked).
+double VolumeMargin(const Case& c, double beta, const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options) {
+  double unused = 0.0;
+  Eigen::VectorXd mean = BruteMeanProbabilities(c, beta, samples, options, &unused);
+  std::sort(mean.data(), mean.data() + mean.size());
+  return mean[mean.size() - 1] - mean[mean.size() - 2];
+}
+
+TEST(QueryObjectiveTest, KindNamesRoundTrip) {
+  for (ObjectiveKind kind : {ObjectiveKind::kVolumeRemoval, ObjectiveKind::kInformationGain}) {
+    EXPECT_EQ(ObjectiveKindFromString(ToString(kind)), kind);
+  }
+  EXPECT_THROW(ObjectiveKindFromString("entropy"), std::invalid_argument);
+}
+
+TEST(QueryObjectiveTest, ValueMatchesBruteForceOverSamples) {
+  const Eigen::MatrixXd samples = Samples(700, 3, 0.6, 1);  // > one chunk of rows
+  std::mt19937_64 rng(2);
+  for (const Case& c : AllCases()) {
+    const QueryObjective objective(c.kind, c.model, 5.0, c.n, &samples);
+    ObjectiveWorkspace workspace;
+    for (int trial = 0; trial < 3; ++trial) {
+      const Eigen::MatrixXd options = Options(c.n, 3, 1.0, rng);
+      const double expected = BruteValue(c, 5.0, samples, options);
+      EXPECT_NEAR(objective.Evaluate(options, workspace), expected, 1e-12) << Name(c);
+      Eigen::MatrixXd gradient;
+      EXPECT_NEAR(objective.Evaluate(options, workspace, &gradient), expected, 1e-12) << Name(c);
+    }
+  }
+}
+
+TEST(QueryObjectiveTest, GradientMatchesFiniteDifferences) {
+  const Eigen::MatrixXd samples = Samples(600, 4, 0.5, 3);
+  std::mt19937_64 rng(4);
+  const double h = 1e-6;
+  for (const Case& c : AllCases()) {
+    const QueryObjective objective(c.kind, c.model, 5.0, c.n, &samples);
+    ObjectiveWorkspace workspace;
+    for (int trial = 0; trial < 2; ++trial) {
+      Eigen::MatrixXd options = Options(c.n, 4, 0.7, rng);
+      // Away from ties of the min (where volume removal has no derivative).
+      while (c.kind == ObjectiveKind::kVolumeRemoval && VolumeMargin(c, 5.0, samples, options) < 1e-3) {
+        options = Options(c.n, 4, 0.7, rng);
+      }
+      Eigen::MatrixXd gradient;
+      objective.Evaluate(options, workspace, &gradient);
+      ASSERT_EQ(gradient.rows(), c.n);
+      ASSERT_EQ(gradient.cols(), 4);
+      for (int i = 0; i < c.n; ++i) {
+        for (int j = 0; j < 4; ++j) {
+          Eigen::MatrixXd plus = options, minus = options;
+          plus(i, j) += h;
+          minus(i, j) -= h;
+          const double numeric =
+              (objective.Evaluate(plus, workspace) - objective.Evaluate(minus, workspace)) / (2.0 * h);
+          EXPECT_NEAR(gradient(i, j), numeric, 1e-7 + 1e-5 * std::abs(numeric))
+              << Name(c) << " d/dPhi(" << i << "," << j << ")";
+        }
+      }
+    }
+  }
+}
+
+TEST(QueryObjectiveTest, InvariantToTheOrderOfOptions) {
+  const Eigen::MatrixXd samples = Samples(500, 3, 0.7, 5);
+  std::mt19937_64 rng(6);
+  for (const Case& c : AllCases()) {
+    const QueryObjective objective(c.kind, c.model, 5.0, c.n, &samples);
+    ObjectiveWorkspace workspace;
+    const Eigen::MatrixXd options = Options(c.n, 3, 1.0, rng);
+    Eigen::MatrixXd gradient;
+    const double value = objective.Evaluate(options, workspace, &gradient);
+    std::vector<int> order(c.n);
+    std::iota(order.begin(), order.end(), 0);
+    while (std::next_permutation(order.begin(), order.end())) {
+      Eigen::MatrixXd permuted(c.n, 3);
+      for (int k = 0; k < c.n; ++k) permuted.row(k) = options.row(order[k]);
+      Eigen::MatrixXd permuted_gradient;
+      EXPECT_NEAR(objective.Evaluate(permuted, workspace, &permuted_gradient), value, 1e-12) << Name(c);
+      for (int k = 0; k < c.n; ++k) {
+        EXPECT_LT((permuted_gradient.row(k) - gradient.row(order[k])).cwiseAbs().maxCoeff(), 1e-10)
+            << Name(c) << " row " << k;
+      }
+    }
+  }
+}
+
+TEST(QueryObjectiveTest, IdenticalOptionsTeachNothing) {
+  const Eigen::MatrixXd samples = Samples(300, 3, 0.8, 7);
+  const Eigen::RowVector3d phi(0.4, -1.0, 2.0);
+  for (const Case& c : AllCases()) {
+    const QueryObjective objective(c.kind, c.model, 5.0, c.n, &samples);
+    ObjectiveWorkspace workspace;
+    const Eigen::MatrixXd options = phi.replicate(c.n, 1);
+    const double value = objective.Evaluate(options, workspace);
+    if (c.kind == ObjectiveKind::kInformationGain || c.model == AnswerModel::kApproxPair) {
+      EXPECT_NEAR(value, 0.0, 1e-12) << Name(c);
+    } else {
+      // With a normalised model every answer has probability 1/|answers| for every w, so the
+      // "removed volume" 1 − 1/|answers| is the largest any query can reach: volume removal with
+      // exact softmax / Plackett–Luce does not penalise uninformative queries (information gain does).
+      const double uniform = 1.0 - 1.0 / objective.answers().size();
+      EXPECT_NEAR(value, uniform, 1e-12) << Name(c);
+      std::mt19937_64 rng(8);
+      for (int trial = 0; trial < 5; ++trial) {
+        EXPECT_LE(objective.Evaluate(Options(c.n, 3, 1.0, rng), workspace), uniform + 1e-12);
+      }
+    }
+  }
+}
+
+TEST(QueryObjectiveTest, ExactPathAgreesWithVectorisedPath) {
+  const Eigen::MatrixXd samples = Samples(1100, 3, 0.6, 9);
+  std::mt19937_64 rng(10);
+  for (const Case& c : AllCases()) {
+    QueryObjective fast(c.kind, c.model, 5.0, c.n, &samples);
+    QueryObjective exact(c.kind, c.model, 5.0, c.n, &samples);
+    exact.set_force_exact(true);
+    ObjectiveWorkspace workspace;
+    const Eigen::MatrixXd options = Options(c.n, 3, 1.0, rng);
+    Eigen::MatrixXd fast_gradient, exact_gradient;
+    EXPECT_NEAR(fast.Evaluate(options, workspace, &fast_gradient),
+                exact.Evaluate(options, workspace, &exact_gradient), 1e-13) << Name(c);
+    EXPECT_LT((fast_gradient - exact_gradient).cwiseAbs().maxCoeff(),
+              1e-12 * std::max(1.0, exact_gradient.cwiseAbs().maxCoeff())) << Name(c);
+  }
+}
+
+TEST(QueryObjectiveTest, HugeRewardDifferencesStayFiniteAndCorrect) {
+  // β·|Φ_i − Φ_0|·|w| up to ~2000: most chunks leave the vectorised range.
+  // The first 600 samples are short, so their rewards stay small: the first chunk runs vectorised,
+  // the others take the exact path.
+  Eigen::MatrixXd samples = Samples(1200, 2, 1.0, 11);
+  samples.topRows(600) *= 1e-3;
+  std::mt19937_64 rng(12);
+  for (const Case& c : AllCases()) {
+    const QueryObjective objective(c.kind, c.model, 5.0, c.n, &samples);
+    ObjectiveWorkspace workspace;
+    const Eigen::MatrixXd options = Options(c.n, 2, 200.0, rng);
+    Eigen::MatrixXd gradient;
+    const double value = objective.Evaluate(options, workspace, &gradient);
+    EXPECT_NEAR(value, BruteValue(c, 5.0, samples, options), 1e-12) << Name(c);
+    EXPECT_TRUE(gradient.allFinite()) << Name(c);
+  }
+}
+
+TEST(QueryObjectiveTest, WorkspaceServesObjectivesOfOtherShapes) {
+  const Eigen::MatrixXd big = Samples(900, 3, 0.5, 13);
+  const Eigen::MatrixXd small = Samples(100, 3, 0.5, 14);
+  const QueryObjective a(ObjectiveKind::kInformationGain, AnswerModel::kRanking, 5.0, 3, &big);
+  const QueryObjective b(ObjectiveKind::kVolumeRemoval, AnswerModel::kPickBest, 5.0, 2, &small);
+  std::mt19937_64 rng(15);
+  const Eigen::MatrixXd options_a = Options(3, 3, 1.0, rng);
+  const Eigen::MatrixXd options_b = Options(2, 3, 1.0, rng);
+  ObjectiveWorkspace shared, fresh_a, fresh_b;
+  Eigen::MatrixXd g_shared, g_fresh;
+  for (int round = 0; round < 2; ++round) {
+    EXPECT_EQ(a.Evaluate(options_a, shared, &g_shared), a.Evaluate(options_a, fresh_a, &g_fresh));
+    EXPECT_TRUE(g_shared == g_fresh);
+    EXPECT_EQ(b.Evaluate(options_b, shared, &g_shared), b.Evaluate(options_b, fresh_b, &g_fresh));
+    EXPECT_TRUE(g_shared == g_fresh);
+  }
+}
+
+TEST(QueryObjectiveTest, RepeatedEvaluationsDoNotAllocate) {
+  const Eigen::MatrixXd samples = Samples(5000, 4, 0.5, 16);
+  std::mt19937_64 rng(17);
+  for (const Case& c : AllCases()) {
+    const QueryObjective objective(c.kind, c.model, 5.0, c.n, &samples);
+    ObjectiveWorkspace workspace;
+    const Eigen::MatrixXd options = Options(c.n, 4, 1.0, rng);
+    Eigen::MatrixXd gradient;
+    objective.Evaluate(options, workspace, &gradient);  // sizes the buffers
+    objective.Evaluate(options, workspace);
+    g_allocations = 0;
+    g_count_allocations = true;
+    objective.Evaluate(options, workspace, &gradient);
+    objective.Evaluate(options, workspace);
+    g_count_allocations = false;
+    EXPECT_EQ(g_allocations.load(), 0) << Name(c);
+  }
+}
+
+TEST(QueryObjectiveTest, RejectsWhatIsNotDefined) {
+  const Eigen::MatrixXd samples = Samples(10, 3, 0.5, 18);
+  EXPECT_THROW(QueryObjective(ObjectiveKind::kInformationGain, AnswerModel::kApproxPair, 5.0, 2, &samples),
+               std::invalid_argument);
+  EXPECT_THROW(QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPair, 5.0, 3, &samples),
+               std::invalid_argument);
+  EXPECT_THROW(QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 1, &samples),
+               std::invalid_argument);
+  EXPECT_THROW(QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 3, nullptr),
+               std::invalid_argument);
+  EXPECT_THROW(QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, -1.0, 3, &samples),
+               std::invalid_argument);
+  const QueryObjective objective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 3, &samples);
+  EXPECT_EQ(objective.feature_dim(), 3);
+  EXPECT_EQ(objective.answers().size(), 6u);
+  ObjectiveWorkspace workspace;
+  try {
+    objective.Evaluate(Eigen::MatrixXd::Zero(2, 3), workspace);
+    FAIL() << "wrong option count accepted";
+  } catch (const std::invalid_argument& error) {
+    EXPECT_NE(std::string(error.what()).find("2 x 3"), std::string::npos) << error.what();
+  }
+  EXPECT_THROW(objective.Evaluate(Eigen::MatrixXd::Zero(3, 4), workspace), std::invalid_argument);
+  Eigen::MatrixXd bad = Eigen::MatrixXd::Zero(3, 3);
+  bad(0, 0) = NAN;
+  EXPECT_THROW(objective.Evaluate(bad, workspace), std::invalid_argument);
+  EXPECT_THROW(objective.Evaluate(Eigen::MatrixXd::Constant(3, 3, 1e305), workspace), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace dempref
