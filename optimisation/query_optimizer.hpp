@@ -33,8 +33,8 @@ enum class GradientMode {
 struct QueryOptimizerOptions {
   LocalOptimizer optimizer = LocalOptimizer::kNloptLbfgs;
   GradientMode gradient = GradientMode::kAnalytic;
-  int num_starts = 8;                 // independent random starts
-  int max_evaluations_per_start = 150;
+  int num_starts = 4;                 // independent random starts
+  int max_evaluations_per_start = 60;
   double relative_tolerance = 1e-5;   // on x and on the objective, per start
   double deadline_seconds = std::numeric_limits<double>::infinity();  // for all starts together
   int threads = 1;                    // starts run in parallel on this many threads

@@ -195,6 +195,15 @@ Eigen::Vector4d LanderFeatures(const Eigen::MatrixXd& states, bool reproduce_vel
 // ---------------------------------------------------------------------------------------------
 // Workspace
 
+// The immutable part shared by the domain and its workspaces: the scenario and the world right
+// after reset() (whose first step is costly: the legs start outside their joint limits, so the
+// position solver runs all 60 iterations), which every rollout restores instead of rebuilding and
+// resetting.
+struct LanderDomain::Model {
+  LanderScenario scenario;
+  LanderWorldSnapshot after_reset;
+};
+
 // One perturbed rollout: control `column` set to `value`, result into task_features.col(slot).
 struct LanderDomain::Task {
   int column = 0;
@@ -211,13 +220,13 @@ class LanderDomain::Workspace final : public DomainWorkspace {
     std::exception_ptr error;
   };
 
-  Workspace(std::shared_ptr<const LanderScenario> scenario, const LanderOptions& options)
-      : scenario_(std::move(scenario)) {
+  Workspace(std::shared_ptr<const Model> model, const LanderOptions& options)
+      : model_(std::move(model)), world_(std::make_unique<LanderWorld>(model_->scenario)) {
     states_.resize(options.steps + 1, kObs);
     snapshots_.resize(options.chunks);
     lanes_.resize(options.jacobian_threads);
     for (Lane& lane : lanes_) {
-      lane.world = std::make_unique<LanderWorld>(*scenario_);
+      lane.world = std::make_unique<LanderWorld>(model_->scenario);
       lane.states.resize(options.steps + 1, kObs);
       lane.controls.resize(2 * options.chunks);
     }
@@ -225,8 +234,8 @@ class LanderDomain::Workspace final : public DomainWorkspace {
     task_features_.resize(kFeatureDim, 4 * options.chunks);
   }
 
-  std::shared_ptr<const LanderScenario> scenario_;  // keeps the worlds' scenario alive
-  std::unique_ptr<LanderWorld> world_;              // rebuilt for every full rollout
+  std::shared_ptr<const Model> model_;  // keeps the worlds' scenario alive
+  std::unique_ptr<LanderWorld> world_;  // full rollouts restore the reset state into it
   StateRows states_;
   std::vector<LanderWorldSnapshot> snapshots_;
   std::vector<Lane> lanes_;
@@ -240,12 +249,17 @@ class LanderDomain::Workspace final : public DomainWorkspace {
 LanderDomain::LanderDomain(const LanderOptions& options) : options_(options) {
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument("lander options: " + why);
-  scenario_ =
-      std::make_shared<const LanderScenario>(MakeLanderScenario(options_.seed, options_.steps));
-  InitializeBox2dOnce();
+  auto model = std::make_shared<Model>();
+  model->scenario = MakeLanderScenario(options_.seed, options_.steps);
+  LanderWorld world(model->scenario);
+  world.Step(0.0, 0.0);  // reset()'s zero-action step; its done flag is ignored, as in gym
+  world.Capture(&model->after_reset);
+  model_ = std::move(model);
 }
 
 LanderDomain::~LanderDomain() = default;
+
+const LanderScenario& LanderDomain::scenario() const { return model_->scenario; }
 
 std::vector<std::string> LanderDomain::FeatureNames() const {
   return {"distance_to_pad", "angle", "velocity", "final_distance"};
@@ -267,12 +281,12 @@ void LanderDomain::ControlBounds(VecRef lower, VecRef upper) const {
 }
 
 std::unique_ptr<DomainWorkspace> LanderDomain::MakeWorkspace() const {
-  return std::make_unique<Workspace>(scenario_, options_);
+  return std::make_unique<Workspace>(model_, options_);
 }
 
 LanderDomain::Workspace& LanderDomain::CheckedWorkspace(DomainWorkspace& workspace) const {
   auto* ws = dynamic_cast<Workspace*>(&workspace);
-  if (ws == nullptr || ws->scenario_ != scenario_) {
+  if (ws == nullptr || ws->model_ != model_) {
     throw std::invalid_argument(
         "lander: the workspace was not made by this LanderDomain's MakeWorkspace()");
   }
@@ -297,8 +311,7 @@ void LanderDomain::CheckInputs(const ConstVecRef& scenario, const ConstVecRef& c
 
 int LanderDomain::FullRollout(Workspace& ws, const double* controls, bool capture,
                               LanderTermination* termination) const {
-  ws.world_ = std::make_unique<LanderWorld>(*scenario_);
-  ws.world_->Step(0.0, 0.0);  // reset()'s zero-action step; its done flag is ignored, as in gym
+  ws.world_->Restore(model_->after_reset);
   ws.world_->Observe(ws.states_.row(0).data());
   const RunResult r =
       Continue(*ws.world_, controls, 0, options_.steps, options_.steps / options_.chunks,
@@ -391,7 +404,7 @@ void LanderDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstV
                        lane.states, nullptr)
                   .states;
         } else {
-          LanderWorld world(*scenario_);
+          LanderWorld world(model_->scenario);  // built and reset from nothing
           world.Step(0.0, 0.0);
           world.Observe(lane.states.row(0).data());
           n = Continue(world, lane.controls.data(), 0, options_.steps, chunk_steps, lane.states,
@@ -458,7 +471,7 @@ nlohmann::json LanderDomain::ViewerJson(const Trajectory& trajectory) const {
   }
   CheckInputs(trajectory.scenario, trajectory.controls);
   using C = LanderConstants;
-  const LanderScenario& s = *scenario_;
+  const LanderScenario& s = model_->scenario;
   nlohmann::json terrain = nlohmann::json::array();
   for (int i = 0; i < C::kTerrainChunks; ++i) terrain.push_back({s.chunk_x[i], s.smooth_y[i]});
 

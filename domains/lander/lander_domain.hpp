@@ -45,8 +45,9 @@ struct LanderOptions {
   // J(2h) differ by a median 1.8% at h = 2.5e-4, 0.5% at 1e-3, 0.2% at 4e-3; a jump (> 20%) shows
   // in 7%, 15% and 27% of the sequences. 1e-3 is the compromise.
   double fd_step = 1e-3;
-  // kSnapshot restarts each perturbed rollout from the captured start of its chunk; kReplay
-  // re-simulates from reset (slower; the two give identical Jacobians, which the tests check).
+  // kSnapshot restarts each perturbed rollout from the captured start of its chunk; kReplay builds
+  // a fresh world and re-simulates from reset (slower; the two give identical Jacobians, which the
+  // tests check).
   JacobianRestart jacobian_restart = JacobianRestart::kSnapshot;
 
   // True when the options are usable; otherwise `why` (if not null) names the bad option.
@@ -109,20 +110,21 @@ class LanderDomain : public Domain {
 
   const LanderOptions& options() const { return options_; }
   // Terrain, helipad, initial force and dispersion of this domain's seed.
-  const LanderScenario& scenario() const { return *scenario_; }
+  const LanderScenario& scenario() const;
 
  private:
+  struct Model;
   class Workspace;
   struct Task;
 
   Workspace& CheckedWorkspace(DomainWorkspace& workspace) const;
   void CheckInputs(const ConstVecRef& scenario, const ConstVecRef& controls) const;
-  // Fresh world, reset, then the whole horizon; fills ws states and (optionally) chunk snapshots.
+  // Reset (restored), then the whole horizon; fills ws states and (optionally) chunk snapshots.
   int FullRollout(Workspace& ws, const double* controls, bool capture,
                   LanderTermination* termination) const;
 
   LanderOptions options_;
-  std::shared_ptr<const LanderScenario> scenario_;
+  std::shared_ptr<const Model> model_;
 };
 
 // Makes a LanderDomain from JSON options (see LanderOptionsFromJson).

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <random>
@@ -23,7 +24,7 @@ PosteriorModel TestModel(int dim, int num_queries, std::uint64_t seed) {
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   PosteriorModel model(dim);
   model.beta_demo = 0.5;
-  model.beta_pref = 2.0;
+  model.beta_pref = 5.0;
   Eigen::VectorXd demo(dim);
   for (int j = 0; j < dim; ++j) demo[j] = 2.0 * uniform(rng);
   model.AddDemonstration(demo);
@@ -113,6 +114,35 @@ void ExpectChainMatchesGrid(const PosteriorModel& model, const Eigen::MatrixXd& 
   }
 }
 
+// Angles (in [0, 2π), measured from `cut`) that split the 2-D posterior's direction into `bins`
+// parts of equal mass, from the marginal of the angle on a fine polar grid (interpolated in cells).
+std::vector<double> AngleQuantiles(const PosteriorModel& model, double cut, int bins) {
+  const CompiledPosterior density(model);
+  Eigen::VectorXd scratch;
+  const int nr = 400, nt = 1440;
+  const double cell = 2.0 * kPi / nt;
+  const double shift = density.LogDensity(Eigen::Vector2d::Zero(), &scratch);
+  std::vector<double> mass(nt, 0.0);
+  double total = 0.0;
+  for (int j = 0; j < nt; ++j) {
+    const double t = cut + (j + 0.5) * cell;
+    for (int i = 0; i < nr; ++i) {
+      const double r = (i + 0.5) / nr;
+      mass[j] += std::exp(density.LogDensity(Eigen::Vector2d(r * std::cos(t), r * std::sin(t)), &scratch) - shift) * r;
+    }
+    total += mass[j];
+  }
+  std::vector<double> edges;
+  double cumulative = 0.0;
+  int j = 0;
+  for (int k = 1; k < bins; ++k) {
+    const double target = total * k / bins;
+    while (cumulative + mass[j] < target) cumulative += mass[j++];
+    edges.push_back((j + (target - cumulative) / mass[j]) * cell);
+  }
+  return edges;
+}
+
 TEST(SamplerTest, MatchesIntegratedPosteriorIn2D) {
   const PosteriorModel model = TestModel(2, 3, 21);
   SamplerOptions options;
@@ -128,21 +158,30 @@ TEST(SamplerTest, MatchesIntegratedPosteriorIn2D) {
   EXPECT_LT(chain.rowwise().squaredNorm().maxCoeff(), 1.0);
 
   const Eigen::Vector2d fixed = Eigen::Vector2d(0.3, -1.0).normalized();
-  std::vector<std::function<double(const Eigen::VectorXd&)>> stats = {
+  const std::vector<std::function<double(const Eigen::VectorXd&)>> stats = {
       [](const Eigen::VectorXd& w) { return w[0]; },
       [](const Eigen::VectorXd& w) { return w[1]; },
       [](const Eigen::VectorXd& w) { return w.norm(); },
       [&](const Eigen::VectorXd& w) { return w.dot(fixed) / w.norm(); }};
-  std::vector<std::string> names = {"w0", "w1", "|w|", "cos(w, v)"};
-  // The direction's histogram: 8 bins of the angle.
-  for (int bin = 0; bin < 8; ++bin) {
-    stats.push_back([bin](const Eigen::VectorXd& w) {
-      const double angle = std::atan2(w[1], w[0]) + kPi;  // in [0, 2π]
-      return std::min(7, static_cast<int>(angle / (kPi / 4.0))) == bin ? 1.0 : 0.0;
-    });
-    names.push_back("angle bin " + std::to_string(bin));
-  }
+  const std::vector<std::string> names = {"w0", "w1", "|w|", "cos(w, v)"};
   ExpectChainMatchesGrid(model, chain, stats, names);
+
+  // Histogram of the direction: 6 bins of equal posterior mass, cut opposite the chain's mean so
+  // that the mass sits mid-range; each should hold 1/6 of the samples.
+  const Eigen::RowVector2d mean = chain.colwise().mean();
+  const double cut = std::atan2(-mean[1], -mean[0]);
+  const std::vector<double> edges = AngleQuantiles(model, cut, 6);
+  for (int bin = 0; bin < 6; ++bin) {
+    Eigen::VectorXd inside(chain.rows());
+    for (Eigen::Index t = 0; t < chain.rows(); ++t) {
+      const double angle = std::fmod(std::atan2(chain(t, 1), chain(t, 0)) - cut + 4.0 * kPi, 2.0 * kPi);
+      const int index = static_cast<int>(std::upper_bound(edges.begin(), edges.end(), angle) - edges.begin());
+      inside[t] = index == bin ? 1.0 : 0.0;
+    }
+    const double ess = EffectiveSampleSize(inside);
+    ASSERT_GT(ess, 500.0) << "bin " << bin;
+    EXPECT_NEAR(inside.mean(), 1.0 / 6.0, kSigmas * std::sqrt(5.0 / 36.0 / ess)) << "bin " << bin << ", ess " << ess;
+  }
 }
 
 TEST(SamplerTest, MatchesIntegratedPosteriorIn3D) {

@@ -137,7 +137,8 @@ TEST(FetchSimulator, StepPlacesTheMocapAtTheGripperPosePlusTheScaledAction) {
   sim.ReadGripperPose(d.get(), p, q);
   const double cancel[7] = {0, 0, 0, -q[0], -q[1], -q[2], -q[3]};
   sim.Step(d.get(), cancel);
-  for (int k = 0; k < 4; ++k) EXPECT_EQ(d->mocap_quat[k], q[k]);
+  // (MuJoCo renormalises mocap_quat in place, hence the last-bit tolerance.)
+  for (int k = 0; k < 4; ++k) EXPECT_NEAR(d->mocap_quat[k], q[k], 1e-15);
 }
 
 TEST(FetchSimulator, PositionActionsMoveTheGripperAlongThatAxis) {

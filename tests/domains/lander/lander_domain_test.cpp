@@ -93,6 +93,34 @@ TEST(LanderDomainTest, RolloutStoresStatesFromTheResetObservation) {
   EXPECT_EQ(t.features, FeaturesOf(domain, *ws, u));
 }
 
+TEST(LanderDomainTest, RolloutEqualsAFreshlyBuiltWorld) {
+  // Rollouts restore the model's post-reset snapshot instead of rebuilding; that must not show.
+  const LanderDomain domain{LanderOptions{}};
+  auto ws = domain.MakeWorkspace();
+  for (const Eigen::VectorXd& u : {HoverControls(81, 10), RandomControls(82, 20)}) {
+    const Trajectory t = domain.Rollout(*ws, kNoScenario, u);
+    LanderWorld world(domain.scenario());
+    world.Step(0.0, 0.0);
+    Eigen::MatrixXd states(151, 8);
+    Eigen::VectorXd s0(8);
+    world.Observe(s0.data());
+    states.row(0) = s0.transpose();
+    int n = 1;
+    for (int step = 0; step < 150; ++step, ++n) {
+      const int chunk = step / 15;
+      world.Step(u[2 * chunk], u[2 * chunk + 1]);
+      Eigen::VectorXd s(8);
+      world.Observe(s.data());
+      states.row(n) = s.transpose();
+      if (world.Termination() != LanderTermination::kRunning) {
+        ++n;
+        break;
+      }
+    }
+    EXPECT_EQ(t.states, Eigen::MatrixXd(states.topRows(n)));
+  }
+}
+
 TEST(LanderDomainTest, FreeFallStopsAtTheCrash) {
   const LanderDomain domain{LanderOptions{}};
   auto ws = domain.MakeWorkspace();
