@@ -260,7 +260,7 @@ void Bus::CountDrop(std::string_view name, const std::string& reason, const std:
     if (!detail.empty()) c.last_problem = reason + ": " + detail;
   }
   if (ShouldLog(count))
-    spdlog::debug("bus: dropped on {} (#{} {}): {}", channel, count, reason, detail);
+    spdlog::info("bus: dropped on {} (#{} {}): {}", channel, count, reason, detail);
 }
 
 }  // namespace dempref::bus

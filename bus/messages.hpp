@@ -80,9 +80,11 @@ struct DefaultChannel<dempref_lcm::session_status_t> {
   static constexpr std::string_view kName = kSessionStatusChannel;
 };
 
-// Answer models (query_request_t / query_t / answer_t .answer_model).
+// Answer models (query_request_t / query_t / answer_t .answer_model), spelled as learning's
+// ToString(AnswerModel) spells them.
 inline constexpr char kAnswerModelPickBest[] = "pick_best";
-inline constexpr char kAnswerModelRank[] = "rank";
+inline constexpr char kAnswerModelRanking[] = "ranking";
+inline constexpr char kAnswerModelApproxPair[] = "approx_pair";
 
 // Set every length field from the size of the vector it counts, so encode() never reads past a
 // vector. Throws std::length_error when a vector is longer than an int32 length can say.

@@ -128,9 +128,19 @@ class Checker {
 
   bool AnswerModel(const char* field, const std::string& model) {
     if (!ok_) return false;
-    if (model != kAnswerModelPickBest && model != kAnswerModelRank) {
-      return Fail(field, "\"{}\" is not \"{}\" or \"{}\"", Printable(model), kAnswerModelPickBest,
-                  kAnswerModelRank);
+    if (model != kAnswerModelPickBest && model != kAnswerModelRanking &&
+        model != kAnswerModelApproxPair) {
+      return Fail(field, "\"{}\" is not \"{}\", \"{}\" or \"{}\"", Printable(model),
+                  kAnswerModelRanking, kAnswerModelPickBest, kAnswerModelApproxPair);
+    }
+    return true;
+  }
+
+  // The paper's pair approximation is only defined for two options.
+  bool OptionsFitModel(const std::string& model, int32_t num_options) {
+    if (!ok_) return false;
+    if (model == kAnswerModelApproxPair && num_options != 2) {
+      return Fail("num_options", "{} but \"{}\" needs 2", num_options, kAnswerModelApproxPair);
     }
     return true;
   }
@@ -246,6 +256,7 @@ bool IsValid(const dempref_lcm::query_request_t& m, std::string* why) {
   c.Finite("beta", m.beta);
   if (c.ok() && !(m.beta > 0.0)) c.Fail("beta", "{} must be > 0", m.beta);
   c.Range("num_options", m.num_options, kMinOptions, kMaxOptions);
+  c.OptionsFitModel(m.answer_model, m.num_options);
   c.Range("num_new_options", m.num_new_options, 1, m.num_options);
   c.Range("feature_dim", m.feature_dim, 1, kMaxFeatureDim);
   if (c.ok() && m.sample_dim != m.feature_dim) {
@@ -333,6 +344,7 @@ bool IsValid(const dempref_lcm::query_t& m, std::string* why) {
            static_cast<int64_t>(m.num_options) * m.feature_dim);
   c.Finite("features", m.features);
   c.AnswerModel("answer_model", m.answer_model);
+  c.OptionsFitModel(m.answer_model, m.num_options);
   c.Json("trajectories_json", m.trajectories_json, kMaxTrajectoriesJsonBytes);
   c.AtLeast("deadline_utime", m.deadline_utime, 0);
   return c.ok();
@@ -347,10 +359,12 @@ bool IsValid(const dempref_lcm::answer_t& m, std::string* why) {
   c.AnswerModel("answer_model", m.answer_model);
   c.Range("num_options", m.num_options, kMinOptions, kMaxOptions);
   if (!c.ok()) return false;
-  const int64_t expected = m.answer_model == kAnswerModelRank ? m.num_options : 1;
+  c.OptionsFitModel(m.answer_model, m.num_options);
+  if (!c.ok()) return false;
+  const int64_t expected = m.answer_model == kAnswerModelRanking ? m.num_options : 1;
   c.Length("answer_indices", m.num_answers, m.answer_indices, expected);
   for (int32_t i : m.answer_indices) c.Range("answer_indices", i, 0, m.num_options - 1);
-  // With "rank", distinct and num_options long means a permutation.
+  // With "ranking", distinct and num_options long means a permutation.
   c.Distinct("answer_indices", m.answer_indices);
   return c.ok();
 }

@@ -62,7 +62,8 @@ void ValidateNumOptions(AnswerModel model, int num_options, const std::string& w
                                 std::to_string(num_options));
   }
   if (model == AnswerModel::kApproxPair && num_options != 2) {
-    throw std::invalid_argument(Prefix(where) + "the approx_pair model needs exactly 2 options, got " +
+    throw std::invalid_argument(Prefix(where) +
+                                "the approx_pair model needs exactly 2 options, got " +
                                 std::to_string(num_options));
   }
 }
@@ -130,7 +131,8 @@ double AnswerLogLikelihoodFromRewards(AnswerModel model, double beta,
       return scaled[answer[0]] - top - std::log((scaled - top).exp().sum());
     }
     case AnswerModel::kRanking: {
-      // Backwards over the ranking: tail_lse = log Σ_{l≥k} exp(β r_σ(l)), one stable step at a time.
+      // Backwards over the ranking: tail_lse = log Σ_{l≥k} exp(β r_σ(l)), one stable step at a
+      // time.
       double tail_lse = beta * rewards[answer[n - 1]];
       double log_likelihood = 0.0;
       for (int k = n - 2; k >= 0; --k) {
@@ -144,7 +146,8 @@ double AnswerLogLikelihoodFromRewards(AnswerModel model, double beta,
   return 0.0;
 }
 
-double AnswerLogLikelihood(AnswerModel model, double beta, const Eigen::Ref<const Eigen::VectorXd>& w,
+double AnswerLogLikelihood(AnswerModel model, double beta,
+                           const Eigen::Ref<const Eigen::VectorXd>& w,
                            const Eigen::Ref<const Eigen::MatrixXd>& options, const Answer& answer) {
   if (options.cols() != w.size()) {
     throw std::invalid_argument("AnswerLogLikelihood: options have " +

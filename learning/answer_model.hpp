@@ -15,7 +15,8 @@ enum class AnswerModel {
 };
 
 std::string ToString(AnswerModel model);
-// Throws std::invalid_argument naming the text when it is not "pick_best", "ranking" or "approx_pair".
+// Throws std::invalid_argument naming the text when it is not "pick_best", "ranking" or
+// "approx_pair".
 AnswerModel AnswerModelFromString(const std::string& text);
 
 // An answer: the option indices the person gave, best first. Pick-best and approx-pair answers hold
@@ -38,7 +39,8 @@ void ValidateNumOptions(AnswerModel model, int num_options, const std::string& w
 void ValidateAnswer(AnswerModel model, int num_options, const Answer& answer);
 
 // log P(answer | w) with rewards r_i = w·Φ_i; `options` holds one option per row (n x F).
-double AnswerLogLikelihood(AnswerModel model, double beta, const Eigen::Ref<const Eigen::VectorXd>& w,
+double AnswerLogLikelihood(AnswerModel model, double beta,
+                           const Eigen::Ref<const Eigen::VectorXd>& w,
                            const Eigen::Ref<const Eigen::MatrixXd>& options, const Answer& answer);
 
 // log P(answer | rewards) for given rewards (size n), the core of the above.
@@ -46,8 +48,8 @@ double AnswerLogLikelihoodFromRewards(AnswerModel model, double beta,
                                       const Eigen::Ref<const Eigen::VectorXd>& rewards,
                                       const Answer& answer);
 
-// P(a | rewards) for every answer a of AllAnswers(model, n), in that order. For the normalised models
-// (kPickBest, kRanking) the entries sum to 1; the approx-pair entries min(1, ·) do not.
+// P(a | rewards) for every answer a of AllAnswers(model, n), in that order. For the normalised
+// models (kPickBest, kRanking) the entries sum to 1; the approx-pair entries min(1, ·) do not.
 Eigen::VectorXd AnswerProbabilities(AnswerModel model, double beta,
                                     const Eigen::Ref<const Eigen::VectorXd>& rewards);
 

@@ -103,9 +103,8 @@ CompiledPosterior::CompiledPosterior(const PosteriorModel& model) {
   demo_weight_ = model.beta_demo * model.demo_feature_sum;
   int total_rows = 0;
   for (const AnsweredQuery& query : model.queries) {
-    total_rows += query.model == AnswerModel::kRanking ? static_cast<int>(query.options.rows())
-                  : query.model == AnswerModel::kPickBest ? static_cast<int>(query.options.rows())
-                                                          : 1;
+    total_rows +=
+        query.model == AnswerModel::kApproxPair ? 1 : static_cast<int>(query.options.rows());
   }
   rows_.resize(total_rows, dim_);
   int row = 0;

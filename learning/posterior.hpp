@@ -1,6 +1,7 @@
 #pragma once
 // The unnormalised posterior over reward weights (paper §III–IV): uniform on the unit ball, times
-// the demonstrations' Bayesian-IRL term exp(β_D Σ_i w·Φ(ξ_i^D)), times the likelihood of every answer.
+// the demonstrations' Bayesian-IRL term exp(β_D Σ_i w·Φ(ξ_i^D)), times the likelihood of every
+// answer.
 
 #include <Eigen/Core>
 #include <string>
@@ -18,25 +19,26 @@ struct AnsweredQuery {
 };
 
 struct PosteriorModel {
-  int dim = 0;                        // feature dimension F
-  double beta_demo = 0.1;             // β_D, the demonstrations' rationality
-  double beta_pref = 5.0;             // β_R, the answers' rationality
-  Eigen::VectorXd demo_feature_sum;   // Σ_i Φ(ξ_i^D) (size dim; zero without demonstrations)
+  int dim = 0;                       // feature dimension F
+  double beta_demo = 0.1;            // β_D, the demonstrations' rationality
+  double beta_pref = 5.0;            // β_R, the answers' rationality
+  Eigen::VectorXd demo_feature_sum;  // Σ_i Φ(ξ_i^D) (size dim; zero without demonstrations)
   std::vector<AnsweredQuery> queries;
 
   explicit PosteriorModel(int feature_dim = 0);
   void AddDemonstration(const Eigen::Ref<const Eigen::VectorXd>& features);
-  void AddAnswer(AnsweredQuery query);  // validates sizes and the answer; throws std::invalid_argument
+  void AddAnswer(
+      AnsweredQuery query);  // validates sizes and the answer; throws std::invalid_argument
 
   // log density up to a constant; -infinity outside the open unit ball.
   double LogDensity(const Eigen::Ref<const Eigen::VectorXd>& w) const;
   bool IsValid(std::string* why) const;
 };
 
-// The same log density, laid out for the sampler's inner loop: every option row pre-scaled by β_R and
-// stacked in answer order (ranking order, the pick first, or Φ_best − Φ_other for approx pairs), so one
-// evaluation is one matrix-vector product plus a few exp/log per query. Immutable after construction;
-// one scratch vector per thread.
+// The same log density, laid out for the sampler's inner loop: every option row pre-scaled by β_R
+// and stacked in answer order (ranking order, the pick first, or Φ_best − Φ_other for approx
+// pairs), so one evaluation is one matrix-vector product plus a few exp/log per query. Immutable
+// after construction; one scratch vector per thread.
 class CompiledPosterior {
  public:
   // Throws std::invalid_argument if the model is not valid.

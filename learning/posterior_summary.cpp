@@ -15,7 +15,8 @@ PosteriorSummary SummarizeSamples(const Eigen::Ref<const Eigen::MatrixXd>& sampl
   const Eigen::RowVectorXd mean = samples.colwise().mean();
   const double norm = mean.norm();
   // A zero mean (e.g. perfectly symmetric samples) has no direction; report it as is.
-  summary.mean = norm > 0.0 ? Eigen::VectorXd(mean.transpose() / norm) : Eigen::VectorXd(mean.transpose());
+  summary.mean =
+      norm > 0.0 ? Eigen::VectorXd(mean.transpose() / norm) : Eigen::VectorXd(mean.transpose());
   // Population variance (divide by S), as numpy's var in the reference's records.
   summary.variance = (samples.rowwise() - mean).array().square().colwise().mean().transpose();
   return summary;

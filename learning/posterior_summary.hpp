@@ -13,7 +13,8 @@ struct PosteriorSummary {
 
 PosteriorSummary SummarizeSamples(const Eigen::Ref<const Eigen::MatrixXd>& samples);
 
-// m = mean over samples of cos(w_s, w_true). Throws std::invalid_argument if w_true is zero or sizes differ.
+// m = mean over samples of cos(w_s, w_true). Throws std::invalid_argument if w_true is zero or
+// sizes differ.
 double ExpectedCosine(const Eigen::Ref<const Eigen::MatrixXd>& samples,
                       const Eigen::Ref<const Eigen::VectorXd>& w_true);
 

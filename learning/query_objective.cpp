@@ -1,13 +1,13 @@
 #include "learning/query_objective.hpp"
 
-#include "learning/vector_math.hpp"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
 #include <stdexcept>
 #include <string>
+
+#include "learning/vector_math.hpp"
 
 namespace dempref {
 namespace {
@@ -16,8 +16,6 @@ namespace {
 constexpr Eigen::Index kChunkBudget = 32768;
 constexpr Eigen::Index kMaxChunkRows = 512;
 constexpr Eigen::Index kMinChunkRows = 8;
-// Doubles of per-sample terms kept between the value and the gradient pass (64 MiB).
-constexpr Eigen::Index kStoreBudget = Eigen::Index{1} << 23;
 // Rewards beyond this are refused: exp and sums of them must stay finite on the exact path too.
 constexpr double kMaxReward = 1e300;
 
@@ -53,7 +51,8 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
                                 ShapeText(samples_->rows(), samples_->cols()) +
                                 ", need at least one sample of at least one feature");
   }
-  if (!samples_->allFinite()) throw std::invalid_argument("QueryObjective: samples hold a non-finite value");
+  if (!samples_->allFinite())
+    throw std::invalid_argument("QueryObjective: samples hold a non-finite value");
   max_sample_norm_ = samples_->rowwise().norm().maxCoeff();
   if (!std::isfinite(beta_) || beta_ < 0.0) {
     throw std::invalid_argument("QueryObjective: beta must be finite and >= 0, got " +
@@ -133,7 +132,8 @@ void QueryObjective::PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Ei
     const std::vector<int>& members = subset_members_[m];
     auto sum = ws.inverse_sums.col(m).segment(offset, rows);
     sum = ws.exp_rewards.col(members[0]).segment(offset, rows);
-    for (size_t j = 1; j < members.size(); ++j) sum += ws.exp_rewards.col(members[j]).segment(offset, rows);
+    for (size_t j = 1; j < members.size(); ++j)
+      sum += ws.exp_rewards.col(members[j]).segment(offset, rows);
     if (need_logs) {
       auto log_sum = ws.log_sums.col(m).segment(offset, rows);
       log_sum = sum;
@@ -210,8 +210,8 @@ void QueryObjective::AccumulateChunkExact(ObjectiveWorkspace& ws, Eigen::Index b
 
 // d_rewards(s, i) = Σ_a c_a ∂P(a|s)/∂r_i with c_a = 1 for the volume-removal answer and
 // c_a = log P(a|s) − log P̄(a) for information gain. ∂P(a)/∂r_i = P(a) Σ_k ([i = item_k] −
-// [i ∈ subset_k] e_i / Σ_{subset_k} e), so the weights w_a = c_a P(a) are collected per item and per
-// subset, and each option then needs one pass over the subsets that hold it.
+// [i ∈ subset_k] e_i / Σ_{subset_k} e), so the weights w_a = c_a P(a) are collected per item and
+// per subset, and each option then needs one pass over the subsets that hold it.
 void QueryObjective::GradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
                                    Eigen::Index offset, int best_answer) const {
   const bool information_gain = best_answer < 0;
@@ -284,8 +284,8 @@ void QueryObjective::GradientChunkExact(ObjectiveWorkspace& ws, Eigen::Index beg
     for (int i = 0; i < num_options_; ++i) {
       double through_subsets = 0.0;
       for (int m : subsets_of_item_[i]) {
-        through_subsets += ws.sample_subset_weights[m] *
-                           std::exp(ws.rewards(sample, i) - ws.sample_log_sums[m]);
+        through_subsets +=
+            ws.sample_subset_weights[m] * std::exp(ws.rewards(sample, i) - ws.sample_log_sums[m]);
       }
       ws.d_rewards(r, i) = ws.sample_item_weights[i] - through_subsets;
     }
@@ -301,7 +301,8 @@ void QueryObjective::RewardsChunk(const Eigen::Ref<const Eigen::MatrixXd>& optio
   for (int i = 0; i < num_options_; ++i) {
     auto r = ws.rewards.col(i).segment(begin, rows);
     r = (beta_ * options(i, 0)) * samples.col(0).segment(begin, rows);
-    for (Eigen::Index j = 1; j < dim; ++j) r += (beta_ * options(i, j)) * samples.col(j).segment(begin, rows);
+    for (Eigen::Index j = 1; j < dim; ++j)
+      r += (beta_ * options(i, j)) * samples.col(j).segment(begin, rows);
   }
 }
 
@@ -310,7 +311,8 @@ void QueryObjective::AddGradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin
   const Eigen::MatrixXd& samples = *samples_;
   for (Eigen::Index j = 0; j < samples.cols(); ++j) {
     const auto w = samples.col(j).segment(begin, rows);
-    for (int i = 0; i < num_options_; ++i) ws.gradient_sum(i, j) += ws.d_rewards.col(i).head(rows).dot(w);
+    for (int i = 0; i < num_options_; ++i)
+      ws.gradient_sum(i, j) += ws.d_rewards.col(i).head(rows).dot(w);
   }
 }
 
@@ -374,7 +376,8 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
   }
   // |β w·Φ_i| <= β max‖w‖ ‖Φ_i‖: refuse what could overflow rather than return NaN.
   if (!(beta_ * max_sample_norm_ * options.rowwise().norm().maxCoeff() < kMaxReward)) {
-    throw std::invalid_argument("QueryObjective::Evaluate: options too large (β w·Φ could overflow)");
+    throw std::invalid_argument(
+        "QueryObjective::Evaluate: options too large (β w·Φ could overflow)");
   }
   const Eigen::Index num_samples = samples.rows();
   if (model_ == AnswerModel::kApproxPair) return EvaluateApproxPair(options, ws, gradient);
@@ -388,7 +391,7 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
   const bool need_gradient = gradient != nullptr;
   // Keep the per-sample terms from the value pass for the gradient pass when they fit.
   const Eigen::Index per_sample = num_options_ + (information_gain ? 2 : 1) * num_subsets;
-  const bool stored = need_gradient && num_samples * per_sample <= kStoreBudget;
+  const bool stored = need_gradient && num_samples * per_sample <= max_stored_doubles_;
   const Eigen::Index buffer_rows = stored ? num_samples : chunk;
   ws.probabilities.resize(chunk, num_answers);
   ws.exp_rewards.resize(buffer_rows, num_options_);

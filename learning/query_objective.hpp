@@ -1,8 +1,9 @@
 #pragma once
-// How good a query is, given posterior samples W (S x F): the expected volume removed, minimised over
-// every possible answer (paper §IV), or the mutual information between answer and w. Both are taken
-// per posterior sample (not on the mean w, the reference's bug). The objective depends on a query only
-// through its options' features, so it returns d(value)/d(features); optimisers chain it with dΦ/dx.
+// How good a query is, given posterior samples W (S x F): the expected volume removed, minimised
+// over every possible answer (paper §IV), or the mutual information between answer and w. Both are
+// taken per posterior sample (not on the mean w, the reference's bug). The objective depends on a
+// query only through its options' features, so it returns d(value)/d(features); optimisers chain it
+// with dΦ/dx.
 
 #include <Eigen/Core>
 #include <memory>
@@ -14,45 +15,54 @@
 namespace dempref {
 
 enum class ObjectiveKind {
-  kVolumeRemoval,     // max over queries of min over answers a of E_w[1 − P(a | w)]
-  kInformationGain,   // I(answer; w) = H(answer) − E_w H(answer | w)
+  // max over queries of min over answers a of E_w[1 − P(a | w)]. With the normalised models
+  // (pick_best, ranking) a query of identical options scores 1 − 1/|answers|, the largest possible
+  // value, although it teaches nothing; information gain scores it 0.
+  kVolumeRemoval,
+  kInformationGain,  // I(answer; w) = H(answer) − E_w H(answer | w)
 };
 std::string ToString(ObjectiveKind kind);
-ObjectiveKind ObjectiveKindFromString(const std::string& text);  // "volume_removal", "information_gain"
+ObjectiveKind ObjectiveKindFromString(
+    const std::string& text);  // "volume_removal", "information_gain"
 
 // Scratch buffers for one thread's evaluations (no allocation in the hot loop). Sized by the first
-// Evaluate of an objective; later calls of the same shape allocate nothing. Samples are processed in
-// chunks of a few hundred rows; "rows" below is S when the per-sample terms fit the storage budget
-// (they are then kept from the value pass for the gradient pass), else one chunk.
+// Evaluate of an objective; later calls of the same shape allocate nothing. Samples are processed
+// in chunks of a few hundred rows; "rows" below is S when the per-sample terms fit the storage
+// budget (they are then kept from the value pass for the gradient pass), else one chunk.
 struct ObjectiveWorkspace {
   Eigen::MatrixXd rewards;        // S x n: β w_s·Φ_i
   Eigen::MatrixXd probabilities;  // chunk x |answers|: P(a | w_s)
-  Eigen::MatrixXd d_rewards;      // chunk x n: Σ_a c_a ∂P(a | w_s)/∂r_{s,i}, the per-sample gradient part
-  Eigen::MatrixXd gradient_sum;   // n x F: Σ_s d_rewards(s, i) w_s
-  Eigen::MatrixXd exp_rewards;    // rows x n: exp(r_i − r_0)
-  Eigen::MatrixXd inverse_sums;   // rows x subsets: 1 / Σ_{i in subset} exp_rewards
-  Eigen::MatrixXd log_sums;       // rows x subsets: log Σ_{i in subset} exp_rewards (information gain)
-  Eigen::MatrixXd item_weights;   // chunk x n, gradient accumulators
-  Eigen::MatrixXd subset_weights; // chunk x subsets, gradient accumulators
-  Eigen::VectorXd answer_probability;      // chunk
-  Eigen::VectorXd answer_log_probability;  // chunk
-  Eigen::VectorXd mean_probabilities;      // |answers|: (1/S) Σ_s P(a | w_s)
-  Eigen::VectorXd log_mean_probabilities;  // |answers|
-  Eigen::VectorXd sample_log_sums;         // subsets, one sample (exact path)
-  Eigen::VectorXd sample_item_weights;     // n, one sample (exact path)
-  Eigen::VectorXd sample_subset_weights;   // subsets, one sample (exact path)
+  Eigen::MatrixXd
+      d_rewards;  // chunk x n: Σ_a c_a ∂P(a | w_s)/∂r_{s,i}, the per-sample gradient part
+  Eigen::MatrixXd gradient_sum;  // n x F: Σ_s d_rewards(s, i) w_s
+  Eigen::MatrixXd exp_rewards;   // rows x n: exp(r_i − r_0)
+  Eigen::MatrixXd inverse_sums;  // rows x subsets: 1 / Σ_{i in subset} exp_rewards
+  Eigen::MatrixXd log_sums;  // rows x subsets: log Σ_{i in subset} exp_rewards (information gain)
+  Eigen::MatrixXd item_weights;              // chunk x n, gradient accumulators
+  Eigen::MatrixXd subset_weights;            // chunk x subsets, gradient accumulators
+  Eigen::VectorXd answer_probability;        // chunk
+  Eigen::VectorXd answer_log_probability;    // chunk
+  Eigen::VectorXd mean_probabilities;        // |answers|: (1/S) Σ_s P(a | w_s)
+  Eigen::VectorXd log_mean_probabilities;    // |answers|
+  Eigen::VectorXd sample_log_sums;           // subsets, one sample (exact path)
+  Eigen::VectorXd sample_item_weights;       // n, one sample (exact path)
+  Eigen::VectorXd sample_subset_weights;     // subsets, one sample (exact path)
   std::vector<unsigned char> chunk_is_fast;  // per chunk: took the vectorised path
 };
 
 class QueryObjective {
  public:
   // `samples` (S x F) must outlive the objective. Throws std::invalid_argument when the combination
-  // is not defined (information gain with kApproxPair, approx pair with n != 2).
+  // is not defined (information gain with kApproxPair, approx pair with n != 2, n < 2, ranking with
+  // n > kMaxRankingOptions), for β < 0, and for null, empty or non-finite samples.
   QueryObjective(ObjectiveKind kind, AnswerModel model, double beta, int num_options,
                  const Eigen::MatrixXd* samples);
 
   // Value for the options (n x F, one row per option); when `gradient` is not null it gets
-  // d(value)/d(options) (n x F). For the volume-removal min, the gradient is that of the minimising answer.
+  // d(value)/d(options) (n x F). For the volume-removal min, the gradient is that of the minimising
+  // answer (the first in answers() on an exact tie). Throws std::invalid_argument for a wrong
+  // shape, a non-finite feature, or features so large that β w·Φ could overflow. Thread-safe for
+  // distinct workspaces.
   double Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options, ObjectiveWorkspace& workspace,
                   Eigen::MatrixXd* gradient = nullptr) const;
 
@@ -68,10 +78,14 @@ class QueryObjective {
   static constexpr double kSafeSpread = 600.0;
   // For tests: send every sample through the slow log-space path.
   void set_force_exact(bool force_exact) { force_exact_ = force_exact; }
+  // Doubles of per-sample terms a workspace may keep from the value pass for the gradient pass
+  // (default 2^23, 64 MiB); beyond it the gradient pass recomputes them chunk by chunk.
+  void set_max_stored_doubles(Eigen::Index doubles) { max_stored_doubles_ = doubles; }
 
  private:
-  // An answer is a sequence of choices: at step k the person picks `item` out of the subset `subset`
-  // of options still available (index into subsets_). Ranking: n − 1 steps; pick-best: one step.
+  // An answer is a sequence of choices: at step k the person picks `item` out of the subset
+  // `subset` of options still available (index into subsets_). Ranking: n − 1 steps; pick-best: one
+  // step.
   struct Step {
     int item;
     int subset;
@@ -105,13 +119,14 @@ class QueryObjective {
   int num_options_;
   const Eigen::MatrixXd* samples_;
   std::vector<Answer> answers_;
-  std::vector<unsigned> subsets_;                   // bit masks of options
-  std::vector<std::vector<int>> subset_members_;    // options in each subset
-  std::vector<std::vector<int>> subsets_of_item_;   // subsets holding each option
-  std::vector<Step> steps_;                         // |answers| x steps_per_answer_, answer-major
+  std::vector<unsigned> subsets_;                  // bit masks of options
+  std::vector<std::vector<int>> subset_members_;   // options in each subset
+  std::vector<std::vector<int>> subsets_of_item_;  // subsets holding each option
+  std::vector<Step> steps_;                        // |answers| x steps_per_answer_, answer-major
   int steps_per_answer_ = 0;
   Eigen::Index chunk_rows_ = 0;
   double max_sample_norm_ = 0.0;  // to reject options whose rewards would overflow
+  Eigen::Index max_stored_doubles_ = Eigen::Index{1} << 23;
   bool force_exact_ = false;
 };
 

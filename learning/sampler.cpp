@@ -4,16 +4,18 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <complex>
 #include <limits>
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <unsupported/Eigen/FFT>
 
 namespace dempref {
 namespace {
 
-// Our own draws from the raw 64-bit engine: the std distributions' outputs are implementation-defined,
-// these are the same everywhere mt19937_64 is.
+// Our own draws from the raw 64-bit engine: the std distributions' outputs are
+// implementation-defined, these are the same everywhere mt19937_64 is.
 class Draws {
  public:
   explicit Draws(std::uint64_t seed) : engine_(seed) {}
@@ -102,8 +104,7 @@ void RunAdaptiveMetropolis(const PosteriorModel& model, const SamplerOptions& op
   Eigen::VectorXd z(d);
   double log_p = density.LogDensity(x, &scratch);
   // Proposal factor: x' = x + L z with L L^T the proposal covariance.
-  Eigen::MatrixXd factor =
-      std::sqrt(options.initial_variance) * Eigen::MatrixXd::Identity(d, d);
+  Eigen::MatrixXd factor = std::sqrt(options.initial_variance) * Eigen::MatrixXd::Identity(d, d);
   Eigen::MatrixXd cov(d, d);
   Eigen::LLT<Eigen::MatrixXd> llt(d);
   const double scaling = 2.4 * 2.4 / d;
@@ -166,6 +167,22 @@ void RunAdaptiveMetropolis(const PosteriorModel& model, const SamplerOptions& op
   }
 }
 
+// γ_t = (1/N) Σ_i x_i x_{i+t} for every lag t, by zero-padded FFT (no circular wrap-around).
+Eigen::VectorXd AutocovarianceByFft(const Eigen::VectorXd& centred) {
+  const Eigen::Index n = centred.size();
+  Eigen::Index padded = 1;
+  while (padded < 2 * n) padded *= 2;
+  Eigen::VectorXd signal = Eigen::VectorXd::Zero(padded);
+  signal.head(n) = centred;
+  Eigen::FFT<double> fft;
+  Eigen::VectorXcd spectrum;
+  fft.fwd(spectrum, signal);
+  spectrum = spectrum.cwiseAbs2().cast<std::complex<double>>();
+  Eigen::VectorXd correlation;
+  fft.inv(correlation, spectrum);
+  return correlation.head(n) / static_cast<double>(n);
+}
+
 }  // namespace
 
 bool SamplerOptions::IsValid(std::string* why) const {
@@ -210,12 +227,21 @@ Eigen::MatrixXd SamplePosterior(const PosteriorModel& model, const SamplerOption
 double EffectiveSampleSize(const Eigen::Ref<const Eigen::VectorXd>& chain) {
   const Eigen::Index n = chain.size();
   if (n < 4) return static_cast<double>(n);
-  if (!chain.allFinite()) throw std::invalid_argument("EffectiveSampleSize: non-finite value in chain");
+  if (!chain.allFinite())
+    throw std::invalid_argument("EffectiveSampleSize: non-finite value in chain");
   // A constant chain (never moved) carries no information about its spread.
   if (chain.maxCoeff() == chain.minCoeff()) return 0.0;
   const Eigen::VectorXd centred = chain.array() - chain.mean();
+  // Lags one by one (O(N) each) while few are needed; a slowly mixing chain needs many, and then
+  // all of them at once by FFT (O(N log N)) keeps the cost bounded.
+  constexpr Eigen::Index kDirectLags = 256;
+  Eigen::VectorXd all_lags;
   auto autocovariance = [&](Eigen::Index lag) {
-    return centred.head(n - lag).dot(centred.tail(n - lag)) / static_cast<double>(n);
+    if (lag < kDirectLags) {
+      return centred.head(n - lag).dot(centred.tail(n - lag)) / static_cast<double>(n);
+    }
+    if (all_lags.size() == 0) all_lags = AutocovarianceByFft(centred);
+    return all_lags[lag];
   };
   const double gamma0 = autocovariance(0);
   if (!(gamma0 > 0.0)) return 0.0;

@@ -27,7 +27,9 @@ class OptimalHuman : public SimulatedHuman {
   Eigen::VectorXd w_true_;
 };
 
-// Answers by sampling the Plackett–Luce (ranking) or softmax (pick) model with its own β.
+// Answers by sampling the Plackett–Luce (ranking) or softmax (pick) model with its own β. Approx
+// pairs are answered by the exact softmax, since min(1, exp(·)) is not a distribution.
+// Deterministic per seed (our own uniform from the raw engine bits).
 class NoisyHuman : public SimulatedHuman {
  public:
   NoisyHuman(Eigen::VectorXd w_true, double beta, std::uint64_t seed);

@@ -1,7 +1,8 @@
 #pragma once
-// exp and log over arrays for the query objective's inner loops. Plain arithmetic and bit operations
-// with no branches, so the compiler turns the loops into SIMD code even with SSE2 only (libm's calls
-// are not vectorised, and Eigen's SSE2 exp emulates a floor). Accurate to a few ulp on the stated ranges.
+// exp and log over arrays for the query objective's inner loops. Plain arithmetic and bit
+// operations with no branches, so the compiler turns the loops into SIMD code even with SSE2 only
+// (libm's calls are not vectorised, and Eigen's SSE2 exp emulates a floor). Accurate to a few ulp
+// on the stated ranges.
 
 #include <Eigen/Core>
 #include <cstdint>

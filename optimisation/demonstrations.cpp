@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <limits>
 #include <nlopt.hpp>
 #include <stdexcept>
 #include <thread>
@@ -31,10 +32,22 @@ struct RewardProblem {
   double control_cost = 0.0;
   int max_evaluations = 0;
   int evaluations = 0;
+  // The best point evaluated: the answer whatever the solver reports.
+  double best_value = -std::numeric_limits<double>::infinity();
+  Eigen::VectorXd best_x;
   Eigen::VectorXd features;
   Eigen::MatrixXd d_scenario, d_controls;
 
   double Evaluate(const Eigen::Ref<const Eigen::VectorXd>& u, double* grad) {
+    const double value = EvaluateOnly(u, grad);
+    if (std::isfinite(value) && value > best_value) {
+      best_value = value;
+      best_x = u;
+    }
+    return value;
+  }
+
+  double EvaluateOnly(const Eigen::Ref<const Eigen::VectorXd>& u, double* grad) {
     ++evaluations;
     if (grad) {
       domain.FeaturesAndJacobians(workspace, scenario, u, features, d_scenario, d_controls);
@@ -69,15 +82,15 @@ struct RewardProblem {
     opt.set_xtol_rel(1e-8);
     std::vector<double> x(x0.data(), x0.data() + n);
     double f = -std::numeric_limits<double>::infinity();
+    best_value = -std::numeric_limits<double>::infinity();
+    Evaluate(x0, nullptr);
     try {
       opt.optimize(x, f);
-    } catch (const nlopt::forced_stop&) {
-    } catch (const nlopt::roundoff_limited&) {
+    } catch (const std::exception&) {
+      // Forced stop, round-off, or a failure on a non-smooth rollout: the best point seen stands.
     }
-    Eigen::VectorXd best = Eigen::Map<Eigen::VectorXd>(x.data(), n);
-    // NLopt returns its best point; re-evaluate so `value` is exact even after a forced stop.
-    *value = Evaluate(best, nullptr);
-    return best;
+    *value = best_value;
+    return best_x;
   }
 };
 

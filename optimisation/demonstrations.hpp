@@ -25,8 +25,8 @@ Trajectory DriverMpcDemonstration(const DriverDomain& demo_domain, const Eigen::
                                   const MpcOptions& options = {});
 
 struct DemonstrationOptions {
-  int num_starts = 100;            // random restarts (the reference used 100)
-  int max_evaluations = 1000;      // per start (the reference's maxfun)
+  int num_starts = 20;             // random restarts (the reference used 100; costly on physics domains)
+  int max_evaluations = 200;       // per start (the reference allowed 1000)
   int threads = 1;
   std::uint64_t seed = 0;
   bool IsValid(std::string* why) const;

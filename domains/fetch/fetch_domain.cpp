@@ -39,7 +39,9 @@ const char* SchemeName(FetchOptions::FdScheme s) {
   return s == FetchOptions::FdScheme::kCentral ? "central" : "forward";
 }
 
-nlohmann::json Vec3Json(const Eigen::Vector3d& v) { return nlohmann::json::array({v[0], v[1], v[2]}); }
+nlohmann::json Vec3Json(const Eigen::Vector3d& v) {
+  return nlohmann::json::array({v[0], v[1], v[2]});
+}
 
 }  // namespace
 
@@ -48,7 +50,8 @@ bool FetchOptions::IsValid(std::string* why) const {
     if (why != nullptr) *why = message;
     return false;
   };
-  if (scene != "train" && scene != "test") return fail("\"scene\" must be \"train\" or \"test\", got \"" + scene + "\"");
+  if (scene != "train" && scene != "test")
+    return fail("\"scene\" must be \"train\" or \"test\", got \"" + scene + "\"");
   if (chunks < 1) return fail("\"chunks\" must be at least 1, got " + std::to_string(chunks));
   if (steps < 1) return fail("\"steps\" must be at least 1, got " + std::to_string(steps));
   if (steps % chunks != 0) {
@@ -74,7 +77,8 @@ bool FetchOptions::IsValid(std::string* why) const {
 FetchOptions FetchOptionsFromJson(const nlohmann::json& json) {
   FetchOptions o;
   if (json.is_null()) return o;
-  if (!json.is_object()) throw std::invalid_argument("fetch options: expected a JSON object, got " + json.dump());
+  if (!json.is_object())
+    throw std::invalid_argument("fetch options: expected a JSON object, got " + json.dump());
   for (const auto& [key, value] : json.items()) {
     if (key == "scene") {
       o.scene = StringOption(key, value);
@@ -100,9 +104,10 @@ FetchOptions FetchOptionsFromJson(const nlohmann::json& json) {
     } else if (key == "fd_step") {
       o.fd_step = NumberOption(key, value);
     } else {
-      throw std::invalid_argument("fetch options: unknown key \"" + key +
-                                  "\" (known: scene, chunks, steps, model_path, jacobian_threads, torso_lift, "
-                                  "fd_scheme, fd_step)");
+      throw std::invalid_argument(
+          "fetch options: unknown key \"" + key +
+          "\" (known: scene, chunks, steps, model_path, jacobian_threads, torso_lift, "
+          "fd_scheme, fd_step)");
     }
   }
   std::string why;
@@ -155,11 +160,12 @@ FetchDomain::FetchDomain(const FetchOptions& options) : options_(options) {
   if (!options_.IsValid(&why)) throw std::invalid_argument("fetch options: " + why);
   const FetchScene scene = FetchSceneByName(options_.scene);
   if (options_.model_path.empty()) {
-    simulator_ = std::make_unique<const FetchSimulator>(FetchSimulator::Embedded(scene, options_.torso_lift));
+    simulator_ = std::make_unique<const FetchSimulator>(
+        FetchSimulator::Embedded(scene, options_.torso_lift));
   } else {
-    simulator_ = std::make_unique<const FetchSimulator>(LoadMjcfFromFile(options_.model_path), scene,
-                                                        options_.torso_lift,
-                                                        "MJCF file \"" + options_.model_path + "\"");
+    simulator_ = std::make_unique<const FetchSimulator>(
+        LoadMjcfFromFile(options_.model_path), scene, options_.torso_lift,
+        "MJCF file \"" + options_.model_path + "\"");
   }
   // A model whose start state is already broken fails here rather than in the first query.
   MjDataPtr probe = simulator_->MakeData();
@@ -178,18 +184,22 @@ void FetchDomain::ScenarioBounds(VecRef lower, VecRef upper) const {
 
 void FetchDomain::ControlBounds(VecRef lower, VecRef upper) const {
   if (lower.size() != ControlDim() || upper.size() != ControlDim()) {
-    throw std::invalid_argument("fetch: ControlBounds vectors must have size " + std::to_string(ControlDim()));
+    throw std::invalid_argument("fetch: ControlBounds vectors must have size " +
+                                std::to_string(ControlDim()));
   }
   lower.setConstant(-1.0);
   upper.setConstant(1.0);
 }
 
-std::unique_ptr<DomainWorkspace> FetchDomain::MakeWorkspace() const { return std::make_unique<Workspace>(*this); }
+std::unique_ptr<DomainWorkspace> FetchDomain::MakeWorkspace() const {
+  return std::make_unique<Workspace>(*this);
+}
 
 FetchDomain::Workspace& FetchDomain::CheckedWorkspace(DomainWorkspace& workspace) const {
   auto* ws = dynamic_cast<Workspace*>(&workspace);
   if (ws == nullptr || ws->owner != this) {
-    throw std::invalid_argument("fetch: the workspace was not made by this FetchDomain's MakeWorkspace()");
+    throw std::invalid_argument(
+        "fetch: the workspace was not made by this FetchDomain's MakeWorkspace()");
   }
   return *ws;
 }
@@ -200,8 +210,8 @@ void FetchDomain::CheckInputs(const ConstVecRef& scenario, const ConstVecRef& co
                                 std::to_string(scenario.size()));
   }
   if (controls.size() != ControlDim()) {
-    throw std::invalid_argument("fetch: controls has size " + std::to_string(controls.size()) + ", expected " +
-                                std::to_string(ControlDim()));
+    throw std::invalid_argument("fetch: controls has size " + std::to_string(controls.size()) +
+                                ", expected " + std::to_string(ControlDim()));
   }
   for (Eigen::Index i = 0; i < controls.size(); ++i) {
     if (!std::isfinite(controls[i])) {
@@ -220,7 +230,8 @@ void FetchDomain::BaseRollout(Workspace& ws, const ConstVecRef& controls, bool s
   const auto record = [&](int row) {
     sim.ReadState(d, state);
     for (int k = 0; k < kState; ++k) ws.states(row, k) = state[k];
-    ws.row_features.col(row) = FetchStateFeatures(Eigen::Vector3d(state[7], state[8], state[9]), sim.scene());
+    ws.row_features.col(row) =
+        FetchStateFeatures(Eigen::Vector3d(state[7], state[8], state[9]), sim.scene());
   };
   record(0);
   for (int step = 0; step < options_.steps; ++step) {
@@ -231,7 +242,8 @@ void FetchDomain::BaseRollout(Workspace& ws, const ConstVecRef& controls, bool s
   }
 }
 
-Eigen::Vector3d FetchDomain::SuffixFeatureSum(Workspace& ws, mjData* d, const double* controls, int chunk) const {
+Eigen::Vector3d FetchDomain::SuffixFeatureSum(Workspace& ws, mjData* d, const double* controls,
+                                              int chunk) const {
   const FetchSimulator& sim = *simulator_;
   const int per_chunk = StepsPerChunk();
   sim.Restore(ws.checkpoints[chunk], d);
@@ -245,21 +257,23 @@ Eigen::Vector3d FetchDomain::SuffixFeatureSum(Workspace& ws, mjData* d, const do
   return sum;
 }
 
-void FetchDomain::Features(DomainWorkspace& workspace, const ConstVecRef& scenario, const ConstVecRef& controls,
-                           VecRef features) const {
+void FetchDomain::Features(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                           const ConstVecRef& controls, VecRef features) const {
   Workspace& ws = CheckedWorkspace(workspace);
   CheckInputs(scenario, controls);
-  if (features.size() != kFeatureDim) throw std::invalid_argument("fetch: features must have size 3");
+  if (features.size() != kFeatureDim)
+    throw std::invalid_argument("fetch: features must have size 3");
   BaseRollout(ws, controls, /*snapshots=*/false);
   features = ws.row_features.rowwise().mean();
 }
 
 void FetchDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
-                                       const ConstVecRef& controls, VecRef features, MatRef d_scenario,
-                                       MatRef d_controls) const {
+                                       const ConstVecRef& controls, VecRef features,
+                                       MatRef d_scenario, MatRef d_controls) const {
   Workspace& ws = CheckedWorkspace(workspace);
   CheckInputs(scenario, controls);
-  if (features.size() != kFeatureDim) throw std::invalid_argument("fetch: features must have size 3");
+  if (features.size() != kFeatureDim)
+    throw std::invalid_argument("fetch: features must have size 3");
   if (d_scenario.rows() != kFeatureDim || d_scenario.cols() != 0) {
     throw std::invalid_argument("fetch: d_scenario must be 3 x 0");
   }
@@ -311,7 +325,8 @@ void FetchDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVe
   {
     std::vector<int> order(n);
     for (int j = 0; j < n; ++j) order[j] = j;
-    std::stable_sort(order.begin(), order.end(), [](int a, int b) { return a / kAction < b / kAction; });
+    std::stable_sort(order.begin(), order.end(),
+                     [](int a, int b) { return a / kAction < b / kAction; });
     std::vector<long> load(assignment.size(), 0);
     for (int j : order) {
       const auto t = std::min_element(load.begin(), load.end()) - load.begin();
@@ -352,12 +367,14 @@ Trajectory FetchDomain::Rollout(DomainWorkspace& workspace, const ConstVecRef& s
 
 nlohmann::json FetchDomain::ViewerJson(const Trajectory& trajectory) const {
   if (trajectory.states.cols() != kState || trajectory.states.rows() < 1) {
-    throw std::invalid_argument("fetch ViewerJson: trajectory.states must be N x 10 with N >= 1, got " +
-                                std::to_string(trajectory.states.rows()) + " x " +
-                                std::to_string(trajectory.states.cols()));
+    throw std::invalid_argument(
+        "fetch ViewerJson: trajectory.states must be N x 10 with N >= 1, got " +
+        std::to_string(trajectory.states.rows()) + " x " +
+        std::to_string(trajectory.states.cols()));
   }
   if (!trajectory.domain.empty() && trajectory.domain != Name()) {
-    throw std::invalid_argument("fetch ViewerJson: trajectory.domain is \"" + trajectory.domain + "\", not \"fetch\"");
+    throw std::invalid_argument("fetch ViewerJson: trajectory.domain is \"" + trajectory.domain +
+                                "\", not \"fetch\"");
   }
   nlohmann::json path = nlohmann::json::array(), joints = nlohmann::json::array();
   for (Eigen::Index r = 0; r < trajectory.states.rows(); ++r) {
@@ -370,20 +387,18 @@ nlohmann::json FetchDomain::ViewerJson(const Trajectory& trajectory) const {
   const FetchScene& scene = simulator_->scene();
   nlohmann::json boxes = nlohmann::json::array();
   const auto box = [&](const char* name, const FetchBox& b) {
-    boxes.push_back({{"name", name}, {"center", Vec3Json(b.center)}, {"half_size", Vec3Json(b.half_size)}});
+    boxes.push_back(
+        {{"name", name}, {"center", Vec3Json(b.center)}, {"half_size", Vec3Json(b.half_size)}});
   };
   box("table", scene.table);
   box("obstacle", scene.obstacle);
   box("goal", scene.goal);
   nlohmann::json names = nlohmann::json::array();
   for (const char* name : FetchSimulator::ArmJointNames()) names.push_back(name);
-  return nlohmann::json{{"domain", Name()},
-                        {"scene", scene.name},
-                        {"dt", simulator_->ControlStepSeconds()},
-                        {"gripper_path", path},
-                        {"arm_joints", joints},
-                        {"joint_names", names},
-                        {"boxes", boxes}};
+  return nlohmann::json{
+      {"domain", Name()},     {"scene", scene.name},  {"dt", simulator_->ControlStepSeconds()},
+      {"gripper_path", path}, {"arm_joints", joints}, {"joint_names", names},
+      {"boxes", boxes}};
 }
 
 std::unique_ptr<Domain> MakeFetchDomain(const nlohmann::json& options) {

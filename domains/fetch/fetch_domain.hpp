@@ -1,12 +1,14 @@
 #pragma once
 // Fetch Reach (reference facts §4): a Fetch arm moved through a mocap weld towards a goal pad on a
-// table, past an obstacle box, on MuJoCo 2.2 with the project's own arm model (fetch_simulator.hpp).
+// table, past an obstacle box, on MuJoCo 2.2 with the project's own arm model
+// (fetch_simulator.hpp).
 //
 // Controls: `chunks` piecewise-constant 7-vectors (Δposition 3, Δquaternion 4), each held for
 // steps / chunks control steps and clipped to [-1, 1]. States: the start state then one per step
-// (steps + 1 rows, as the reference's stored demo has 151), each the 7 arm joint angles and the grip
-// site position p. Features, averaged over the rows:
-//   goal = -25 exp(-|p - goal|), table = -5 exp(-|p_z - table_z|), obstacle = 40 (1 - exp(-|p - box|)),
+// (steps + 1 rows, as the reference's stored demo has 151), each the 7 arm joint angles and the
+// grip site position p. Features, averaged over the rows:
+//   goal = -25 exp(-|p - goal|), table = -5 exp(-|p_z - table_z|), obstacle = 40 (1 - exp(-|p -
+//   box|)),
 // with the scene's goal centre, table centre height (0.1, not the top) and obstacle centre.
 // Jacobians are finite differences; each perturbed rollout restarts from a snapshot of the MuJoCo
 // state at the start of the chunk it perturbs (bit-identical to a rollout from the start), and the
@@ -27,8 +29,8 @@ namespace dempref {
 struct FetchOptions {
   enum class FdScheme { kForward, kCentral };
 
-  // "train" (FetchReach-v1 with DemPref's obstacles) or "test" (FetchReachTest-v1: obstacle and goal
-  // moved, start shoulder_pan negated).
+  // "train" (FetchReach-v1 with DemPref's obstacles) or "test" (FetchReachTest-v1: obstacle and
+  // goal moved, start shoulder_pan negated).
   std::string scene = "train";
   // Piecewise-constant control chunks (the reference's query_length: 5).
   int chunks = 5;
@@ -45,8 +47,11 @@ struct FetchOptions {
   // Forward: (f(u+h) - f(u)) / h; central: (f(u+h) - f(u-h)) / 2h, about twice the rollouts. At a
   // control bound the difference turns one-sided inward, so no rollout leaves [-1, 1].
   FdScheme fd_scheme = FdScheme::kForward;
-  // Step h in control units; see the README figures in fetch_domain.cpp for why this size.
-  double fd_step = 1e-4;
+  // Step h in control units. Contact and joint-limit events lie closer together than 1e-5 in
+  // control space, so larger steps measure jumps rather than slopes. Measured on 12 random 150-step
+  // control sequences in [-1, 1]: J(1e-7) and J(1e-6) differ by a median 0.06% (7 of 12 within 20%),
+  // J(1e-6) and J(1e-5) by a median 100% (none within 20%); amplitude 0.3: 0.016% and 33%.
+  double fd_step = 1e-6;
 
   // True when the options are usable; otherwise `why` (if not null) names the bad option.
   bool IsValid(std::string* why) const;
@@ -86,8 +91,8 @@ class FetchDomain : public Domain {
 
   // Controls must be finite (std::invalid_argument names the index otherwise); values beyond
   // [-1, 1] are clipped. A simulation that goes unstable throws std::runtime_error.
-  void Features(DomainWorkspace& workspace, const ConstVecRef& scenario, const ConstVecRef& controls,
-                VecRef features) const override;
+  void Features(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                const ConstVecRef& controls, VecRef features) const override;
   void FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
                             const ConstVecRef& controls, VecRef features, MatRef d_scenario,
                             MatRef d_controls) const override;
@@ -112,7 +117,8 @@ class FetchDomain : public Domain {
   void BaseRollout(Workspace& ws, const ConstVecRef& controls, bool snapshots) const;
   // Restores chunk `chunk`'s snapshot into `data` and runs to the end with `controls` (already
   // clipped); returns the sum of the features of rows chunk * StepsPerChunk() + 1 .. steps.
-  Eigen::Vector3d SuffixFeatureSum(Workspace& ws, mjData* data, const double* controls, int chunk) const;
+  Eigen::Vector3d SuffixFeatureSum(Workspace& ws, mjData* data, const double* controls,
+                                   int chunk) const;
 
   FetchOptions options_;
   std::unique_ptr<const FetchSimulator> simulator_;

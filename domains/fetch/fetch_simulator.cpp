@@ -18,25 +18,37 @@ constexpr const char* kTorsoJointName = "torso_lift_joint";
 
 // Warnings that mean the step's result cannot be trusted: MuJoCo resets a state with NaN/huge
 // numbers and drops contacts or constraints that do not fit, then carries on.
-constexpr int kFatalWarnings[] = {mjWARN_INERTIA, mjWARN_CONTACTFULL, mjWARN_CNSTRFULL, mjWARN_BADQPOS,
-                                  mjWARN_BADQVEL, mjWARN_BADQACC,     mjWARN_BADCTRL};
+constexpr int kFatalWarnings[] = {mjWARN_INERTIA, mjWARN_CONTACTFULL, mjWARN_CNSTRFULL,
+                                  mjWARN_BADQPOS, mjWARN_BADQVEL,     mjWARN_BADQACC,
+                                  mjWARN_BADCTRL};
 
 const char* WarningName(int w) {
   switch (w) {
-    case mjWARN_INERTIA: return "singular inertia";
-    case mjWARN_CONTACTFULL: return "contact buffer full";
-    case mjWARN_CNSTRFULL: return "constraint buffer full";
-    case mjWARN_BADQPOS: return "bad qpos";
-    case mjWARN_BADQVEL: return "bad qvel";
-    case mjWARN_BADQACC: return "bad qacc";
-    case mjWARN_BADCTRL: return "bad ctrl";
-    default: return "warning";
+    case mjWARN_INERTIA:
+      return "singular inertia";
+    case mjWARN_CONTACTFULL:
+      return "contact buffer full";
+    case mjWARN_CNSTRFULL:
+      return "constraint buffer full";
+    case mjWARN_BADQPOS:
+      return "bad qpos";
+    case mjWARN_BADQVEL:
+      return "bad qvel";
+    case mjWARN_BADQACC:
+      return "bad qacc";
+    case mjWARN_BADCTRL:
+      return "bad ctrl";
+    default:
+      return "warning";
   }
 }
 
-int RequireId(const mjModel& m, mjtObj type, const std::string& name, const char* kind, const std::string& where) {
+int RequireId(const mjModel& m, mjtObj type, const std::string& name, const char* kind,
+              const std::string& where) {
   const int id = mj_name2id(&m, type, name.c_str());
-  if (id < 0) throw std::invalid_argument(where + ": the Fetch model has no " + kind + " named \"" + name + "\"");
+  if (id < 0)
+    throw std::invalid_argument(where + ": the Fetch model has no " + kind + " named \"" + name +
+                                "\"");
   return id;
 }
 
@@ -99,14 +111,16 @@ FetchSimulator::FetchSimulator(MjModelPtr model, const FetchScene& scene, double
     }
     return m.jnt_qposadr[j];
   };
-  for (int i = 0; i < kArmJoints; ++i) arm_qpos_adr_[i] = hinge_or_slide(ArmJointNames()[i], mjJNT_HINGE);
+  for (int i = 0; i < kArmJoints; ++i)
+    arm_qpos_adr_[i] = hinge_or_slide(ArmJointNames()[i], mjJNT_HINGE);
   torso_qpos_adr_ = hinge_or_slide(kTorsoJointName, mjJNT_SLIDE);
 
   gripper_body_ = RequireId(m, mjOBJ_BODY, "gripper_link", "body", where);
   grip_site_ = RequireId(m, mjOBJ_SITE, "grip", "site", where);
   const int mocap_body = RequireId(m, mjOBJ_BODY, "mocap", "body", where);
   mocap_index_ = m.body_mocapid[mocap_body];
-  if (mocap_index_ < 0) throw std::invalid_argument(where + ": body \"mocap\" must have mocap=\"true\"");
+  if (mocap_index_ < 0)
+    throw std::invalid_argument(where + ": body \"mocap\" must have mocap=\"true\"");
   bool welded = false;
   for (int e = 0; e < m.neq; ++e) {
     const int a = m.eq_obj1id[e], b = m.eq_obj2id[e];
@@ -115,16 +129,22 @@ FetchSimulator::FetchSimulator(MjModelPtr model, const FetchScene& scene, double
       welded = true;
     }
   }
-  if (!welded) throw std::invalid_argument(where + ": no active weld between bodies \"mocap\" and \"gripper_link\"");
+  if (!welded)
+    throw std::invalid_argument(where +
+                                ": no active weld between bodies \"mocap\" and \"gripper_link\"");
 
   // The scene boxes are written into the model so one XML serves every scene variant.
   const auto place = [&](const char* name, const FetchBox& box) {
     const int b = RequireId(m, mjOBJ_BODY, name, "body", where);
     const int g = m.body_geomadr[b];
-    if (m.body_parentid[b] != 0 || m.body_jntnum[b] != 0 || m.body_geomnum[b] != 1 || m.geom_type[g] != mjGEOM_BOX ||
-        std::abs(m.geom_pos[3 * g]) + std::abs(m.geom_pos[3 * g + 1]) + std::abs(m.geom_pos[3 * g + 2]) != 0.0) {
-      throw std::invalid_argument(where + ": body \"" + name +
-                                  "\" must be a jointless child of the world holding one box geom at its origin");
+    if (m.body_parentid[b] != 0 || m.body_jntnum[b] != 0 || m.body_geomnum[b] != 1 ||
+        m.geom_type[g] != mjGEOM_BOX ||
+        std::abs(m.geom_pos[3 * g]) + std::abs(m.geom_pos[3 * g + 1]) +
+                std::abs(m.geom_pos[3 * g + 2]) !=
+            0.0) {
+      throw std::invalid_argument(
+          where + ": body \"" + name +
+          "\" must be a jointless child of the world holding one box geom at its origin");
     }
     for (int k = 0; k < 3; ++k) {
       m.body_pos[3 * b + k] = box.center[k];
@@ -139,7 +159,8 @@ FetchSimulator::FetchSimulator(MjModelPtr model, const FetchScene& scene, double
 
 FetchSimulator FetchSimulator::Embedded(const FetchScene& scene, double torso_lift) {
   const std::string_view xml = EmbeddedFetchModelXml();
-  MjModelPtr model = LoadMjcfFromMemory({{"fetch_reach.xml", std::string(xml)}}, "embedded Fetch model");
+  MjModelPtr model =
+      LoadMjcfFromMemory({{"fetch_reach.xml", std::string(xml)}}, "embedded Fetch model");
   return FetchSimulator(std::move(model), scene, torso_lift, "embedded Fetch model");
 }
 
@@ -149,8 +170,8 @@ void FetchSimulator::ThrowIfUnstable(const mjData* d, const char* when) const {
   for (int w : kFatalWarnings) {
     if (d->warning[w].number > 0) {
       char head[160];
-      std::snprintf(head, sizeof(head), "fetch simulation failed %s at t = %.4f s (%s): ", when, d->time,
-                    WarningName(w));
+      std::snprintf(head, sizeof(head), "fetch simulation failed %s at t = %.4f s (%s): ", when,
+                    d->time, WarningName(w));
       throw std::runtime_error(head + LastMujocoWarning());
     }
   }
@@ -236,7 +257,8 @@ void FetchSimulator::Restore(const Checkpoint& c, mjData* d) const {
   std::copy(c.mocap_quat.begin(), c.mocap_quat.end(), d->mocap_quat);
   std::copy(c.qacc_warmstart.begin(), c.qacc_warmstart.end(), d->qacc_warmstart);
   d->time = c.time;
-  d->pstack = 0;  // nothing lives on the stack between steps; an aborted step may have left it raised
+  d->pstack =
+      0;  // nothing lives on the stack between steps; an aborted step may have left it raised
   for (int w = 0; w < mjNWARNING; ++w) d->warning[w] = mjWarningStat{};
   mj_kinematics(m, d);
 }

@@ -37,11 +37,13 @@ struct FetchScene {
   FetchBox table;
   FetchBox obstacle;
   FetchBox goal;
-  // shoulder_pan, shoulder_lift, upperarm_roll, elbow_flex, forearm_roll, wrist_flex, wrist_roll (rad).
+  // shoulder_pan, shoulder_lift, upperarm_roll, elbow_flex, forearm_roll, wrist_flex, wrist_roll
+  // (rad).
   std::array<double, 7> arm_start{};
 };
 
-// FetchReach-v1 with dempref_obstacles.xml: table, obstacle (1.55, 0.9, 0.53) and goal (1.4, 0.5, 0.4).
+// FetchReach-v1 with dempref_obstacles.xml: table, obstacle (1.55, 0.9, 0.53) and goal (1.4, 0.5,
+// 0.4).
 FetchScene FetchTrainScene();
 // FetchReachTest-v1: obstacle and goal moved and resized, start shoulder_pan negated.
 FetchScene FetchTestScene();
@@ -54,8 +56,8 @@ class FetchSimulator {
  public:
   static constexpr int kArmJoints = 7;
   static constexpr int kActionDim = 7;
-  static constexpr int kStateDim = 10;  // 7 arm joint angles, then the grip site position
-  static constexpr int kSubsteps = 20;  // physics steps per control step
+  static constexpr int kStateDim = 10;            // 7 arm joint angles, then the grip site position
+  static constexpr int kSubsteps = 20;            // physics steps per control step
   static constexpr double kPositionScale = 0.05;  // metres of mocap motion per unit of a[0:3]
   // Joint names in state order.
   static const std::array<const char*, kArmJoints>& ArmJointNames();
@@ -63,7 +65,8 @@ class FetchSimulator {
   // Takes a compiled model that holds the names listed in fetch_reach.xml's header; writes the
   // scene's box positions and sizes into it. Throws std::invalid_argument naming what is missing or
   // malformed (`where` prefixes the message: a file name or "embedded model").
-  FetchSimulator(MjModelPtr model, const FetchScene& scene, double torso_lift, const std::string& where);
+  FetchSimulator(MjModelPtr model, const FetchScene& scene, double torso_lift,
+                 const std::string& where);
 
   // The embedded model with a scene.
   static FetchSimulator Embedded(const FetchScene& scene, double torso_lift);

@@ -1,12 +1,14 @@
 #pragma once
-// Loads gym's original Fetch Reach model (robot.xml, shared.xml and reach.xml with STL meshes) from a
-// local copy of gym's robotics assets, for comparison tests and benchmarks only: the project never
-// ships those files. The XML is patched in memory so MuJoCo 2.2 compiles it: autolimits on and
-// absolute mesh/texture directories; optionally the DemPref changes (0.5 ms timestep, the stock table
-// replaced by the DemPref table, obstacle and goal).
+// Loads gym's original Fetch Reach model (robot.xml, shared.xml and reach.xml with STL meshes) from
+// a local copy of gym's robotics assets, for comparison tests and benchmarks only: the project
+// never ships those files. The XML is patched in memory so MuJoCo 2.2 compiles it: autolimits on
+// and absolute mesh/texture directories; optionally the DemPref changes (0.5 ms timestep, the stock
+// table replaced by the DemPref table, obstacle and goal).
 //
-// Names keep gym's "robot0:" prefix. The mobile base still has its three slide joints: gym's
-// FetchReach sets them to (0.4049, 0.48, 0) at setup, which kGymBaseSlides gives.
+// Mocap welds get the identity relative pose, as gym's reset_mocap_welds sets at env setup (the
+// compiler would derive it from qpos0). Names keep gym's "robot0:" prefix. The mobile base still
+// has its three slide joints: gym's FetchReach sets them to (0.4049, 0.48, 0) at setup, which
+// kGymBaseSlides gives.
 
 #include <array>
 #include <string>

@@ -9,7 +9,9 @@ namespace {
 
 thread_local std::string t_last_warning;
 
-void ThrowingErrorHandler(const char* message) { throw MujocoError(std::string("MuJoCo error: ") + message); }
+void ThrowingErrorHandler(const char* message) {
+  throw MujocoError(std::string("MuJoCo error: ") + message);
+}
 
 void RecordingWarningHandler(const char* message) { t_last_warning = message; }
 
@@ -58,7 +60,8 @@ MjModelPtr LoadMjcfFromMemory(const std::vector<MjcfFile>& files, const std::str
     }
     const int size = static_cast<int>(file.text.size());
     if (mj_makeEmptyFileVFS(vfs.get(), file.name.c_str(), size) != 0) {
-      throw std::invalid_argument(where + ": could not add \"" + file.name + "\" to the MuJoCo VFS");
+      throw std::invalid_argument(where + ": could not add \"" + file.name +
+                                  "\" to the MuJoCo VFS");
     }
     std::memcpy(vfs->filedata[vfs->nfile - 1], file.text.data(), file.text.size());
   }
@@ -85,7 +88,8 @@ MjModelPtr LoadMjcfFromFile(const std::string& path) {
     InstallMujocoHandlers();
     model = mj_loadXML(path.c_str(), nullptr, error, sizeof(error));
   }
-  if (model == nullptr) throw std::invalid_argument("MJCF file \"" + path + "\": " + Trimmed(error));
+  if (model == nullptr)
+    throw std::invalid_argument("MJCF file \"" + path + "\": " + Trimmed(error));
   return MjModelPtr(model);
 }
 

@@ -3,10 +3,10 @@
 // loading with readable errors, and error/warning handlers that turn MuJoCo's fatal errors into C++
 // exceptions instead of exit().
 //
-// Why throwing works: MuJoCo requires mju_user_error not to return. Debian's libmujoco is built with
-// unwind tables (.eh_frame), so a C++ exception thrown from the handler unwinds through MuJoCo's C
-// frames; the tests check this (stack overflow inside mj_step). The mjData it happened in is left
-// half-updated and must be reset (mj_resetData) before reuse.
+// Why throwing works: MuJoCo requires mju_user_error not to return. Debian's libmujoco is built
+// with unwind tables (.eh_frame), so a C++ exception thrown from the handler unwinds through
+// MuJoCo's C frames; the tests check this (stack overflow inside mj_step). The mjData it happened
+// in is left half-updated and must be reset (mj_resetData) before reuse.
 
 #include <mujoco/mujoco.h>
 

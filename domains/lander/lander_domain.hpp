@@ -73,6 +73,8 @@ struct LanderRollout {
 // `states` is N x 8. Throws std::invalid_argument on an empty or wrongly shaped matrix.
 Eigen::Vector4d LanderFeatures(const Eigen::MatrixXd& states, bool reproduce_velocity_mask_bug);
 
+// Immutable after construction: threads may share one LanderDomain, each with its own workspace (a
+// workspace only works with the domain instance that made it).
 class LanderDomain : public Domain {
  public:
   // Throws std::invalid_argument when !options.IsValid().
@@ -90,13 +92,19 @@ class LanderDomain : public Domain {
   void ControlBounds(VecRef lower, VecRef upper) const override;
   Eigen::VectorXd DefaultScenario() const override { return Eigen::VectorXd(0); }
 
+  // Holds one Box2D world per Jacobian thread plus the chunk snapshots of the last base rollout.
   std::unique_ptr<DomainWorkspace> MakeWorkspace() const override;
 
+  // Inputs are checked: scenario empty, controls of size ControlDim() and finite (values outside
+  // [-1, 1] are clipped by the environment, as in gym); std::invalid_argument otherwise.
   void Features(DomainWorkspace& workspace, const ConstVecRef& scenario,
                 const ConstVecRef& controls, VecRef features) const override;
+  // Finite differences per fd_scheme / fd_step over jacobian_threads threads; features equal
+  // Features() exactly. Columns of chunks that start after the episode ended are exactly 0.
   void FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
                             const ConstVecRef& controls, VecRef features, MatRef d_scenario,
                             MatRef d_controls) const override;
+  // Stored states s0..s_k (k <= steps; fewer when the episode ends), features, the given controls.
   Trajectory Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,
                      const ConstVecRef& controls) const override;
   // Re-simulates the trajectory's controls and returns per stored state the lander hull (6 points)
@@ -108,6 +116,7 @@ class LanderDomain : public Domain {
   // Rollout plus why it ended (crash, out of bounds, asleep, or the horizon).
   LanderRollout Simulate(DomainWorkspace& workspace, const ConstVecRef& controls) const;
 
+  // The options this domain was made with.
   const LanderOptions& options() const { return options_; }
   // Terrain, helipad, initial force and dispersion of this domain's seed.
   const LanderScenario& scenario() const;

@@ -42,7 +42,8 @@ Eigen::MatrixXd RandomOptions(int n, int dim, unsigned seed) {
 // Args: kind (0 volume removal, 1 information gain), model (0 pick best, 1 ranking, 2 approx pair),
 // number of options, with gradient (0/1).
 void BM_QueryObjective(benchmark::State& state) {
-  const auto kind = state.range(0) == 0 ? ObjectiveKind::kVolumeRemoval : ObjectiveKind::kInformationGain;
+  const auto kind =
+      state.range(0) == 0 ? ObjectiveKind::kVolumeRemoval : ObjectiveKind::kInformationGain;
   const AnswerModel model = state.range(1) == 0   ? AnswerModel::kPickBest
                             : state.range(1) == 1 ? AnswerModel::kRanking
                                                   : AnswerModel::kApproxPair;
@@ -54,12 +55,13 @@ void BM_QueryObjective(benchmark::State& state) {
   dempref::ObjectiveWorkspace workspace;
   Eigen::MatrixXd gradient;
   for (auto _ : state) {
-    const double value = objective.Evaluate(options, workspace, with_gradient ? &gradient : nullptr);
+    const double value =
+        objective.Evaluate(options, workspace, with_gradient ? &gradient : nullptr);
     benchmark::DoNotOptimize(value);
     benchmark::ClobberMemory();
   }
-  state.SetLabel(dempref::ToString(kind) + "/" + dempref::ToString(model) + "/n=" +
-                 std::to_string(n) + (with_gradient ? "/grad" : "/value"));
+  state.SetLabel(dempref::ToString(kind) + "/" + dempref::ToString(model) +
+                 "/n=" + std::to_string(n) + (with_gradient ? "/grad" : "/value"));
 }
 BENCHMARK(BM_QueryObjective)
     ->ArgNames({"kind", "model", "n", "grad"})
@@ -85,7 +87,8 @@ void BM_SamplePosterior(benchmark::State& state) {
     const Eigen::MatrixXd options = RandomOptions(3, kFeatures, 100 + q);
     const Eigen::Vector3d rewards = options * w_true;
     dempref::Answer ranking = {0, 1, 2};
-    std::sort(ranking.begin(), ranking.end(), [&](int a, int b) { return rewards[a] > rewards[b]; });
+    std::sort(ranking.begin(), ranking.end(),
+              [&](int a, int b) { return rewards[a] > rewards[b]; });
     model.AddAnswer({options, ranking, AnswerModel::kRanking});
   }
   dempref::SamplerOptions options;
@@ -102,7 +105,8 @@ BENCHMARK(BM_SamplePosterior)->ArgName("ess")->Arg(0)->Arg(1)->Unit(benchmark::k
 
 void BM_CompiledLogDensity(benchmark::State& state) {
   dempref::PosteriorModel model(kFeatures);
-  for (int q = 0; q < 25; ++q) model.AddAnswer({RandomOptions(3, kFeatures, 200 + q), {2, 0, 1}, AnswerModel::kRanking});
+  for (int q = 0; q < 25; ++q)
+    model.AddAnswer({RandomOptions(3, kFeatures, 200 + q), {2, 0, 1}, AnswerModel::kRanking});
   const dempref::CompiledPosterior compiled(model);
   Eigen::VectorXd scratch;
   const Eigen::Vector4d w(0.1, -0.2, 0.3, 0.4);

@@ -140,8 +140,8 @@ TEST(Bus, GarbageIsCountedNeverDelivered) {
   // The right fingerprint with a hostile length field: fixed_features "holds" 2^31-1 doubles.
   auto hostile = EncodeAsIs(right);
   // Fields before fixed_features: hash 8, 5 x int64 (40), 2 x int32 (8), 4 strings, beta 8,
-  // 4 x int32 (16). The strings: "driver", "{\"horizon\": 10}", "rank", "volume_removal".
-  const std::size_t strings = (4 + 7) + (4 + 16) + (4 + 5) + (4 + 15);
+  // 4 x int32 (16). The strings: "driver", "{\"horizon\": 10}", "ranking", "volume_removal".
+  const std::size_t strings = (4 + 7) + (4 + 16) + (4 + 8) + (4 + 15);
   const std::size_t at = 8 + 40 + 8 + strings + 8 + 12;
   ASSERT_EQ(hostile[at + 3], 4);  // num_fixed_feature_values, big-endian 4
   hostile[at] = 0x7f;

@@ -54,7 +54,7 @@ inline dempref_lcm::query_request_t ValidQueryRequest() {
   m.sample_dim = 4;
   m.domain = "driver";
   m.domain_options_json = R"({"horizon": 10})";
-  m.answer_model = "rank";
+  m.answer_model = "ranking";
   m.objective_kind = "volume_removal";
   m.beta = 5.0;
   m.num_options = 3;
@@ -65,7 +65,7 @@ inline dempref_lcm::query_request_t ValidQueryRequest() {
   m.fixed_x_dim = 2;
   m.fixed_x = {1.0, -1.0};
   m.num_fixed_x_values = 2;
-  m.optimiser = "lbfgsb";
+  m.optimiser = "lbfgs";
   m.optimiser_settings_json = "";
   m.total_starts = 64;
   m.deadline_utime = 0;
@@ -142,7 +142,7 @@ inline dempref_lcm::answer_t ValidAnswer() {
   m.session_id = kSession;
   m.query_id = 4;
   m.interface_id = "terminal:1";
-  m.answer_model = "rank";
+  m.answer_model = "ranking";
   m.num_options = 3;
   m.answer_indices = {2, 0, 1};
   m.num_answers = 3;

@@ -31,7 +31,8 @@ std::string ErrorOf(Call call) {
 }
 
 TEST(AnswerModelTest, NamesRoundTrip) {
-  for (AnswerModel model : {AnswerModel::kPickBest, AnswerModel::kRanking, AnswerModel::kApproxPair}) {
+  for (AnswerModel model :
+       {AnswerModel::kPickBest, AnswerModel::kRanking, AnswerModel::kApproxPair}) {
     EXPECT_EQ(AnswerModelFromString(ToString(model)), model);
   }
   const std::string message = ErrorOf([] { AnswerModelFromString("rank"); });
@@ -46,7 +47,8 @@ TEST(AnswerModelTest, AllAnswersAreEveryRankingInLexicographicOrder) {
     ASSERT_EQ(static_cast<int>(answers.size()), factorial);
     EXPECT_TRUE(std::is_sorted(answers.begin(), answers.end()));
     EXPECT_EQ(std::set<Answer>(answers.begin(), answers.end()).size(), answers.size());
-    for (const Answer& answer : answers) EXPECT_NO_THROW(ValidateAnswer(AnswerModel::kRanking, n, answer));
+    for (const Answer& answer : answers)
+      EXPECT_NO_THROW(ValidateAnswer(AnswerModel::kRanking, n, answer));
   }
   const std::vector<Answer> three = AllAnswers(AnswerModel::kRanking, 3);
   EXPECT_EQ(three.front(), (Answer{0, 1, 2}));
@@ -92,7 +94,8 @@ TEST(AnswerModelTest, PlackettLuceProbabilitiesSumToOne) {
         EXPECT_NEAR(p.sum(), 1.0, 1e-12) << "n=" << n << " scale=" << scale;
         // Every log-likelihood finite (no −inf from underflow or NaN from overflow) and <= 0.
         for (const Answer& answer : AllAnswers(AnswerModel::kRanking, n)) {
-          const double log_p = AnswerLogLikelihoodFromRewards(AnswerModel::kRanking, 5.0, rewards, answer);
+          const double log_p =
+              AnswerLogLikelihoodFromRewards(AnswerModel::kRanking, 5.0, rewards, answer);
           EXPECT_TRUE(std::isfinite(log_p));
           EXPECT_LE(log_p, 1e-15);
         }
@@ -114,7 +117,8 @@ TEST(AnswerModelTest, PlackettLuceMatchesItsProductForm) {
         for (int l = k; l < n; ++l) denominator += std::exp(beta * rewards[answer[l]]);
         p *= std::exp(beta * rewards[answer[k]]) / denominator;
       }
-      EXPECT_NEAR(AnswerLogLikelihoodFromRewards(AnswerModel::kRanking, beta, rewards, answer), std::log(p), 1e-12);
+      EXPECT_NEAR(AnswerLogLikelihoodFromRewards(AnswerModel::kRanking, beta, rewards, answer),
+                  std::log(p), 1e-12);
     }
   }
 }
@@ -138,8 +142,9 @@ TEST(AnswerModelTest, SoftmaxSumsToOneAndMatchesItsFormula) {
 TEST(AnswerModelTest, TwoOptionRankingIsAPick) {
   const Eigen::Vector2d rewards(0.3, -1.2);
   for (int best = 0; best < 2; ++best) {
-    EXPECT_NEAR(AnswerLogLikelihoodFromRewards(AnswerModel::kRanking, 2.0, rewards, {best, 1 - best}),
-                AnswerLogLikelihoodFromRewards(AnswerModel::kPickBest, 2.0, rewards, {best}), 1e-14);
+    EXPECT_NEAR(
+        AnswerLogLikelihoodFromRewards(AnswerModel::kRanking, 2.0, rewards, {best, 1 - best}),
+        AnswerLogLikelihoodFromRewards(AnswerModel::kPickBest, 2.0, rewards, {best}), 1e-14);
   }
 }
 
@@ -150,8 +155,9 @@ TEST(AnswerModelTest, ApproxPairMatchesItsFormula) {
     const double beta = 5.0;
     for (int best = 0; best < 2; ++best) {
       const double expected = std::min(1.0, std::exp(beta * (rewards[best] - rewards[1 - best])));
-      EXPECT_NEAR(std::exp(AnswerLogLikelihoodFromRewards(AnswerModel::kApproxPair, beta, rewards, {best})),
-                  expected, 1e-14);
+      EXPECT_NEAR(
+          std::exp(AnswerLogLikelihoodFromRewards(AnswerModel::kApproxPair, beta, rewards, {best})),
+          expected, 1e-14);
     }
     // The approximation does not normalise: one side is always exactly 1.
     const Eigen::VectorXd p = AnswerProbabilities(AnswerModel::kApproxPair, beta, rewards);
@@ -166,8 +172,9 @@ TEST(AnswerModelTest, LikelihoodFromWeightsUsesRewardsOfTheOptions) {
   const Eigen::Vector3d rewards = options * w;
   EXPECT_DOUBLE_EQ(AnswerLogLikelihood(AnswerModel::kRanking, 5.0, w, options, {2, 0, 1}),
                    AnswerLogLikelihoodFromRewards(AnswerModel::kRanking, 5.0, rewards, {2, 0, 1}));
-  EXPECT_THROW(AnswerLogLikelihood(AnswerModel::kRanking, 5.0, Eigen::Vector3d::Zero(), options, {2, 0, 1}),
-               std::invalid_argument);
+  EXPECT_THROW(
+      AnswerLogLikelihood(AnswerModel::kRanking, 5.0, Eigen::Vector3d::Zero(), options, {2, 0, 1}),
+      std::invalid_argument);
   EXPECT_THROW(AnswerLogLikelihoodFromRewards(AnswerModel::kRanking, NAN, rewards, {2, 0, 1}),
                std::invalid_argument);
 }

@@ -37,7 +37,8 @@ TEST(PosteriorSummaryTest, ExpectedCosine) {
   // cos with (1, 0): 1, 0, −1; the length of w_true does not matter.
   EXPECT_NEAR(ExpectedCosine(samples, Eigen::Vector2d(3.0, 0.0)), 0.0, 1e-15);
   EXPECT_NEAR(ExpectedCosine(samples.topRows(1), Eigen::Vector2d(0.1, 0.0)), 1.0, 1e-15);
-  EXPECT_NEAR(ExpectedCosine(samples.middleRows(1, 1), Eigen::Vector2d(1.0, 1.0)), std::sqrt(0.5), 1e-15);
+  EXPECT_NEAR(ExpectedCosine(samples.middleRows(1, 1), Eigen::Vector2d(1.0, 1.0)), std::sqrt(0.5),
+              1e-15);
 }
 
 TEST(PosteriorSummaryTest, BadInputThrows) {

@@ -91,7 +91,8 @@ TEST(PosteriorTest, CompiledDensityEqualsTheModel) {
   for (int trial = 0; trial < 50; ++trial) {
     const Eigen::VectorXd w = InsideBall(3, rng);
     const double expected = model.LogDensity(w);
-    EXPECT_NEAR(compiled.LogDensity(w, &scratch), expected, 1e-10 * std::max(1.0, std::abs(expected)));
+    EXPECT_NEAR(compiled.LogDensity(w, &scratch), expected,
+                1e-10 * std::max(1.0, std::abs(expected)));
   }
   EXPECT_EQ(compiled.LogDensity(Eigen::Vector3d(0.0, 1.0, 0.0), &scratch), -INFINITY);
   EXPECT_THROW(compiled.LogDensity(Eigen::Vector2d(0.0, 0.0), &scratch), std::invalid_argument);
@@ -141,7 +142,8 @@ TEST(PosteriorTest, IsValidExplains) {
   EXPECT_FALSE(model.IsValid(&why));
   EXPECT_NE(why.find("beta_pref"), std::string::npos);
   model.beta_pref = 5.0;
-  model.queries.push_back({Eigen::MatrixXd::Zero(2, 2), {0, 2}, AnswerModel::kRanking});  // bypasses AddAnswer
+  model.queries.push_back(
+      {Eigen::MatrixXd::Zero(2, 2), {0, 2}, AnswerModel::kRanking});  // bypasses AddAnswer
   EXPECT_FALSE(model.IsValid(&why));
   EXPECT_NE(why.find("query 0"), std::string::npos) << why;
   EXPECT_THROW(CompiledPosterior{model}, std::invalid_argument);

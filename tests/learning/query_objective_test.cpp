@@ -94,17 +94,21 @@ Eigen::VectorXd BruteMeanProbabilities(const Case& c, double beta, const Eigen::
   return mean / samples.rows();
 }
 
-double BruteValue(const Case& c, double beta, const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options) {
+double BruteValue(const Case& c, double beta, const Eigen::MatrixXd& samples,
+                  const Eigen::MatrixXd& options) {
   double mean_entropy = 0.0;
   const Eigen::VectorXd mean = BruteMeanProbabilities(c, beta, samples, options, &mean_entropy);
   if (c.kind == ObjectiveKind::kVolumeRemoval) return 1.0 - mean.maxCoeff();
   double entropy = 0.0;
-  for (Eigen::Index a = 0; a < mean.size(); ++a) entropy -= mean[a] > 0.0 ? mean[a] * std::log(mean[a]) : 0.0;
+  for (Eigen::Index a = 0; a < mean.size(); ++a)
+    entropy -= mean[a] > 0.0 ? mean[a] * std::log(mean[a]) : 0.0;
   return entropy - mean_entropy;
 }
 
-// For volume removal, how far the minimising answer is from the runner-up (ties make the min kinked).
-double VolumeMargin(const Case& c, double beta, const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options) {
+// For volume removal, how far the minimising answer is from the runner-up (ties make the min
+// kinked).
+double VolumeMargin(const Case& c, double beta, const Eigen::MatrixXd& samples,
+                    const Eigen::MatrixXd& options) {
   double unused = 0.0;
   Eigen::VectorXd mean = BruteMeanProbabilities(c, beta, samples, options, &unused);
   std::sort(mean.data(), mean.data() + mean.size());
@@ -144,7 +148,8 @@ TEST(QueryObjectiveTest, GradientMatchesFiniteDifferences) {
     for (int trial = 0; trial < 2; ++trial) {
       Eigen::MatrixXd options = Options(c.n, 4, 0.7, rng);
       // Away from ties of the min (where volume removal has no derivative).
-      while (c.kind == ObjectiveKind::kVolumeRemoval && VolumeMargin(c, 5.0, samples, options) < 1e-3) {
+      while (c.kind == ObjectiveKind::kVolumeRemoval &&
+             VolumeMargin(c, 5.0, samples, options) < 1e-3) {
         options = Options(c.n, 4, 0.7, rng);
       }
       Eigen::MatrixXd gradient;
@@ -157,7 +162,8 @@ TEST(QueryObjectiveTest, GradientMatchesFiniteDifferences) {
           plus(i, j) += h;
           minus(i, j) -= h;
           const double numeric =
-              (objective.Evaluate(plus, workspace) - objective.Evaluate(minus, workspace)) / (2.0 * h);
+              (objective.Evaluate(plus, workspace) - objective.Evaluate(minus, workspace)) /
+              (2.0 * h);
           EXPECT_NEAR(gradient(i, j), numeric, 1e-7 + 1e-5 * std::abs(numeric))
               << Name(c) << " d/dPhi(" << i << "," << j << ")";
         }
@@ -181,7 +187,8 @@ TEST(QueryObjectiveTest, InvariantToTheOrderOfOptions) {
       Eigen::MatrixXd permuted(c.n, 3);
       for (int k = 0; k < c.n; ++k) permuted.row(k) = options.row(order[k]);
       Eigen::MatrixXd permuted_gradient;
-      EXPECT_NEAR(objective.Evaluate(permuted, workspace, &permuted_gradient), value, 1e-12) << Name(c);
+      EXPECT_NEAR(objective.Evaluate(permuted, workspace, &permuted_gradient), value, 1e-12)
+          << Name(c);
       for (int k = 0; k < c.n; ++k) {
         EXPECT_LT((permuted_gradient.row(k) - gradient.row(order[k])).cwiseAbs().maxCoeff(), 1e-10)
             << Name(c) << " row " << k;
@@ -203,7 +210,8 @@ TEST(QueryObjectiveTest, IdenticalOptionsTeachNothing) {
     } else {
       // With a normalised model every answer has probability 1/|answers| for every w, so the
       // "removed volume" 1 − 1/|answers| is the largest any query can reach: volume removal with
-      // exact softmax / Plackett–Luce does not penalise uninformative queries (information gain does).
+      // exact softmax / Plackett–Luce does not penalise uninformative queries (information gain
+      // does).
       const double uniform = 1.0 - 1.0 / objective.answers().size();
       EXPECT_NEAR(value, uniform, 1e-12) << Name(c);
       std::mt19937_64 rng(8);
@@ -225,9 +233,28 @@ TEST(QueryObjectiveTest, ExactPathAgreesWithVectorisedPath) {
     const Eigen::MatrixXd options = Options(c.n, 3, 1.0, rng);
     Eigen::MatrixXd fast_gradient, exact_gradient;
     EXPECT_NEAR(fast.Evaluate(options, workspace, &fast_gradient),
-                exact.Evaluate(options, workspace, &exact_gradient), 1e-13) << Name(c);
+                exact.Evaluate(options, workspace, &exact_gradient), 1e-13)
+        << Name(c);
     EXPECT_LT((fast_gradient - exact_gradient).cwiseAbs().maxCoeff(),
-              1e-12 * std::max(1.0, exact_gradient.cwiseAbs().maxCoeff())) << Name(c);
+              1e-12 * std::max(1.0, exact_gradient.cwiseAbs().maxCoeff()))
+        << Name(c);
+  }
+}
+
+TEST(QueryObjectiveTest, RecomputingInTheGradientPassGivesTheSameResult) {
+  const Eigen::MatrixXd samples = Samples(1100, 3, 0.6, 19);
+  std::mt19937_64 rng(20);
+  for (const Case& c : AllCases()) {
+    QueryObjective stored(c.kind, c.model, 5.0, c.n, &samples);
+    QueryObjective recomputed(c.kind, c.model, 5.0, c.n, &samples);
+    recomputed.set_max_stored_doubles(0);
+    ObjectiveWorkspace workspace;
+    const Eigen::MatrixXd options = Options(c.n, 3, 1.0, rng);
+    Eigen::MatrixXd stored_gradient, recomputed_gradient;
+    EXPECT_NEAR(stored.Evaluate(options, workspace, &stored_gradient),
+                recomputed.Evaluate(options, workspace, &recomputed_gradient), 1e-15)
+        << Name(c);
+    EXPECT_LT((stored_gradient - recomputed_gradient).cwiseAbs().maxCoeff(), 1e-15) << Name(c);
   }
 }
 
@@ -288,17 +315,23 @@ TEST(QueryObjectiveTest, RepeatedEvaluationsDoNotAllocate) {
 
 TEST(QueryObjectiveTest, RejectsWhatIsNotDefined) {
   const Eigen::MatrixXd samples = Samples(10, 3, 0.5, 18);
-  EXPECT_THROW(QueryObjective(ObjectiveKind::kInformationGain, AnswerModel::kApproxPair, 5.0, 2, &samples),
-               std::invalid_argument);
-  EXPECT_THROW(QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPair, 5.0, 3, &samples),
-               std::invalid_argument);
-  EXPECT_THROW(QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 1, &samples),
-               std::invalid_argument);
-  EXPECT_THROW(QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 3, nullptr),
-               std::invalid_argument);
-  EXPECT_THROW(QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, -1.0, 3, &samples),
-               std::invalid_argument);
-  const QueryObjective objective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 3, &samples);
+  EXPECT_THROW(
+      QueryObjective(ObjectiveKind::kInformationGain, AnswerModel::kApproxPair, 5.0, 2, &samples),
+      std::invalid_argument);
+  EXPECT_THROW(
+      QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPair, 5.0, 3, &samples),
+      std::invalid_argument);
+  EXPECT_THROW(
+      QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 1, &samples),
+      std::invalid_argument);
+  EXPECT_THROW(
+      QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 3, nullptr),
+      std::invalid_argument);
+  EXPECT_THROW(
+      QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, -1.0, 3, &samples),
+      std::invalid_argument);
+  const QueryObjective objective(ObjectiveKind::kVolumeRemoval, AnswerModel::kRanking, 5.0, 3,
+                                 &samples);
   EXPECT_EQ(objective.feature_dim(), 3);
   EXPECT_EQ(objective.answers().size(), 6u);
   ObjectiveWorkspace workspace;
@@ -312,7 +345,8 @@ TEST(QueryObjectiveTest, RejectsWhatIsNotDefined) {
   Eigen::MatrixXd bad = Eigen::MatrixXd::Zero(3, 3);
   bad(0, 0) = NAN;
   EXPECT_THROW(objective.Evaluate(bad, workspace), std::invalid_argument);
-  EXPECT_THROW(objective.Evaluate(Eigen::MatrixXd::Constant(3, 3, 1e305), workspace), std::invalid_argument);
+  EXPECT_THROW(objective.Evaluate(Eigen::MatrixXd::Constant(3, 3, 1e305), workspace),
+               std::invalid_argument);
 }
 
 }  // namespace

@@ -48,8 +48,9 @@ PosteriorModel TestModel(int dim, int num_queries, std::uint64_t seed) {
 struct GridMoments {
   std::vector<double> mean, mean_square;
 };
-GridMoments IntegrateOnGrid(const PosteriorModel& model,
-                            const std::vector<std::function<double(const Eigen::VectorXd&)>>& stats) {
+GridMoments IntegrateOnGrid(
+    const PosteriorModel& model,
+    const std::vector<std::function<double(const Eigen::VectorXd&)>>& stats) {
   const CompiledPosterior density(model);
   Eigen::VectorXd scratch;
   const size_t k = stats.size();
@@ -128,7 +129,10 @@ std::vector<double> AngleQuantiles(const PosteriorModel& model, double cut, int 
     const double t = cut + (j + 0.5) * cell;
     for (int i = 0; i < nr; ++i) {
       const double r = (i + 0.5) / nr;
-      mass[j] += std::exp(density.LogDensity(Eigen::Vector2d(r * std::cos(t), r * std::sin(t)), &scratch) - shift) * r;
+      mass[j] +=
+          std::exp(density.LogDensity(Eigen::Vector2d(r * std::cos(t), r * std::sin(t)), &scratch) -
+                   shift) *
+          r;
     }
     total += mass[j];
   }
@@ -159,8 +163,7 @@ TEST(SamplerTest, MatchesIntegratedPosteriorIn2D) {
 
   const Eigen::Vector2d fixed = Eigen::Vector2d(0.3, -1.0).normalized();
   const std::vector<std::function<double(const Eigen::VectorXd&)>> stats = {
-      [](const Eigen::VectorXd& w) { return w[0]; },
-      [](const Eigen::VectorXd& w) { return w[1]; },
+      [](const Eigen::VectorXd& w) { return w[0]; }, [](const Eigen::VectorXd& w) { return w[1]; },
       [](const Eigen::VectorXd& w) { return w.norm(); },
       [&](const Eigen::VectorXd& w) { return w.dot(fixed) / w.norm(); }};
   const std::vector<std::string> names = {"w0", "w1", "|w|", "cos(w, v)"};
@@ -174,13 +177,16 @@ TEST(SamplerTest, MatchesIntegratedPosteriorIn2D) {
   for (int bin = 0; bin < 6; ++bin) {
     Eigen::VectorXd inside(chain.rows());
     for (Eigen::Index t = 0; t < chain.rows(); ++t) {
-      const double angle = std::fmod(std::atan2(chain(t, 1), chain(t, 0)) - cut + 4.0 * kPi, 2.0 * kPi);
-      const int index = static_cast<int>(std::upper_bound(edges.begin(), edges.end(), angle) - edges.begin());
+      const double angle =
+          std::fmod(std::atan2(chain(t, 1), chain(t, 0)) - cut + 4.0 * kPi, 2.0 * kPi);
+      const int index =
+          static_cast<int>(std::upper_bound(edges.begin(), edges.end(), angle) - edges.begin());
       inside[t] = index == bin ? 1.0 : 0.0;
     }
     const double ess = EffectiveSampleSize(inside);
     ASSERT_GT(ess, 500.0) << "bin " << bin;
-    EXPECT_NEAR(inside.mean(), 1.0 / 6.0, kSigmas * std::sqrt(5.0 / 36.0 / ess)) << "bin " << bin << ", ess " << ess;
+    EXPECT_NEAR(inside.mean(), 1.0 / 6.0, kSigmas * std::sqrt(5.0 / 36.0 / ess))
+        << "bin " << bin << ", ess " << ess;
   }
 }
 
@@ -194,12 +200,28 @@ TEST(SamplerTest, MatchesIntegratedPosteriorIn3D) {
   EXPECT_GT(summary.effective_sample_size, 1000.0);
   const Eigen::Vector3d fixed = Eigen::Vector3d(1.0, 0.5, -0.5).normalized();
   const std::vector<std::function<double(const Eigen::VectorXd&)>> stats = {
-      [](const Eigen::VectorXd& w) { return w[0]; },
-      [](const Eigen::VectorXd& w) { return w[1]; },
+      [](const Eigen::VectorXd& w) { return w[0]; }, [](const Eigen::VectorXd& w) { return w[1]; },
       [](const Eigen::VectorXd& w) { return w[2]; },
       [](const Eigen::VectorXd& w) { return w.squaredNorm(); },
       [&](const Eigen::VectorXd& w) { return w.dot(fixed) / w.norm(); }};
   ExpectChainMatchesGrid(model, chain, stats, {"w0", "w1", "w2", "|w|^2", "cos(w, v)"});
+}
+
+TEST(SamplerTest, WithoutDataFillsTheBallUniformly) {
+  // Uniform on the 4-D unit ball: E[w_j] = 0, E|w|² = d/(d+2), E|w|⁴ = d/(d+4).
+  const int d = 4;
+  SamplerOptions options;
+  options.seed = 8;
+  const Eigen::MatrixXd chain = SamplePosteriorChain(PosteriorModel(d), options);
+  const Eigen::VectorXd norm2 = chain.rowwise().squaredNorm();
+  const double mean2 = d / (d + 2.0);
+  const double sd2 = std::sqrt(d / (d + 4.0) - mean2 * mean2);
+  EXPECT_NEAR(norm2.mean(), mean2, kSigmas * sd2 / std::sqrt(EffectiveSampleSize(norm2)));
+  for (int j = 0; j < d; ++j) {
+    const Eigen::VectorXd coordinate = chain.col(j);
+    EXPECT_NEAR(coordinate.mean(), 0.0,
+                kSigmas * std::sqrt(1.0 / (d + 2.0) / EffectiveSampleSize(coordinate)));
+  }
 }
 
 TEST(SamplerTest, SameSeedSameSamplesOtherSeedOther) {
@@ -267,6 +289,30 @@ TEST(SamplerTest, EffectiveSampleSizeOfKnownChains) {
     EXPECT_NEAR(EffectiveSampleSize(Ar1(rho, n, 17)), expected, 0.1 * expected) << "rho " << rho;
   }
   EXPECT_EQ(EffectiveSampleSize(Eigen::VectorXd::Constant(100, 0.3)), 0.0);
+}
+
+TEST(SamplerTest, EffectiveSampleSizeOfSlowChainsMatchesDirectGeyer) {
+  // ρ = 0.995 needs lags far beyond the ones computed one by one (the FFT path); compare it with
+  // Geyer's estimator written out with every autocovariance summed directly.
+  const Eigen::VectorXd x = Ar1(0.995, 20000, 19);
+  const Eigen::Index n = x.size();
+  const Eigen::VectorXd c = x.array() - x.mean();
+  auto gamma = [&](Eigen::Index t) {
+    double sum = 0.0;
+    for (Eigen::Index i = 0; i + t < n; ++i) sum += c[i] * c[i + t];
+    return sum / n;
+  };
+  double sum_pairs = 0.0, previous = INFINITY;
+  for (Eigen::Index m = 0; 2 * m + 1 < n; ++m) {
+    double pair = gamma(2 * m) + gamma(2 * m + 1);
+    if (!(pair > 0.0)) break;
+    pair = std::min(pair, previous);
+    sum_pairs += pair;
+    previous = pair;
+  }
+  const double expected = n * gamma(0) / (-gamma(0) + 2.0 * sum_pairs);
+  ASSERT_LT(expected, 500.0);  // i.e. hundreds of lags were needed
+  EXPECT_NEAR(EffectiveSampleSize(x), expected, 1e-8 * expected);
 }
 
 }  // namespace

@@ -12,10 +12,10 @@ namespace {
 TEST(SimulatedHumanTest, OptimalRanksByTrueReward) {
   OptimalHuman human(Eigen::Vector2d(1.0, -0.5));
   Eigen::MatrixXd options(4, 2);
-  options << 0.0, 0.0,   // 0
-      1.0, 0.0,          // 1.0
-      0.0, 1.0,          // −0.5
-      1.0, -1.0;         // 1.5
+  options << 0.0, 0.0,  // 0
+      1.0, 0.0,         // 1.0
+      0.0, 1.0,         // −0.5
+      1.0, -1.0;        // 1.5
   EXPECT_EQ(human.Respond(options, AnswerModel::kRanking), (Answer{3, 1, 0, 2}));
   EXPECT_EQ(human.Respond(options, AnswerModel::kPickBest), (Answer{3}));
   EXPECT_EQ(human.Respond(options.topRows(2), AnswerModel::kApproxPair), (Answer{1}));
@@ -101,16 +101,20 @@ TEST(SimulatedHumanTest, NoisyIsReproducibleAndNearlyOptimalWhenRational) {
   NoisyHuman rational(w, 1e4, 3);
   OptimalHuman optimal(w);
   for (int t = 0; t < 20; ++t) {
-    EXPECT_EQ(rational.Respond(options, AnswerModel::kRanking), optimal.Respond(options, AnswerModel::kRanking));
+    EXPECT_EQ(rational.Respond(options, AnswerModel::kRanking),
+              optimal.Respond(options, AnswerModel::kRanking));
     EXPECT_EQ(rational.Respond(options.topRows(2), AnswerModel::kApproxPair).size(), 1u);
   }
 }
 
 TEST(SimulatedHumanTest, BadInputThrows) {
   OptimalHuman optimal(Eigen::Vector2d(1.0, 0.0));
-  EXPECT_THROW(optimal.Respond(Eigen::MatrixXd::Zero(3, 3), AnswerModel::kRanking), std::invalid_argument);
-  EXPECT_THROW(optimal.Respond(Eigen::MatrixXd::Zero(3, 2), AnswerModel::kApproxPair), std::invalid_argument);
-  EXPECT_THROW(optimal.Respond(Eigen::MatrixXd::Zero(1, 2), AnswerModel::kPickBest), std::invalid_argument);
+  EXPECT_THROW(optimal.Respond(Eigen::MatrixXd::Zero(3, 3), AnswerModel::kRanking),
+               std::invalid_argument);
+  EXPECT_THROW(optimal.Respond(Eigen::MatrixXd::Zero(3, 2), AnswerModel::kApproxPair),
+               std::invalid_argument);
+  EXPECT_THROW(optimal.Respond(Eigen::MatrixXd::Zero(1, 2), AnswerModel::kPickBest),
+               std::invalid_argument);
   EXPECT_THROW(NoisyHuman(Eigen::Vector2d(1.0, 0.0), -1.0, 0), std::invalid_argument);
   EXPECT_THROW(OptimalHuman(Eigen::VectorXd()), std::invalid_argument);
 }

@@ -40,7 +40,8 @@ TEST(VectorMathTest, LogMatchesLibmOverTheNormalRange) {
     vector_math::LogInPlace(y.data(), static_cast<Eigen::Index>(y.size()));
     for (size_t i = 0; i < x.size(); ++i) {
       const double expected = std::log(x[i]);
-      ASSERT_NEAR(y[i], expected, 5e-16 * std::max(1.0, std::abs(expected))) << "log(" << x[i] << ")";
+      ASSERT_NEAR(y[i], expected, 5e-16 * std::max(1.0, std::abs(expected)))
+          << "log(" << x[i] << ")";
     }
   }
 }

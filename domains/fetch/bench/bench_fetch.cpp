@@ -1,5 +1,6 @@
-// Fetch Reach timings: one rollout (Features), one feature Jacobian, and the project's primitive arm
-// model against gym's original mesh model on the same mocap rollout. The mesh model is read from
+// Fetch Reach timings: one rollout (Features), one feature Jacobian, and the project's primitive
+// arm model against gym's original mesh model on the same mocap rollout. The mesh model is read
+// from
 // ../shared/reference/gym-fetch-assets when present (DEMPREF_SHARED_DIR, or the first argument
 // --gym_assets=DIR); its comparison is skipped otherwise.
 
@@ -45,7 +46,8 @@ BENCHMARK(BM_FetchRollout)->Unit(benchmark::kMicrosecond);
 void BM_FetchJacobian(benchmark::State& state) {
   FetchOptions options;
   options.jacobian_threads = static_cast<int>(state.range(0));
-  options.fd_scheme = state.range(1) ? FetchOptions::FdScheme::kCentral : FetchOptions::FdScheme::kForward;
+  options.fd_scheme =
+      state.range(1) ? FetchOptions::FdScheme::kCentral : FetchOptions::FdScheme::kForward;
   FetchDomain domain(options);
   auto ws = domain.MakeWorkspace();
   const Eigen::VectorXd controls = RandomControls(domain.ControlDim(), 2);
@@ -95,7 +97,8 @@ class MocapRollout {
     mj_forward(m_, d);
     for (int step = 0; step < steps; ++step) {
       const double* a = controls.data() + 7 * (step / (steps / chunks));
-      for (int k = 0; k < 3; ++k) d->mocap_pos[3 * mocap_ + k] = d->xpos[3 * gripper_ + k] + 0.05 * a[k];
+      for (int k = 0; k < 3; ++k)
+        d->mocap_pos[3 * mocap_ + k] = d->xpos[3 * gripper_ + k] + 0.05 * a[k];
       double q[4];
       for (int k = 0; k < 4; ++k) q[k] = d->xquat[4 * gripper_ + k] + a[3 + k];
       mju_normalize4(q);
@@ -122,7 +125,9 @@ struct ComparedModel {
 ComparedModel MakeComparedModel(bool gym) {
   const FetchScene scene = FetchTrainScene();
   if (gym) return {LoadGymFetchModel(g_gym_assets, &scene), "robot0:", true};
-  return {LoadMjcfFromMemory({{"fetch_reach.xml", std::string(EmbeddedFetchModelXml())}}, "embedded"), "", false};
+  return {
+      LoadMjcfFromMemory({{"fetch_reach.xml", std::string(EmbeddedFetchModelXml())}}, "embedded"),
+      "", false};
 }
 
 void BM_ModelRollout(benchmark::State& state) {
@@ -171,11 +176,15 @@ int main(int argc, char** argv) {
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
   if (dempref::GymFetchAssetsPresent(dempref::g_gym_assets)) {
-    const double ours = dempref::MedianRolloutSeconds(false), gym = dempref::MedianRolloutSeconds(true);
-    std::printf("150-step rollout, median of 9: primitive model %.0f us, gym mesh model %.0f us, ratio mesh/primitive %.2f\n",
-                ours * 1e6, gym * 1e6, gym / ours);
+    const double ours = dempref::MedianRolloutSeconds(false),
+                 gym = dempref::MedianRolloutSeconds(true);
+    std::printf(
+        "150-step rollout, median of 9: primitive model %.0f us, gym mesh model %.0f us, ratio "
+        "mesh/primitive %.2f\n",
+        ours * 1e6, gym * 1e6, gym / ours);
   } else {
-    std::printf("gym Fetch assets not found in %s: no model comparison\n", dempref::g_gym_assets.c_str());
+    std::printf("gym Fetch assets not found in %s: no model comparison\n",
+                dempref::g_gym_assets.c_str());
   }
   return 0;
 }

@@ -6,6 +6,9 @@
   Written for this project from published numbers of the Fetch robot (link offsets, joint axes and
   ranges, masses and inertias as in gym's robotics Fetch model) and the DemPref scene facts. Collision
   shapes are primitives sized to the links' extents; the mobile base, wheels and head are fixed.
+  Only shapes with closed-form collision functions are used (plane, capsule, box): MuJoCo 2.2 collides
+  cylinders and ellipsoids with other shapes by an iterative convex method whose contacts jitter, and
+  a cylindrical wrist made most finite-difference Jacobians of random rollouts inconsistent.
 
   Frames: the base sits where gym's FetchReach leaves it after reset (its slide joints at
   0.4049, 0.48, 0 added to the base offset 0.2869, 0.2641, 0), so world coordinates match gym's.
@@ -50,7 +53,7 @@
 
     <body name="base_link" childclass="fetch" pos="0.6918 0.7441 0">
       <inertial pos="-0.0036 0 0.0014" quat="0.7605 -0.0133 -0.0061 0.6491" mass="70.1294" diaginertia="1.2869 1.2236 0.9868"/>
-      <geom name="base_link" class="fetch_grey" type="cylinder" pos="0 0 0.18" size="0.27 0.18"/>
+      <geom name="base_link" class="fetch_grey" type="box" pos="0 0 0.18" size="0.286 0.264 0.18"/>
 
       <body name="torso_fixed_link" pos="-0.0869 0 0.3774">
         <inertial pos="-0.0722 0.0057 0.2656" quat="0.9995 0.0249 0.0177 0.011" mass="13.2775" diaginertia="0.3865 0.3394 0.1009"/>
@@ -106,7 +109,7 @@
                     <body name="wrist_roll_link" pos="0.1385 0 0">
                       <inertial pos="0.0095 0.0004 -0.0002" mass="0.1354" diaginertia="0.0001 0.0001 0.0001"/>
                       <joint name="wrist_roll_joint" axis="1 0 0" limited="false"/>
-                      <geom name="wrist_roll_link" type="cylinder" fromto="-0.023 0 0 0.02 0 0" size="0.052"/>
+                      <geom name="wrist_roll_link" type="box" pos="-0.0015 0 0" size="0.0215 0.052 0.052"/>
 
                       <body name="gripper_link" pos="0.1664 0 0">
                         <inertial pos="-0.09 -0.0001 -0.0017" quat="0 0.7071 0 0.7071" mass="1.5175" diaginertia="0.0024 0.0019 0.0013"/>

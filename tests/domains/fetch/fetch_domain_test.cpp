@@ -63,7 +63,8 @@ TEST(FetchOptions, DefaultsAreTheReferenceSettings) {
 TEST(FetchOptions, JsonErrorsNameTheKey) {
   EXPECT_NE(OptionError({{"chunk", 5}}).find("\"chunk\""), std::string::npos);
   EXPECT_NE(OptionError({{"steps", "many"}}).find("\"steps\""), std::string::npos);
-  EXPECT_NE(OptionError({{"steps", 151}}).find("\"steps\""), std::string::npos);  // not a multiple of 5
+  EXPECT_NE(OptionError({{"steps", 151}}).find("\"steps\""),
+            std::string::npos);  // not a multiple of 5
   EXPECT_NE(OptionError({{"chunks", 0}}).find("\"chunks\""), std::string::npos);
   EXPECT_NE(OptionError({{"scene", "moon"}}).find("\"scene\""), std::string::npos);
   EXPECT_NE(OptionError({{"scene", 3}}).find("\"scene\""), std::string::npos);
@@ -76,14 +77,16 @@ TEST(FetchOptions, JsonErrorsNameTheKey) {
 }
 
 TEST(FetchOptions, OptionsRoundTripThroughMakeFetchDomain) {
-  const nlohmann::json options = {{"scene", "test"},     {"chunks", 3},         {"steps", 12},
-                                  {"jacobian_threads", 2}, {"torso_lift", 0.2}, {"fd_scheme", "central"},
+  const nlohmann::json options = {{"scene", "test"},   {"chunks", 3},
+                                  {"steps", 12},       {"jacobian_threads", 2},
+                                  {"torso_lift", 0.2}, {"fd_scheme", "central"},
                                   {"fd_step", 1e-3}};
   const auto domain = MakeFetchDomain(options);
   const nlohmann::json echoed = domain->Options();
   for (const auto& [key, value] : options.items()) EXPECT_EQ(echoed.at(key), value) << key;
   EXPECT_EQ(MakeFetchDomain(echoed)->Options(), echoed);
-  EXPECT_EQ(MakeFetchDomain(nlohmann::json::object())->Options(), FetchOptionsToJson(FetchOptions{}));
+  EXPECT_EQ(MakeFetchDomain(nlohmann::json::object())->Options(),
+            FetchOptionsToJson(FetchOptions{}));
   EXPECT_EQ(MakeFetchDomain(nullptr)->Options(), FetchOptionsToJson(FetchOptions{}));
 }
 
@@ -130,8 +133,10 @@ TEST(FetchDomain, FeaturesAreTheAveragesOfTheFormulasOverTheStoredStates) {
     const Trajectory t = domain->Rollout(*ws, kNoScenario, RandomControls(*domain, 2));
     // Scene constants of the reference (facts §4), typed in here independently of the library.
     const bool train = std::string(scene_name) == "train";
-    const Eigen::Vector3d goal = train ? Eigen::Vector3d(1.4, 0.5, 0.4) : Eigen::Vector3d(1.31, 1.06, 0.4);
-    const Eigen::Vector3d box = train ? Eigen::Vector3d(1.55, 0.9, 0.53) : Eigen::Vector3d(1.6, 0.4, 0.53);
+    const Eigen::Vector3d goal =
+        train ? Eigen::Vector3d(1.4, 0.5, 0.4) : Eigen::Vector3d(1.31, 1.06, 0.4);
+    const Eigen::Vector3d box =
+        train ? Eigen::Vector3d(1.55, 0.9, 0.53) : Eigen::Vector3d(1.6, 0.4, 0.53);
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     for (int r = 0; r < t.states.rows(); ++r) {
       const Eigen::Vector3d p = t.states.row(r).tail<3>().transpose();
@@ -152,7 +157,8 @@ TEST(FetchDomain, StateFeaturesAtKnownPoints) {
   const Eigen::Vector3d at_goal = FetchStateFeatures(scene.goal.center, scene);
   EXPECT_DOUBLE_EQ(at_goal[0], -25.0);
   EXPECT_DOUBLE_EQ(at_goal[1], -5.0 * std::exp(-0.3));  // goal z 0.4, table centre z 0.1
-  EXPECT_DOUBLE_EQ(at_goal[2], 40.0 * (1.0 - std::exp(-std::sqrt(0.15 * 0.15 + 0.4 * 0.4 + 0.13 * 0.13))));
+  EXPECT_DOUBLE_EQ(at_goal[2],
+                   40.0 * (1.0 - std::exp(-std::sqrt(0.15 * 0.15 + 0.4 * 0.4 + 0.13 * 0.13))));
   const Eigen::Vector3d at_box = FetchStateFeatures(scene.obstacle.center, scene);
   EXPECT_DOUBLE_EQ(at_box[2], 0.0);
   EXPECT_DOUBLE_EQ(FetchStateFeatures(Eigen::Vector3d(3, 3, 0.1), scene)[1], -5.0);
@@ -182,7 +188,8 @@ TEST(FetchDomain, ControlsBeyondTheBoundsAreClippedAndNonFiniteOnesRejected) {
   }
   bad[12] = INFINITY;
   Eigen::MatrixXd ds(3, 0), dc(3, 35);
-  EXPECT_THROW(domain->FeaturesAndJacobians(*ws, kNoScenario, bad, a, ds, dc), std::invalid_argument);
+  EXPECT_THROW(domain->FeaturesAndJacobians(*ws, kNoScenario, bad, a, ds, dc),
+               std::invalid_argument);
   EXPECT_THROW(domain->Rollout(*ws, kNoScenario, Eigen::VectorXd(34)), std::invalid_argument);
   EXPECT_THROW(domain->Rollout(*ws, Eigen::VectorXd(1), u), std::invalid_argument);
   // The workspace is still good.
@@ -213,8 +220,8 @@ TEST(FetchDomain, RolloutsAreBitForBitRepeatableAcrossWorkspacesAndThreads) {
 }
 
 // Forward differences of Features() on full rollouts, with the same one-sided rule at the bounds.
-Eigen::MatrixXd FullRolloutDifferences(const Domain& domain, DomainWorkspace& ws, const Eigen::VectorXd& u,
-                                       double h, bool central) {
+Eigen::MatrixXd FullRolloutDifferences(const Domain& domain, DomainWorkspace& ws,
+                                       const Eigen::VectorXd& u, double h, bool central) {
   Eigen::MatrixXd j(3, u.size());
   Eigen::VectorXd base(3), plus(3), minus(3);
   domain.Features(ws, kNoScenario, u, base);
@@ -237,8 +244,8 @@ Eigen::MatrixXd FullRolloutDifferences(const Domain& domain, DomainWorkspace& ws
 }
 
 TEST(FetchDomain, ChunkRestartJacobianEqualsDifferencesOfFullRollouts) {
-  // Same step and scheme: the only difference is restarting from the chunk snapshots and summing the
-  // unchanged prefix once, so they agree to rounding (sums of ~30 features, divided by h).
+  // Same step and scheme: the only difference is restarting from the chunk snapshots and summing
+  // the unchanged prefix once, so they agree to rounding (sums of ~30 features, divided by h).
   const auto domain = MakeFetchDomain({{"steps", 30}, {"chunks", 5}, {"fd_step", 1e-4}});
   auto ws = domain->MakeWorkspace();
   Eigen::VectorXd u = RandomControls(*domain, 6);
@@ -255,7 +262,8 @@ TEST(FetchDomain, ChunkRestartJacobianEqualsDifferencesOfFullRollouts) {
 
 TEST(FetchDomain, JacobianAgreesWithIndependentCentralDifferences) {
   // Gentle controls keep the arm clear of joint limits and contacts, where the rollout is smooth.
-  const auto domain = MakeFetchDomain({{"steps", 30}, {"chunks", 5}, {"fd_scheme", "central"}, {"fd_step", 1e-5}});
+  // The domain's default differences (forward, h = 1e-6) against central ones with h = 1e-4.
+  const auto domain = MakeFetchDomain(kShort);
   auto ws = domain->MakeWorkspace();
   const Eigen::VectorXd u = RandomControls(*domain, 8, 0.3);
   Eigen::VectorXd phi(3);
@@ -264,8 +272,9 @@ TEST(FetchDomain, JacobianAgreesWithIndependentCentralDifferences) {
   const Eigen::MatrixXd independent = FullRolloutDifferences(*domain, *ws, u, 1e-4, true);
   const double scale = independent.cwiseAbs().maxCoeff();
   ASSERT_GT(scale, 1e-3);
-  EXPECT_LT((dc - independent).cwiseAbs().maxCoeff(), 1e-3 * scale) << "domain\n" << dc << "\nindependent\n"
-                                                                     << independent;
+  EXPECT_LT((dc - independent).cwiseAbs().maxCoeff(), 1e-3 * scale) << "domain\n"
+                                                                    << dc << "\nindependent\n"
+                                                                    << independent;
   // Later chunks cannot change earlier states, so they move the features less; chunk 4 moves only
   // its own 6 of 31 states.
   EXPECT_GT(dc.leftCols(7).cwiseAbs().sum(), dc.rightCols(7).cwiseAbs().sum());
@@ -276,7 +285,8 @@ TEST(FetchDomain, JacobianThreadsGiveIdenticalResults) {
   Eigen::MatrixXd reference;
   Eigen::VectorXd reference_phi;
   for (int threads : {1, 2, 3}) {
-    const auto domain = MakeFetchDomain({{"steps", 30}, {"chunks", 5}, {"jacobian_threads", threads}});
+    const auto domain =
+        MakeFetchDomain({{"steps", 30}, {"chunks", 5}, {"jacobian_threads", threads}});
     auto ws = domain->MakeWorkspace();
     Eigen::VectorXd phi(3);
     Eigen::MatrixXd ds(3, 0), dc(3, 35);
@@ -301,8 +311,10 @@ TEST(FetchDomain, JacobianShapesAreChecked) {
   const Eigen::VectorXd u = RandomControls(*domain, 10);
   Eigen::VectorXd phi(3);
   Eigen::MatrixXd ds(3, 0), wrong(3, 34), ds_wrong(3, 1), dc(3, 35);
-  EXPECT_THROW(domain->FeaturesAndJacobians(*ws, kNoScenario, u, phi, ds, wrong), std::invalid_argument);
-  EXPECT_THROW(domain->FeaturesAndJacobians(*ws, kNoScenario, u, phi, ds_wrong, dc), std::invalid_argument);
+  EXPECT_THROW(domain->FeaturesAndJacobians(*ws, kNoScenario, u, phi, ds, wrong),
+               std::invalid_argument);
+  EXPECT_THROW(domain->FeaturesAndJacobians(*ws, kNoScenario, u, phi, ds_wrong, dc),
+               std::invalid_argument);
   const auto other = MakeFetchDomain(kShort);
   auto other_ws = other->MakeWorkspace();
   EXPECT_THROW(domain->Features(*other_ws, kNoScenario, u, phi), std::invalid_argument);
@@ -317,7 +329,8 @@ TEST(FetchDomain, ViewerJsonHasTheGripperPathAndTheSceneBoxes) {
   EXPECT_EQ(v.at("scene"), "test");
   EXPECT_DOUBLE_EQ(v.at("dt").get<double>(), 0.01);
   ASSERT_EQ(v.at("gripper_path").size(), 31u);
-  for (int k = 0; k < 3; ++k) EXPECT_EQ(v["gripper_path"][17][k].get<double>(), t.states(17, 7 + k));
+  for (int k = 0; k < 3; ++k)
+    EXPECT_EQ(v["gripper_path"][17][k].get<double>(), t.states(17, 7 + k));
   ASSERT_EQ(v.at("arm_joints").size(), 31u);
   EXPECT_EQ(v["arm_joints"][3][6].get<double>(), t.states(3, 6));
   EXPECT_EQ(v.at("joint_names")[0], "shoulder_pan_joint");
@@ -357,7 +370,8 @@ TEST(FetchDomain, ModelPathLoadsAUsersFileAndBadFilesAreClearErrors) {
   const auto embedded = MakeFetchDomain(kShort);
   auto wf = from_file->MakeWorkspace(), we = embedded->MakeWorkspace();
   const Eigen::VectorXd u = RandomControls(*embedded, 12);
-  EXPECT_TRUE(BitEqual(from_file->Rollout(*wf, kNoScenario, u).states, embedded->Rollout(*we, kNoScenario, u).states));
+  EXPECT_TRUE(BitEqual(from_file->Rollout(*wf, kNoScenario, u).states,
+                       embedded->Rollout(*we, kNoScenario, u).states));
   EXPECT_EQ(from_file->Options().at("model_path"), good);
 
   const auto error = [](const std::string& path) -> std::string {
@@ -372,7 +386,8 @@ TEST(FetchDomain, ModelPathLoadsAUsersFileAndBadFilesAreClearErrors) {
   const std::string broken = TempModelFile("<mujoco><worldbody><body></mujoco>");
   EXPECT_NE(error(broken).find(broken), std::string::npos);
   const std::string no_grip = TempModelFile(
-      "<mujoco><worldbody><body><joint name=\"x\"/><geom size=\"0.1\"/></body></worldbody></mujoco>");
+      "<mujoco><worldbody><body><joint name=\"x\"/><geom "
+      "size=\"0.1\"/></body></worldbody></mujoco>");
   const std::string message = error(no_grip);
   EXPECT_NE(message.find(no_grip), std::string::npos) << message;
   EXPECT_NE(message.find("shoulder_pan_joint"), std::string::npos) << message;
@@ -382,15 +397,18 @@ TEST(FetchDomain, UnstableUserModelIsARuntimeErrorAndTheProcessSurvives) {
   std::string xml(EmbeddedFetchModelXml());
   const std::string from = "<option timestep=\"0.0005\">";
   xml.replace(xml.find(from), from.size(), "<option timestep=\"0.0005\" gravity=\"0 0 -1e12\">");
-  const auto domain = MakeFetchDomain({{"steps", 10}, {"chunks", 5}, {"model_path", TempModelFile(xml)}});
+  const auto domain =
+      MakeFetchDomain({{"steps", 10}, {"chunks", 5}, {"model_path", TempModelFile(xml)}});
   auto ws = domain->MakeWorkspace();
   Eigen::VectorXd phi(3);
   for (int attempt = 0; attempt < 2; ++attempt) {
-    EXPECT_THROW(domain->Features(*ws, kNoScenario, Eigen::VectorXd::Zero(35), phi), std::runtime_error);
+    EXPECT_THROW(domain->Features(*ws, kNoScenario, Eigen::VectorXd::Zero(35), phi),
+                 std::runtime_error);
   }
   Eigen::MatrixXd ds(3, 0), dc(3, 35);
-  EXPECT_THROW(domain->FeaturesAndJacobians(*ws, kNoScenario, Eigen::VectorXd::Zero(35), phi, ds, dc),
-               std::runtime_error);
+  EXPECT_THROW(
+      domain->FeaturesAndJacobians(*ws, kNoScenario, Eigen::VectorXd::Zero(35), phi, ds, dc),
+      std::runtime_error);
 }
 
 TEST(FetchDomain, DefaultHorizonRollsOut151States) {

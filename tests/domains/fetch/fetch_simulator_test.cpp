@@ -17,12 +17,15 @@ namespace {
 std::string PatchedXml(const std::string& from, const std::string& to) {
   std::string xml(EmbeddedFetchModelXml());
   const size_t at = xml.find(from);
-  if (at == std::string::npos) throw std::runtime_error("test patch: \"" + from + "\" not in the model");
+  if (at == std::string::npos)
+    throw std::runtime_error("test patch: \"" + from + "\" not in the model");
   return xml.replace(at, from.size(), to);
 }
 
-FetchSimulator SimulatorFromXml(const std::string& xml, const FetchScene& scene = FetchTrainScene()) {
-  return FetchSimulator(LoadMjcfFromMemory({{"fetch.xml", xml}}, "patched model"), scene, 0.38, "patched model");
+FetchSimulator SimulatorFromXml(const std::string& xml,
+                                const FetchScene& scene = FetchTrainScene()) {
+  return FetchSimulator(LoadMjcfFromMemory({{"fetch.xml", xml}}, "patched model"), scene, 0.38,
+                        "patched model");
 }
 
 std::vector<double> RandomActions(int steps, unsigned seed) {
@@ -40,7 +43,8 @@ Eigen::Vector3d Grip(const FetchSimulator& sim, const mjData* d) {
 }
 
 TEST(FetchSimulator, EmbeddedModelIsTheSourceFile) {
-  std::ifstream in(std::string(DEMPREF_SOURCE_DIR) + "/domains/fetch/model/fetch_reach.xml", std::ios::binary);
+  std::ifstream in(std::string(DEMPREF_SOURCE_DIR) + "/domains/fetch/model/fetch_reach.xml",
+                   std::ios::binary);
   ASSERT_TRUE(in.good());
   std::ostringstream text;
   text << in.rdbuf();
@@ -63,7 +67,8 @@ TEST(FetchSimulator, ResetPutsTheArmAtTheStartConfigurationWithTheMocapOnTheGrip
     double s[FetchSimulator::kStateDim];
     sim.ReadState(d.get(), s);
     for (int i = 0; i < 7; ++i) EXPECT_EQ(s[i], scene.arm_start[i]) << scene.name << " joint " << i;
-    const int torso = sim.model().jnt_qposadr[mj_name2id(&sim.model(), mjOBJ_JOINT, "torso_lift_joint")];
+    const int torso =
+        sim.model().jnt_qposadr[mj_name2id(&sim.model(), mjOBJ_JOINT, "torso_lift_joint")];
     EXPECT_EQ(d->qpos[torso], 0.38);
     for (int k = 0; k < sim.model().nv; ++k) EXPECT_EQ(d->qvel[k], 0.0);
     double p[3], q[4];
@@ -83,7 +88,8 @@ TEST(FetchSimulator, InitialGripperPositionAgainstTheReferenceDemo) {
   MjDataPtr d = sim.MakeData();
   sim.Reset(d.get());
   const Eigen::Vector3d p = Grip(sim, d.get());
-  std::printf("grip after reset, torso 0.38: (%.5f, %.5f, %.5f); demo (1.0172, 1.5922, 1.1718)\n", p[0], p[1], p[2]);
+  std::printf("grip after reset, torso 0.38: (%.5f, %.5f, %.5f); demo (1.0172, 1.5922, 1.1718)\n",
+              p[0], p[1], p[2]);
   EXPECT_NEAR(p[0], demo[0], 1e-4);
   EXPECT_NEAR(p[1], demo[1], 1e-4);
   // The demo is exactly one torso height lower: it was recorded with the torso at 0.
@@ -153,7 +159,8 @@ TEST(FetchSimulator, PositionActionsMoveTheGripperAlongThatAxis) {
       for (int i = 0; i < 5; ++i) sim.Step(d.get(), a);
       const Eigen::Vector3d moved = Grip(sim, d.get()) - start;
       // Up to 5 cm per step is asked for; the soft weld follows part of it.
-      EXPECT_GT(sign * moved[axis], 0.02) << "axis " << axis << " sign " << sign << " moved " << moved.transpose();
+      EXPECT_GT(sign * moved[axis], 0.02)
+          << "axis " << axis << " sign " << sign << " moved " << moved.transpose();
       for (int other = 0; other < 3; ++other) {
         if (other != axis) {
           EXPECT_LT(std::abs(moved[other]), std::abs(moved[axis])) << "axis " << axis;
@@ -194,8 +201,8 @@ TEST(FetchSimulator, RestartFromACheckpointIsBitExact) {
 
 TEST(FetchSimulator, UnstableSimulationIsAnErrorNotASilentReset) {
   // Gravity of 1e12 m/s^2 sends qacc past MuJoCo's bad-number threshold in the first step.
-  const FetchSimulator sim = SimulatorFromXml(
-      PatchedXml("<option timestep=\"0.0005\">", "<option timestep=\"0.0005\" gravity=\"0 0 -1e12\">"));
+  const FetchSimulator sim = SimulatorFromXml(PatchedXml(
+      "<option timestep=\"0.0005\">", "<option timestep=\"0.0005\" gravity=\"0 0 -1e12\">"));
   MjDataPtr d = sim.MakeData();
   const double zero[7] = {0, 0, 0, 0, 0, 0, 0};
   for (int attempt = 0; attempt < 2; ++attempt) {
@@ -218,12 +225,16 @@ TEST(FetchSimulator, ModelsWithoutTheRequiredPartsAreRejectedByName) {
     }
     return "(accepted)";
   };
-  EXPECT_NE(message(PatchedXml("<site name=\"grip\"", "<site name=\"grasp\"")).find("\"grip\""), std::string::npos);
-  EXPECT_NE(message(PatchedXml("mocap=\"true\"", "mocap=\"false\"")).find("mocap"), std::string::npos);
-  EXPECT_NE(message(PatchedXml("<weld body1=\"mocap\"", "<weld active=\"false\" body1=\"mocap\"")).find("weld"),
+  EXPECT_NE(message(PatchedXml("<site name=\"grip\"", "<site name=\"grasp\"")).find("\"grip\""),
             std::string::npos);
-  EXPECT_NE(message(PatchedXml("name=\"elbow_flex_joint\"", "name=\"elbow\"")).find("elbow_flex_joint"),
+  EXPECT_NE(message(PatchedXml("mocap=\"true\"", "mocap=\"false\"")).find("mocap"),
             std::string::npos);
+  EXPECT_NE(message(PatchedXml("<weld body1=\"mocap\"", "<weld active=\"false\" body1=\"mocap\""))
+                .find("weld"),
+            std::string::npos);
+  EXPECT_NE(
+      message(PatchedXml("name=\"elbow_flex_joint\"", "name=\"elbow\"")).find("elbow_flex_joint"),
+      std::string::npos);
   EXPECT_NE(message(PatchedXml("<geom name=\"obstacle\" class=\"scene_box\"",
                                "<geom name=\"obstacle\" class=\"scene_box\" type=\"sphere\""))
                 .find("\"obstacle\""),

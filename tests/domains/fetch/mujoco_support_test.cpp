@@ -35,7 +35,8 @@ TEST(MujocoSupport, LoadsModelsFromMemoryIncludingIncludedFiles) {
 TEST(MujocoSupport, CompileErrorsAreExceptionsWithMujocosMessage) {
   // MuJoCo 2.2 rejects a range without limited unless autolimits is on.
   const std::string bad =
-      "<mujoco><worldbody><body><joint range=\"0 1\"/><geom size=\"0.1\"/></body></worldbody></mujoco>";
+      "<mujoco><worldbody><body><joint range=\"0 1\"/><geom "
+      "size=\"0.1\"/></body></worldbody></mujoco>";
   try {
     LoadMjcfFromMemory({{"bad.xml", bad}}, "my model");
     FAIL() << "no exception";
@@ -43,7 +44,8 @@ TEST(MujocoSupport, CompileErrorsAreExceptionsWithMujocosMessage) {
     EXPECT_NE(std::string(e.what()).find("my model"), std::string::npos) << e.what();
     EXPECT_NE(std::string(e.what()).find("autolimits"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(LoadMjcfFromMemory({{"x.xml", "<mujoco><worldbody>"}}, "truncated"), std::invalid_argument);
+  EXPECT_THROW(LoadMjcfFromMemory({{"x.xml", "<mujoco><worldbody>"}}, "truncated"),
+               std::invalid_argument);
   // The process is fine afterwards.
   EXPECT_NE(LoadMjcfFromMemory({{"ok.xml", kPendulum}}, "ok"), nullptr);
 }
@@ -53,7 +55,8 @@ TEST(MujocoSupport, FileErrorsNameThePath) {
     LoadMjcfFromFile("/nonexistent/dir/model.xml");
     FAIL() << "no exception";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("/nonexistent/dir/model.xml"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("/nonexistent/dir/model.xml"), std::string::npos)
+        << e.what();
   }
   const std::string garbage = TempFile("garbage.xml", "this is not XML <<<");
   try {

@@ -1,0 +1,190 @@
+#pragma once
+// QueryGenerator over LCM: the coordinator side of the query-optimisation service. Generate()
+// publishes the posterior's sample set (once per posterior version), a query_request_t naming it,
+// hands start indices to the workers that pull them (work_request_t -> work_grant_t), collects one
+// candidate_t per start, re-scores every candidate's x on the full sample set with the
+// coordinator's own objective, and returns the best once every start is done or at the deadline.
+//
+// Recovery: starts held by a worker whose heartbeats stop, that go overdue, or that the worker's
+// heartbeats show it does not hold (a lost grant or candidate) go back into the pool and are
+// granted again. With no worker at all, or when nothing moves, the remaining starts run in this
+// process ("no worker: optimising in-process"). Start k depends only on (seed, k), so whoever
+// runs it gets the same candidate.
+//
+// Threads: single-threaded. Generate() and WaitForWorkers() pump the bus on the calling thread;
+// the handlers stay subscribed between calls (heartbeats are tracked whenever anyone pumps).
+
+#include <Eigen/Core>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <limits>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "bus/bus.hpp"
+#include "bus/sample_set.hpp"
+#include "coordinator/session.hpp"
+
+namespace dempref {
+
+struct DistributedQueryGeneratorOptions {
+  double heartbeat_timeout_seconds = 1.5;  // a worker unheard for this long is gone
+  // No worker heard for this long: optimise in-process (at a query's start, or during it).
+  double no_worker_seconds = 3.0;
+  // Starts pending, none held by anyone, nobody asking for this long: the rest runs in-process.
+  double stall_seconds = 5.0;
+  // A start held longer than this is granted again; 0 = automatic: max(5 s, 4 x the longest
+  // start seen so far in this session).
+  double grant_timeout_seconds = 0.0;
+  // A grant older than this that the worker's heartbeat does not show (idle, or on another request)
+  // is granted again.
+  double not_held_seconds = 1.0;
+  double republish_seconds = 0.25;  // query_request_t re-sent for late joiners
+  // Per-query deadline; the smaller of this and QueryOptimizerOptions::deadline_seconds applies.
+  double deadline_seconds = std::numeric_limits<double>::infinity();
+  // A worker's objective further than this (relative) from the re-score is counted and logged.
+  double objective_tolerance = 1e-6;
+  int in_process_threads = 0;  // threads of the in-process fallback; 0 = QueryOptimizerOptions::threads
+  std::size_t max_workers_tracked = 1024;  // the registry forgets the stalest beyond this
+
+  bool IsValid(std::string* why) const;
+};
+
+// What happened to one Generate() call.
+struct QueryReport {
+  int64_t request_id = -1;
+  int64_t posterior_version = -1;
+  int total_starts = 0;
+  int starts_done = 0;
+  int starts_in_process = 0;
+  std::string in_process_reason;             // empty when no start ran in-process
+  std::map<std::string, int> starts_by_worker;  // accepted candidates per worker id
+  int starts_granted = 0;                    // grants handed out (re-grants included)
+  int starts_regranted = 0;
+  std::map<std::string, int> regrant_reasons;  // worker_lost, overdue, not_held, rejected
+  int workers_at_start = 0;
+  int best_start = -1;
+  double best_value = 0.0;
+  double seconds = 0.0;
+  bool deadline_hit = false;
+};
+
+struct DistributedQueryGeneratorStats {
+  int64_t queries = 0;
+  int64_t queries_all_in_process = 0;
+  int64_t sample_sets_published = 0;
+  int64_t starts_granted = 0;
+  int64_t starts_regranted = 0;
+  int64_t candidates_accepted = 0;
+  int64_t candidates_dropped = 0;
+  int64_t objective_mismatches = 0;
+  int64_t workers_seen = 0;
+  std::map<std::string, int64_t> starts_by_worker;
+  std::map<std::string, int64_t> regrant_reasons;
+  std::map<std::string, int64_t> drops;  // reason -> count, all channels this class reads
+};
+
+class DistributedQueryGenerator : public QueryGenerator {
+ public:
+  // bus must outlive the generator; session_id != 0 (bus::NewSessionId()).
+  DistributedQueryGenerator(bus::Bus* bus, int64_t session_id, DistributedQueryGeneratorOptions options = {});
+  ~DistributedQueryGenerator() override;
+  DistributedQueryGenerator(const DistributedQueryGenerator&) = delete;
+  DistributedQueryGenerator& operator=(const DistributedQueryGenerator&) = delete;
+
+  // The matrix the problem's objective was built on (S x F, one sample per row): what is sent to
+  // the workers. It must hold the current posterior's samples at each Generate() (Session keeps its
+  // samples in one matrix: pass &session.samples()).
+  void set_samples(const Eigen::MatrixXd* samples) { samples_ = samples; }
+  // Called on every pump step; throw from it to abort a Generate() (e.g. on SIGTERM).
+  void set_poll_hook(std::function<void()> hook) { poll_hook_ = std::move(hook); }
+
+  QueryOptimizerSummary Generate(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                                 int posterior_version) override;
+
+  // Pumps the bus until at least min_workers workers are available (heard recently, serving this
+  // session or none) or timeout_seconds pass; returns how many are available.
+  int WaitForWorkers(int min_workers, double timeout_seconds);
+  // Pumps the bus for `seconds` (heartbeats, acknowledgements of late answers).
+  void Pump(double seconds);
+  // Workers heard within heartbeat_timeout_seconds that serve this session or none yet.
+  int AvailableWorkers() const;
+
+  int64_t session_id() const { return session_id_; }
+  const DistributedQueryGeneratorStats& stats() const { return stats_; }
+  const std::vector<QueryReport>& reports() const { return reports_; }
+  // stats, reports and the known workers as JSON (the coordinator's --result file).
+  nlohmann::json StatsJson() const;
+
+ private:
+  struct WorkerInfo {
+    dempref_lcm::worker_heartbeat_t last;
+    double last_heard = -1.0;
+    double first_heard = -1.0;
+    int64_t last_seq = -1;
+    std::optional<dempref_lcm::work_grant_t> last_grant;
+  };
+  struct Grant {
+    std::string worker;
+    double when = 0.0;
+  };
+  struct Request {
+    int64_t request_id = -1;
+    int64_t posterior_version = -1;
+    dempref_lcm::query_request_t msg;
+    const QueryProblem* problem = nullptr;
+    QueryOptimizerOptions options;
+    int total_starts = 0;
+    std::deque<int> pool;                  // not granted (or given back), lowest first
+    std::map<int, Grant> outstanding;      // start -> current holder
+    std::vector<char> ever_granted, done;
+    std::vector<StartResult> results;      // by start index; x empty = not done or failed
+    std::unique_ptr<QueryEvaluator> evaluator;  // the coordinator's own objective
+    Eigen::VectorXd lower, upper;
+    double deadline = 0.0;
+    double last_publish = 0.0;
+    double last_progress = 0.0;
+    double no_worker_since = -1.0;
+    int done_count = 0;
+    QueryReport report;
+  };
+
+  void OnHeartbeat(const dempref_lcm::worker_heartbeat_t& msg);
+  void OnWorkRequest(const dempref_lcm::work_request_t& msg);
+  void OnCandidate(const dempref_lcm::candidate_t& msg);
+  void Drop(const char* channel, const std::string& reason, const std::string& detail);
+  void GiveBack(int start, const std::string& reason);
+  void Reap(double now);
+  double GrantTimeout() const;
+  void PumpOnce(int timeout_ms);
+  void PublishSamples(const Eigen::MatrixXd& samples, int64_t version);
+  // Runs the listed starts here (on threads), re-scores and records them.
+  void RunInProcess(const std::vector<int>& starts, const std::string& reason);
+  void Record(StartResult result, const std::string& who);
+  bool IsAvailable(const WorkerInfo& w, double now) const;
+  QueryOptimizerSummary Finish(double t0);
+
+  bus::Bus* bus_;
+  const int64_t session_id_;
+  const DistributedQueryGeneratorOptions options_;
+  bus::SampleSetSender sender_;
+  const Eigen::MatrixXd* samples_ = nullptr;
+  std::function<void()> poll_hook_;
+  std::map<std::string, WorkerInfo> workers_;
+  double last_available_heard_ = -1.0;
+  int64_t next_request_id_ = 0;
+  int64_t sent_version_ = -1;
+  double longest_start_seconds_ = 0.0;
+  bool said_in_process_ = false;
+  std::optional<Request> active_;
+  std::vector<bus::Bus::SubscriptionId> subscriptions_;
+  DistributedQueryGeneratorStats stats_;
+  std::vector<QueryReport> reports_;
+};
+
+}  // namespace dempref

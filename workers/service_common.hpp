@@ -1,0 +1,32 @@
+#pragma once
+// Small pieces every process of the distributed service shares: bus counters as JSON (for the
+// stats files the tests read), stop signals, and the default LCM URL inside a private namespace.
+
+#include <atomic>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "bus/bus.hpp"
+
+namespace dempref {
+
+// {"<full channel>": {"received", "handled", "decode_failures", "invalid", "handler_exceptions",
+// "published", "publish_failures", "drops": {reason: n}, "last_problem"}}.
+nlohmann::json BusCountersJson(const bus::Bus& bus);
+
+// Sum over channels of decode failures, invalid messages and owner drops (what garbage costs).
+int64_t TotalRejected(const bus::Bus& bus);
+
+// Makes SIGINT and SIGTERM set the returned flag instead of killing the process, so services can
+// write their stats and leave cleanly. Idempotent.
+std::atomic<bool>& InstallStopSignals();
+
+// Writes json to path atomically (a temporary file, then rename); empty path = nothing.
+void WriteStatsFile(const std::string& path, const nlohmann::json& json);
+
+// Sets up spdlog for a service: "[name] message" on stderr at the given level ("info", "debug",
+// "warn"). Throws std::invalid_argument for an unknown level.
+void ConfigureServiceLog(const std::string& name, const std::string& level);
+
+}  // namespace dempref

@@ -1,0 +1,485 @@
+#include "workers/worker.hpp"
+
+#include <poll.h>
+#include <spdlog/spdlog.h>
+#include <sys/eventfd.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+
+#include "bus/ids.hpp"
+#include "workers/service_common.hpp"
+
+namespace dempref {
+namespace {
+
+constexpr double kInfinity = std::numeric_limits<double>::infinity();
+
+// Steady-clock deadline of a request's wall-clock deadline_utime (0 = none).
+double SteadyDeadline(int64_t deadline_utime) {
+  if (deadline_utime <= 0) return kInfinity;
+  return SteadyNow() + static_cast<double>(deadline_utime - bus::NowUtime()) * 1e-6;
+}
+
+std::string Hostname() {
+  char host[256] = {0};
+  if (gethostname(host, sizeof host - 1) != 0) return "unknown";
+  std::string h(host);
+  for (char& c : h) {
+    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f) c = '_';
+  }
+  return h.substr(0, 255);
+}
+
+}  // namespace
+
+bool WorkerOptions::IsValid(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why) *why = m;
+    return false;
+  };
+  if (threads < 0 || threads > 4096) return fail("threads must be in [0, 4096] (0 = one per core)");
+  if (!(heartbeat_seconds > 0.0)) return fail("heartbeat_seconds must be > 0");
+  if (!(session_timeout_seconds > 0.0)) return fail("session_timeout_seconds must be > 0");
+  if (!(work_retry_seconds > 0.0) || !(idle_poll_seconds > 0.0) || !(resend_seconds > 0.0)) {
+    return fail("work_retry_seconds, idle_poll_seconds and resend_seconds must be > 0");
+  }
+  if (!(chunk_loss >= 0.0 && chunk_loss < 1.0)) return fail("chunk_loss must be in [0, 1)");
+  if (!worker_id.empty()) {
+    if (worker_id.size() > 128) return fail("worker_id is longer than 128 characters");
+    for (char c : worker_id) {
+      if (static_cast<unsigned char>(c) <= ' ' || static_cast<unsigned char>(c) >= 0x7f) {
+        return fail("worker_id \"" + worker_id + "\" holds a space or a non-printable character");
+      }
+    }
+  }
+  return true;
+}
+
+Worker::Worker(bus::Bus* bus, WorkerOptions options)
+    : bus_(bus), options_(std::move(options)), tracker_(options_.session_timeout_seconds),
+      receiver_(nullptr), loss_rng_(options_.seed) {
+  std::string why;
+  if (!bus_) throw std::invalid_argument("worker: needs a bus");
+  if (!options_.IsValid(&why)) throw std::invalid_argument("worker options: " + why);
+  id_ = options_.worker_id.empty() ? bus::MakeProcessId() : options_.worker_id;
+  host_ = options_.host.empty() ? Hostname() : options_.host;
+  num_threads_ = options_.threads > 0 ? options_.threads
+                                      : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  event_fd_ = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
+  if (event_fd_ < 0) throw std::runtime_error("worker: eventfd failed");
+  subscriptions_.push_back(bus_->Subscribe<dempref_lcm::query_request_t>(
+      [this](const dempref_lcm::query_request_t& m) { OnQueryRequest(m); }));
+  subscriptions_.push_back(
+      bus_->Subscribe<dempref_lcm::work_grant_t>([this](const dempref_lcm::work_grant_t& m) { OnGrant(m); }));
+  subscriptions_.push_back(bus_->Subscribe<dempref_lcm::session_status_t>(
+      [this](const dempref_lcm::session_status_t& m) { OnStatus(m); }));
+  subscriptions_.push_back(
+      bus_->Subscribe<dempref_lcm::sample_chunk_t>([this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m); }));
+  for (int t = 0; t < num_threads_; ++t) pool_.emplace_back([this] { ThreadMain(); });
+  spdlog::info("worker {} on {}: {} thread(s), domains {}", id_, host_, num_threads_,
+               nlohmann::json(DomainNames()).dump());
+}
+
+Worker::~Worker() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    shutting_down_ = true;
+    if (active_) active_->stop->store(true);
+    queue_.clear();
+  }
+  cv_.notify_all();
+  for (auto& t : pool_) t.join();
+  for (auto id : subscriptions_) bus_->Unsubscribe(id);
+  if (event_fd_ >= 0) close(event_fd_);
+}
+
+WorkerStats Worker::stats() const {
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  return stats_;
+}
+
+nlohmann::json Worker::StatsJson() const {
+  const WorkerStats s = stats();
+  return {{"worker_id", id_},
+          {"host", host_},
+          {"threads", num_threads_},
+          {"session_id", tracker_.current()},
+          {"requests_seen", s.requests_seen},
+          {"requests_rejected", s.requests_rejected},
+          {"work_requests_sent", s.work_requests_sent},
+          {"grants_received", s.grants_received},
+          {"starts_received", s.starts_received},
+          {"starts_done", s.starts_done},
+          {"starts_cancelled", s.starts_cancelled},
+          {"candidates_published", s.candidates_published},
+          {"sessions_adopted", s.sessions_adopted},
+          {"sample_sets_completed", s.sample_sets_completed},
+          {"chunks_dropped_on_purpose", s.chunks_dropped_on_purpose},
+          {"resend_requests_sent", s.resend_requests_sent},
+          {"bus", BusCountersJson(*bus_)}};
+}
+
+void Worker::Run(const std::atomic<bool>& stop) {
+  while (!stop.load()) Poll(50);
+}
+
+void Worker::Poll(int timeout_ms) {
+  double now = SteadyNow();
+  // Wake up for the next timer at the latest.
+  double next = std::min(next_heartbeat_, next_resend_);
+  if (active_ && active_->task) next = std::min(next, active_->next_pull);
+  const int wait_ms =
+      std::clamp(static_cast<int>(std::ceil((next - now) * 1000.0)), 0, std::max(0, timeout_ms));
+  pollfd fds[2] = {{bus_->fileno(), POLLIN, 0}, {event_fd_, POLLIN, 0}};
+  const int ready = ::poll(fds, 2, wait_ms);
+  if (ready > 0 && (fds[1].revents & POLLIN)) {
+    uint64_t value;
+    while (read(event_fd_, &value, sizeof value) > 0) {
+    }
+  }
+  if (ready > 0 && (fds[0].revents & POLLIN)) {
+    try {
+      bus_->HandleFor(0);
+    } catch (const std::exception& e) {
+      spdlog::error("worker: handling a message failed: {}", e.what());
+    }
+  }
+  now = SteadyNow();
+  MaybeBuildTask();
+  MaybeRequestSamples(now);
+  MaybePull(now);
+  if (now >= next_heartbeat_) PublishHeartbeat(now);
+}
+
+void Worker::AdoptSession(int64_t session_id) {
+  CancelActive("new session");
+  receiver_.SetSession(session_id);
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.sessions_adopted;
+  }
+  spdlog::info("worker {}: serving session {:016x}", id_, static_cast<uint64_t>(session_id));
+  next_heartbeat_ = 0.0;
+}
+
+void Worker::CancelActive(const char* why) {
+  if (!active_) return;
+  active_->stop->store(true);
+  int dropped = 0;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    const auto stop = active_->stop;
+    const auto before = queue_.size();
+    queue_.erase(std::remove_if(queue_.begin(), queue_.end(), [&](const Job& j) { return j.stop == stop; }),
+                 queue_.end());
+    dropped = static_cast<int>(before - queue_.size());
+  }
+  held_ -= dropped;
+  if (dropped > 0) {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    stats_.starts_cancelled += dropped;
+  }
+  spdlog::debug("worker {}: request {} given up ({})", id_, active_->msg.request_id, why);
+  active_.reset();
+  next_heartbeat_ = 0.0;
+}
+
+void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
+  const double now = SteadyNow();
+  const auto verdict = tracker_.Offer(msg.session_id, now);
+  if (verdict == SessionTracker::Verdict::kOther) {
+    bus_->CountDrop(bus::kQueryRequestChannel, "other_session",
+                    "session " + std::to_string(msg.session_id) + " while serving " + std::to_string(tracker_.current()));
+    return;
+  }
+  if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
+  if (active_ && msg.request_id < active_->msg.request_id) {
+    bus_->CountDrop(bus::kQueryRequestChannel, "stale_request",
+                    "request " + std::to_string(msg.request_id) + " after " + std::to_string(active_->msg.request_id));
+    return;
+  }
+  if (active_ && msg.request_id == active_->msg.request_id) return;  // a re-publication
+  CancelActive("newer request");
+  Active a;
+  a.msg = msg;
+  a.deadline = SteadyDeadline(msg.deadline_utime);
+  try {
+    a.spec = ParseQueryRequest(msg);
+  } catch (const std::exception& e) {
+    a.rejected_why = e.what();
+  }
+  active_ = std::move(a);
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.requests_seen;
+    if (!active_->spec) ++stats_.requests_rejected;
+  }
+  if (!active_->spec) {
+    spdlog::warn("worker {}: cannot run request {}: {}", id_, msg.request_id, active_->rejected_why);
+    bus_->CountDrop(bus::kQueryRequestChannel, "cannot_run", active_->rejected_why);
+  } else {
+    spdlog::info("worker {}: request {} (posterior version {}, {} starts, {} on {})", id_, msg.request_id,
+                 msg.posterior_version, msg.total_starts, msg.domain, msg.objective_kind);
+    receiver_.Expect(msg.session_id, msg.posterior_version);
+    next_resend_ = now + options_.resend_seconds;  // chunks normally arrive before the request
+  }
+  next_heartbeat_ = 0.0;
+  MaybeBuildTask();
+  MaybePull(SteadyNow());
+}
+
+void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
+  if (msg.worker_id != id_) return;  // another worker's grant: normal traffic
+  if (!tracker_.IsCurrent(msg.session_id)) {
+    bus_->CountDrop(bus::kWorkGrantChannel, "other_session", "grant of session " + std::to_string(msg.session_id));
+    return;
+  }
+  if (!active_ || msg.request_id != active_->msg.request_id) {
+    bus_->CountDrop(bus::kWorkGrantChannel, "stale_request", "grant for request " + std::to_string(msg.request_id));
+    return;
+  }
+  if (msg.request_seq >= next_seq_) {
+    bus_->CountDrop(bus::kWorkGrantChannel, "unknown_seq", "request_seq " + std::to_string(msg.request_seq) +
+                                                               " was never sent");
+    return;
+  }
+  if (!active_->answered_seqs.insert(msg.request_seq).second) {
+    bus_->CountDrop(bus::kWorkGrantChannel, "duplicate_grant", "request_seq " + std::to_string(msg.request_seq));
+    return;
+  }
+  if (msg.request_seq == active_->outstanding_seq) active_->outstanding_seq = -1;
+  const double now = SteadyNow();
+  if (msg.start_indices.empty()) {
+    active_->next_pull = now + (msg.starts_remaining == 0 ? options_.idle_poll_seconds : 0.0);
+    return;
+  }
+  if (!active_->task) {
+    bus_->CountDrop(bus::kWorkGrantChannel, "not_ready", "grant before the task was built");
+    return;
+  }
+  int queued = 0;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (int32_t start : msg.start_indices) {
+      if (start >= active_->task->total_starts()) continue;
+      if (!active_->received.insert(start).second) continue;
+      queue_.push_back(Job{active_->task, active_->stop, msg.session_id, msg.request_id,
+                           active_->msg.posterior_version, active_->deadline, start});
+      ++queued;
+    }
+  }
+  held_ += queued;
+  cv_.notify_all();
+  {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.grants_received;
+    stats_.starts_received += queued;
+  }
+  active_->next_pull = now;
+  next_heartbeat_ = 0.0;
+}
+
+void Worker::OnStatus(const dempref_lcm::session_status_t& msg) {
+  const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
+  if (verdict == SessionTracker::Verdict::kOther) {
+    bus_->CountDrop(bus::kSessionStatusChannel, "other_session", "status of session " + std::to_string(msg.session_id));
+    return;
+  }
+  if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
+  if (msg.state == "done" || msg.state == "stopped") {
+    spdlog::info("worker {}: session {:016x} is {}", id_, static_cast<uint64_t>(msg.session_id), msg.state);
+    CancelActive("session ended");
+    tracker_.End(msg.session_id);
+  }
+}
+
+void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
+  if (options_.chunk_loss > 0.0 &&
+      std::uniform_real_distribution<double>(0.0, 1.0)(loss_rng_) < options_.chunk_loss) {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.chunks_dropped_on_purpose;
+    return;
+  }
+  if (!tracker_.IsCurrent(msg.session_id)) {
+    bus_->CountDrop(bus::kSampleChunkChannel, "other_session", "chunk of session " + std::to_string(msg.session_id));
+    return;
+  }
+  const bus::ChunkResult result = receiver_.Accept(msg);
+  switch (result) {
+    case bus::ChunkResult::kAdded:
+    case bus::ChunkResult::kDuplicate:
+      break;
+    case bus::ChunkResult::kCompleted: {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      ++stats_.sample_sets_completed;
+      break;
+    }
+    default:
+      bus_->CountDrop(bus::kSampleChunkChannel, bus::ToString(result),
+                      "chunk " + std::to_string(msg.chunk_index) + " of version " + std::to_string(msg.posterior_version));
+  }
+}
+
+void Worker::MaybeBuildTask() {
+  if (!active_ || !active_->spec || active_->task) return;
+  const auto set = receiver_.complete_set();
+  if (!set || set->session_id != active_->msg.session_id || set->posterior_version != active_->msg.posterior_version) {
+    return;
+  }
+  try {
+    if (static_cast<int64_t>(set->checksum) != active_->msg.sample_set_checksum) {
+      throw std::invalid_argument("the sample set of version " + std::to_string(set->posterior_version) +
+                                  " does not have the checksum the request names");
+    }
+    const auto domain = domains_.Get(active_->spec->domain, active_->spec->domain_options);
+    active_->task = std::make_shared<const QueryTask>(*active_->spec, domain, set);
+    active_->next_pull = SteadyNow();
+  } catch (const std::exception& e) {
+    active_->rejected_why = e.what();
+    active_->spec.reset();
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      ++stats_.requests_rejected;
+    }
+    spdlog::warn("worker {}: cannot run request {}: {}", id_, active_->msg.request_id, active_->rejected_why);
+    bus_->CountDrop(bus::kQueryRequestChannel, "cannot_run", active_->rejected_why);
+  }
+  next_heartbeat_ = 0.0;
+}
+
+void Worker::MaybeRequestSamples(double now) {
+  if (now < next_resend_) return;
+  next_resend_ = now + options_.resend_seconds;
+  if (!active_ || !active_->spec || active_->task) return;
+  if (receiver_.posterior_version() != active_->msg.posterior_version) return;
+  const auto request = receiver_.MakeResendRequest(id_);
+  if (!request) return;
+  try {
+    bus_->Publish(*request);
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.resend_requests_sent;
+  } catch (const std::exception& e) {
+    spdlog::warn("worker {}: resend request failed: {}", id_, e.what());
+  }
+}
+
+void Worker::MaybePull(double now) {
+  if (!active_ || !active_->task || now < active_->next_pull || now >= active_->deadline) return;
+  if (active_->outstanding_seq >= 0 && now - active_->outstanding_since < options_.work_retry_seconds) return;
+  const int free = num_threads_ - held_.load();
+  if (free <= 0) return;
+  dempref_lcm::work_request_t m{};
+  m.utime = bus::NowUtime();
+  m.session_id = active_->msg.session_id;
+  m.request_id = active_->msg.request_id;
+  m.worker_id = id_;
+  m.request_seq = next_seq_++;
+  m.max_starts = std::min(free, bus::kMaxStartsPerGrant);
+  try {
+    bus_->Publish(m);
+  } catch (const std::exception& e) {
+    spdlog::warn("worker {}: work request failed: {}", id_, e.what());
+  }
+  active_->outstanding_seq = m.request_seq;
+  active_->outstanding_since = now;
+  active_->next_pull = now + options_.work_retry_seconds;
+  std::lock_guard<std::mutex> lock(stats_mutex_);
+  ++stats_.work_requests_sent;
+}
+
+std::string Worker::StatusText() const {
+  if (!active_) return tracker_.current() == 0 ? "idle: no session" : "idle";
+  if (!active_->spec) return "cannot run request " + std::to_string(active_->msg.request_id) + ": " + active_->rejected_why;
+  if (!active_->task) return "waiting for samples";
+  return held_.load() > 0 ? "optimising" : "waiting for work";
+}
+
+void Worker::PublishHeartbeat(double now) {
+  next_heartbeat_ = now + options_.heartbeat_seconds;
+  dempref_lcm::worker_heartbeat_t m{};
+  m.utime = bus::NowUtime();
+  m.session_id = tracker_.current();
+  m.worker_id = id_;
+  m.host = host_;
+  m.pid = static_cast<int32_t>(getpid());
+  m.threads = num_threads_;
+  m.domains = DomainNames();
+  m.num_domains = static_cast<int32_t>(m.domains.size());
+  m.posterior_version = receiver_.posterior_version();
+  m.sample_set_checksum = static_cast<int64_t>(receiver_.checksum());
+  m.samples_complete = receiver_.complete();
+  m.num_chunks = receiver_.num_chunks();
+  m.chunks_received = std::min(receiver_.chunks_received(), m.num_chunks);
+  m.request_id = active_ ? active_->msg.request_id : -1;
+  m.starts_in_progress = std::max(0, held_.load());
+  m.starts_done_total = starts_done_total_.load();
+  std::string status = StatusText();
+  if (status.size() > 1024) status.resize(1024);
+  for (char& c : status) {
+    if (static_cast<unsigned char>(c) < 0x20 && c != '\n' && c != '\t') c = ' ';
+  }
+  m.status = status;
+  try {
+    bus_->Publish(m);
+  } catch (const std::exception& e) {
+    spdlog::warn("worker {}: heartbeat failed: {}", id_, e.what());
+  }
+}
+
+void Worker::ThreadMain() {
+  for (;;) {
+    Job job;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      cv_.wait(lock, [&] { return shutting_down_ || !queue_.empty(); });
+      if (shutting_down_) return;
+      job = std::move(queue_.front());
+      queue_.pop_front();
+    }
+    bool published = false;
+    if (!job.stop->load()) {
+      spdlog::info("worker {}: request {} start {} begun", id_, job.request_id, job.start);
+      StartResult result;
+      try {
+        result = RunStart(job.task->problem(), job.task->options(), job.start, job.deadline, job.stop.get());
+      } catch (const std::exception& e) {
+        result = StartResult{};
+        result.start_index = job.start;
+        result.status = StartStatus::kFailed;
+        result.message = std::string("start threw: ") + e.what();
+      }
+      if (!job.stop->load()) {
+        try {
+          bus_->Publish(MakeCandidate(result, job.session_id, job.request_id, job.posterior_version, id_));
+          published = true;
+        } catch (const std::exception& e) {
+          spdlog::error("worker {}: candidate of start {} not sent: {}", id_, job.start, e.what());
+        }
+        spdlog::info("worker {}: request {} start {} done: {} objective {:.6g} ({} evaluations, {:.3f} s)", id_,
+                     job.request_id, job.start, ToString(result.status), result.value, result.evaluations,
+                     result.seconds);
+      }
+    }
+    {
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      if (published) {
+        ++stats_.starts_done;
+        ++stats_.candidates_published;
+      } else {
+        ++stats_.starts_cancelled;
+      }
+    }
+    if (published) ++starts_done_total_;
+    --held_;
+    const uint64_t one = 1;
+    if (write(event_fd_, &one, sizeof one) < 0) {
+      // The pump still wakes at its next timer.
+    }
+  }
+}
+
+}  // namespace dempref

@@ -1,0 +1,150 @@
+#pragma once
+// The query-optimisation worker: announces itself with heartbeats, follows one session, caches the
+// sample set of the current posterior version, pulls start indices of the current query request
+// (as many as it has free threads, so a fast machine pulls more), runs them with RunStart on its
+// own threads and returns one candidate_t per start.
+//
+// Threads: Poll()/Run() pump the bus on the calling thread (all handlers run there); N pool threads
+// run starts and publish candidates (Bus::Publish is thread-safe), then wake the pump through an
+// eventfd so the next work request goes out at once. A newer request, a new session or the
+// request's deadline stop running starts through RunStart's stop flag / deadline.
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <random>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bus/bus.hpp"
+#include "bus/sample_set.hpp"
+#include "workers/query_task.hpp"
+#include "workers/session_tracker.hpp"
+
+namespace dempref {
+
+struct WorkerOptions {
+  std::string worker_id;            // empty: bus::MakeProcessId() ("host:pid:xxxx")
+  int threads = 0;                  // optimisation threads; 0 = std::thread::hardware_concurrency()
+  double heartbeat_seconds = 0.5;   // heartbeat period (also sent at once on every state change)
+  double session_timeout_seconds = 3.0;  // a silent session may be replaced by another after this
+  double work_retry_seconds = 0.25;      // a work_request_t without a grant is sent again after this
+  double idle_poll_seconds = 0.3;   // after an empty grant, ask again this often (starts can come back)
+  double resend_seconds = 0.2;      // sample_resend_t period while the needed set is incomplete
+  // Test knob: drop this fraction of the sample chunks that arrive (exercises the resend path).
+  double chunk_loss = 0.0;
+  std::uint64_t seed = 0;           // for chunk_loss
+  std::string host;                 // shown in heartbeats; empty = gethostname()
+
+  bool IsValid(std::string* why) const;
+};
+
+struct WorkerStats {
+  int64_t requests_seen = 0;       // distinct query requests followed
+  int64_t requests_rejected = 0;   // requests this worker could not run (unknown domain, ...)
+  int64_t work_requests_sent = 0;
+  int64_t grants_received = 0;     // grants with at least one start
+  int64_t starts_received = 0;
+  int64_t starts_done = 0;         // starts run to the end (candidate published)
+  int64_t starts_cancelled = 0;    // stopped or skipped because a newer request came
+  int64_t candidates_published = 0;
+  int64_t sessions_adopted = 0;
+  int64_t sample_sets_completed = 0;
+  int64_t chunks_dropped_on_purpose = 0;  // chunk_loss
+  int64_t resend_requests_sent = 0;
+};
+
+class Worker {
+ public:
+  // bus must outlive the worker. Throws std::invalid_argument for invalid options.
+  Worker(bus::Bus* bus, WorkerOptions options);
+  ~Worker();
+  Worker(const Worker&) = delete;
+  Worker& operator=(const Worker&) = delete;
+
+  // Pumps until `stop` becomes true.
+  void Run(const std::atomic<bool>& stop);
+  // One step: waits up to timeout_ms for a message or a finished start, handles what came, then
+  // sends whatever is due (heartbeat, resend request, work request).
+  void Poll(int timeout_ms);
+
+  const std::string& id() const { return id_; }
+  int threads() const { return num_threads_; }
+  int64_t session_id() const { return tracker_.current(); }
+  WorkerStats stats() const;
+  // Stats, the current state and the bus counters, for the --stats file.
+  nlohmann::json StatsJson() const;
+
+ private:
+  // One query request being followed.
+  struct Active {
+    dempref_lcm::query_request_t msg;
+    std::optional<QueryRequestSpec> spec;  // empty when the request cannot be run
+    std::string rejected_why;
+    double deadline = 0.0;                 // steady seconds (infinity = none)
+    std::shared_ptr<const QueryTask> task;  // built once the sample set is complete
+    std::shared_ptr<std::atomic<bool>> stop = std::make_shared<std::atomic<bool>>(false);
+    std::set<int> received;                // start indices granted to us
+    int64_t outstanding_seq = -1;          // work_request_t waiting for its grant
+    double outstanding_since = 0.0;
+    double next_pull = 0.0;
+    std::set<int64_t> answered_seqs;
+  };
+  struct Job {
+    std::shared_ptr<const QueryTask> task;
+    std::shared_ptr<std::atomic<bool>> stop;
+    int64_t session_id, request_id, posterior_version;
+    double deadline;
+    int start;
+  };
+
+  void OnQueryRequest(const dempref_lcm::query_request_t& msg);
+  void OnGrant(const dempref_lcm::work_grant_t& msg);
+  void OnStatus(const dempref_lcm::session_status_t& msg);
+  void OnChunk(const dempref_lcm::sample_chunk_t& msg);
+  void AdoptSession(int64_t session_id);
+  void CancelActive(const char* why);
+  void MaybeBuildTask();
+  void MaybePull(double now);
+  void MaybeRequestSamples(double now);
+  void PublishHeartbeat(double now);
+  void ThreadMain();
+  std::string StatusText() const;
+
+  bus::Bus* bus_;
+  WorkerOptions options_;
+  std::string id_;
+  std::string host_;
+  int num_threads_ = 1;
+  SessionTracker tracker_;
+  bus::SampleSetReceiver receiver_;
+  DomainCache domains_;
+  std::optional<Active> active_;
+  int64_t next_seq_ = 0;
+  double next_heartbeat_ = 0.0;
+  double next_resend_ = 0.0;
+  std::mt19937_64 loss_rng_;
+  std::vector<bus::Bus::SubscriptionId> subscriptions_;
+
+  // Pool: jobs are queued here; held_ counts queued + running starts (what heartbeats report).
+  mutable std::mutex mutex_;
+  std::condition_variable cv_;
+  std::deque<Job> queue_;
+  bool shutting_down_ = false;
+  std::atomic<int> held_{0};
+  std::vector<std::thread> pool_;
+  int event_fd_ = -1;
+
+  mutable std::mutex stats_mutex_;
+  WorkerStats stats_;
+  std::atomic<int64_t> starts_done_total_{0};
+};
+
+}  // namespace dempref
