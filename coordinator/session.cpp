@@ -98,6 +98,7 @@ nlohmann::json SessionOptions::ToJson() const {
                       {"sampler", {{"num_samples", sampler.num_samples}, {"burn_in", sampler.burn_in}}},
                       {"optimizer", optimizer.ToJson()},
                       {"demonstration_starts", demonstrations.num_starts},
+                      {"demonstration_evaluations", demonstrations.max_evaluations},
                       {"seed", seed},
                       {"csv_path", csv_path},
                       {"answers_path", answers_path}};
@@ -151,6 +152,7 @@ SessionOptions SessionOptions::FromJson(const nlohmann::json& json) {
       }
     } else if (key == "optimizer") o.optimizer = QueryOptimizerOptions::FromJson(value);
     else if (key == "demonstration_starts") o.demonstrations.num_starts = static_cast<int>(integer());
+    else if (key == "demonstration_evaluations") o.demonstrations.max_evaluations = static_cast<int>(integer());
     else if (key == "seed") o.seed = static_cast<std::uint64_t>(integer());
     else if (key == "csv_path") o.csv_path = text();
     else if (key == "answers_path") o.answers_path = text();

@@ -1,0 +1,111 @@
+// One test over every domain MakeDomain knows (Crocoddyl's factory-driven numdiff tests): the
+// interface contract, repeatability, and Jacobians against central differences of Features().
+
+#include <gtest/gtest.h>
+
+#include <random>
+#include <thread>
+
+#include "domains/domain.hpp"
+#include "domains/trajectory_io.hpp"
+
+namespace dempref {
+namespace {
+
+class AllDomains : public ::testing::TestWithParam<std::string> {};
+
+Eigen::VectorXd RandomControls(const Domain& d, std::mt19937_64& rng) {
+  Eigen::VectorXd lo(d.ControlDim()), hi(d.ControlDim()), x(d.ControlDim());
+  d.ControlBounds(lo, hi);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  // Stay away from the bounds so every central difference is inside them.
+  for (int i = 0; i < x.size(); ++i) x[i] = lo[i] + (hi[i] - lo[i]) * (0.1 + 0.8 * u(rng));
+  return x;
+}
+
+TEST_P(AllDomains, InterfaceContractHolds) {
+  const auto domain = MakeDomain(GetParam());
+  EXPECT_EQ(domain->Name(), GetParam());
+  EXPECT_EQ(static_cast<int>(domain->FeatureNames().size()), domain->FeatureDim());
+  EXPECT_EQ(domain->DefaultScenario().size(), domain->ScenarioDim());
+  // Options round-trip through MakeDomain.
+  const auto again = MakeDomain(GetParam(), domain->Options());
+  EXPECT_EQ(again->Options(), domain->Options());
+  EXPECT_NO_THROW(MakeDomain(GetParam(), domain->DemonstrationOptions()));
+  EXPECT_THROW(MakeDomain(GetParam(), {{"no_such_option", 1}}), std::invalid_argument);
+  auto ws = domain->MakeWorkspace();
+  std::mt19937_64 rng(1);
+  const Eigen::VectorXd c = RandomControls(*domain, rng);
+  const Trajectory t = domain->Rollout(*ws, domain->DefaultScenario(), c);
+  EXPECT_EQ(t.domain, GetParam());
+  EXPECT_EQ(t.features.size(), domain->FeatureDim());
+  EXPECT_EQ(t.states.cols(), domain->StateDim());
+  EXPECT_GT(t.states.rows(), 0);
+  EXPECT_NO_THROW(ValidateTrajectory(*domain, t, "rollout"));
+  const nlohmann::json viewer = domain->ViewerJson(t);
+  EXPECT_TRUE(viewer.is_object());
+  EXPECT_FALSE(viewer.empty());
+}
+
+TEST_P(AllDomains, RolloutsAreBitForBitRepeatableAcrossWorkspacesAndThreads) {
+  const auto domain = MakeDomain(GetParam());
+  std::mt19937_64 rng(2);
+  const Eigen::VectorXd c = RandomControls(*domain, rng);
+  const Eigen::VectorXd s = domain->DefaultScenario();
+  auto ws = domain->MakeWorkspace();
+  const Trajectory first = domain->Rollout(*ws, s, c);
+  const Trajectory again = domain->Rollout(*ws, s, c);
+  Trajectory threaded;
+  std::thread([&] {
+    auto other = domain->MakeWorkspace();
+    threaded = domain->Rollout(*other, s, c);
+  }).join();
+  EXPECT_EQ(first.features, again.features);
+  EXPECT_EQ(first.states, again.states);
+  EXPECT_EQ(first.features, threaded.features);
+  EXPECT_EQ(first.states, threaded.states);
+}
+
+TEST_P(AllDomains, JacobiansAgreeWithCentralDifferencesOfFeatures) {
+  const auto domain = MakeDomain(GetParam());
+  auto ws = domain->MakeWorkspace();
+  std::mt19937_64 rng(3);
+  const Eigen::VectorXd s = domain->DefaultScenario();
+  const int f = domain->FeatureDim();
+  // Physics domains difference their rollouts themselves; compare with an independent, larger step.
+  const bool analytic = GetParam() == "driver";
+  const double h = analytic ? 1e-6 : 2e-3;
+  int checked = 0, agreeing = 0;
+  for (int trial = 0; trial < 3; ++trial) {
+    const Eigen::VectorXd c = RandomControls(*domain, rng);
+    Eigen::VectorXd phi(f), plus(f), minus(f), direct(f);
+    Eigen::MatrixXd js(f, domain->ScenarioDim()), jc(f, domain->ControlDim());
+    domain->FeaturesAndJacobians(*ws, s, c, phi, js, jc);
+    domain->Features(*ws, s, c, direct);
+    EXPECT_EQ(phi, direct) << "features from the Jacobian call differ";
+    for (int i = 0; i < c.size(); ++i) {
+      Eigen::VectorXd cp = c, cm = c;
+      cp[i] += h;
+      cm[i] -= h;
+      domain->Features(*ws, s, cp, plus);
+      domain->Features(*ws, s, cm, minus);
+      const Eigen::VectorXd num = (plus - minus) / (2 * h);
+      const double scale = 1.0 + num.norm();
+      ++checked;
+      if ((num - jc.col(i)).norm() <= (analytic ? 1e-5 : 0.05) * scale) ++agreeing;
+    }
+  }
+  // Rollouts with contacts and engine thresholds are piecewise smooth: a difference may straddle a
+  // kink, so physics domains must agree on nearly every column, the analytic one on all.
+  if (analytic) {
+    EXPECT_EQ(agreeing, checked);
+  } else {
+    EXPECT_GE(agreeing, static_cast<int>(0.85 * checked)) << agreeing << " of " << checked;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Domains, AllDomains, ::testing::ValuesIn(DomainNames()),
+                         [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
+
+}  // namespace
+}  // namespace dempref
