@@ -9,3 +9,10 @@ if(DEMPREF_BUILD_BENCHMARKS)
   add_executable(bench_query bench_query.cpp)
   target_link_libraries(bench_query PRIVATE dempref::session CLI11::CLI11)
 endif()
+
+# The distributed service's interface processes (simulated person, terminal) and test tools.
+add_library(dempref_interface interface_client.cpp)
+target_link_libraries(dempref_interface PUBLIC dempref::workers dempref::bus PRIVATE spdlog::spdlog fmt::fmt)
+
+add_executable(dempref-human human_main.cpp)
+target_link_libraries(dempref-human PRIVATE dempref_interface dempref::session CLI11::CLI11 spdlog::spdlog)

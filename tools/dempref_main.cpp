@@ -6,7 +6,9 @@
 #include <fstream>
 #include <iostream>
 
+#include "coordinator/demonstration_quality.hpp"
 #include "coordinator/session.hpp"
+#include "optimisation/random.hpp"
 #include "domains/trajectory_io.hpp"
 #include "learning/posterior_summary.hpp"
 #include "tools/cli_json.hpp"
@@ -212,6 +214,62 @@ int Experiment(SessionOptions options, int seeds, const std::string& csv_path) {
   return 0;
 }
 
+// demonstrate: simulated demonstrations, for one weight or for `count` random weights in [-1, 1]^F.
+int Demonstrate(const std::string& domain_name, const std::vector<double>& weight, int count, int starts,
+                int threads, std::uint64_t seed, const std::string& output) {
+  const auto query_domain = MakeDomain(domain_name);
+  const auto demo_domain = MakeDomain(domain_name, query_domain->DemonstrationOptions());
+  DemonstrationSet set{domain_name, demo_domain->Options(), {}};
+  nlohmann::json weights = nlohmann::json::array();
+  SplitMix64 rng(MixSeed(seed, 77));
+  for (int i = 0; i < count; ++i) {
+    Eigen::VectorXd w(demo_domain->FeatureDim());
+    if (!weight.empty()) {
+      if (static_cast<int>(weight.size()) != w.size()) {
+        throw std::invalid_argument("--weight needs " + std::to_string(w.size()) + " values for " + domain_name);
+      }
+      w = Eigen::Map<const Eigen::VectorXd>(weight.data(), w.size());
+    } else {
+      for (Eigen::Index k = 0; k < w.size(); ++k) w[k] = 2.0 * rng.Uniform() - 1.0;
+    }
+    DemonstrationOptions o;
+    o.num_starts = starts;
+    o.threads = threads;
+    o.seed = MixSeed(seed, static_cast<std::uint64_t>(i));
+    set.demonstrations.push_back(SimulateDemonstration(*demo_domain, w, o));
+    weights.push_back(VectorToJson(w));
+    std::fprintf(stderr, "demonstration %d/%d done\n", i + 1, count);
+  }
+  SaveDemonstrations(output, set);
+  std::printf("wrote %d demonstration(s) of %s to %s\n", count, domain_name.c_str(), output.c_str());
+  return 0;
+}
+
+// select-demos: the worst, median and best demonstration of a file by their posterior's m.
+int SelectDemos(const std::string& input, const std::vector<double>& weight, int samples, const std::string& output) {
+  const DemonstrationSet set = LoadDemonstrations(input);
+  const auto domain = MakeDomain(set.domain, set.domain_options);
+  for (size_t i = 0; i < set.demonstrations.size(); ++i) {
+    ValidateTrajectory(*domain, set.demonstrations[i], input + ".demonstrations[" + std::to_string(i) + "]");
+  }
+  const Eigen::VectorXd w_true = weight.empty() ? DefaultTrueWeight(set.domain)
+                                                : Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(weight.data(), weight.size()));
+  SamplerOptions sampler;
+  sampler.num_samples = samples;
+  const DemonstrationSelection sel = SelectDemonstrations(set.demonstrations, w_true, 0.1, sampler);
+  nlohmann::json scores = nlohmann::json::array();
+  for (const auto& s : sel.scores) scores.push_back({{"index", s.index}, {"m", s.m}});
+  auto pick = [&](int i) { return TrajectoryToJson(set.demonstrations[static_cast<size_t>(i)]); };
+  Emit({{"domain", set.domain},
+        {"w_true", VectorToJson(w_true)},
+        {"scores", scores},
+        {"worst", {{"index", sel.worst}, {"demonstration", pick(sel.worst)}}},
+        {"median", {{"index", sel.median}, {"demonstration", pick(sel.median)}}},
+        {"best", {{"index", sel.best}, {"demonstration", pick(sel.best)}}}},
+       output);
+  return 0;
+}
+
 int Main(int argc, char** argv) {
   CLI::App app{"DemPref: learn a reward function from demonstrations and ranked queries"};
   app.require_subcommand(1);
@@ -266,7 +324,31 @@ int Main(int argc, char** argv) {
     sub->add_flag("--no-ic", no_ic, "turn iterated correction off");
   }
 
+  auto* demonstrate = app.add_subcommand("demonstrate", "Simulate demonstrations into a demonstrations file");
+  std::vector<double> weight;
+  int demo_count = 1, demo_starts = 20;
+  std::string demo_output;
+  demonstrate->add_option("--domain", domain, "driver, lander or fetch")->required();
+  demonstrate->add_option("--weight", weight, "the demonstrator's weight (default: random in [-1,1]^F each)");
+  demonstrate->add_option("--count", demo_count, "demonstrations to make")->check(CLI::PositiveNumber);
+  demonstrate->add_option("--starts", demo_starts, "multi-start restarts (Lander, Fetch)");
+  demonstrate->add_option("--threads", threads, "threads");
+  demonstrate->add_option("--seed", seed, "seed");
+  demonstrate->add_option("-o,--output", demo_output, "demonstrations file to write")->required();
+
+  auto* select = app.add_subcommand("select-demos", "Pick the worst, median and best demonstration by m");
+  int select_samples = 50000;
+  select->add_option("-i,--input", input, "demonstrations file")->required();
+  select->add_option("--w-true", weight, "true weight (default: the domain's)");
+  select->add_option("--samples", select_samples, "posterior samples per demonstration");
+  select->add_option("-o,--output", output, "JSON to write; - for stdout");
+
   CLI11_PARSE(app, argc, argv);
+  if (demonstrate->parsed()) {
+    return Demonstrate(domain, weight, demo_count, demo_starts, std::max(1, threads),
+                       static_cast<std::uint64_t>(std::max(0LL, seed)), demo_output);
+  }
+  if (select->parsed()) return SelectDemos(input, weight, select_samples, output);
   if (evaluate->parsed()) return Evaluate(input, output);
   if (posterior->parsed()) return Posterior(input, output);
   if (query->parsed()) return Query(input, output);

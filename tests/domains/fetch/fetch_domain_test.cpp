@@ -1,8 +1,10 @@
 #include "domains/fetch/fetch_domain.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
@@ -40,13 +42,27 @@ std::string OptionError(const nlohmann::json& options) {
   return "(accepted)";
 }
 
-std::string TempModelFile(const std::string& xml) {
-  char dir[] = "/tmp/dempref_fetch_test_XXXXXX";
-  if (mkdtemp(dir) == nullptr) throw std::runtime_error("mkdtemp failed");
-  const std::string path = std::string(dir) + "/fetch.xml";
-  std::ofstream(path) << xml;
-  return path;
-}
+// A file in a fresh directory under /tmp, removed with its directory when the test ends.
+class ScopedTempFile {
+ public:
+  ScopedTempFile(const std::string& name, const std::string& text) {
+    char dir[] = "/tmp/dempref_fetch_test_XXXXXX";
+    if (mkdtemp(dir) == nullptr) throw std::runtime_error("mkdtemp failed");
+    dir_ = dir;
+    path_ = dir_ + "/" + name;
+    std::ofstream(path_) << text;
+  }
+  ~ScopedTempFile() {
+    std::remove(path_.c_str());
+    rmdir(dir_.c_str());
+  }
+  ScopedTempFile(const ScopedTempFile&) = delete;
+  ScopedTempFile& operator=(const ScopedTempFile&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string dir_, path_;
+};
 
 TEST(FetchOptions, DefaultsAreTheReferenceSettings) {
   const FetchOptions o;
@@ -365,7 +381,8 @@ TEST(FetchDomain, TestSceneStartsMirroredAndMeasuresItsOwnGoal) {
 }
 
 TEST(FetchDomain, ModelPathLoadsAUsersFileAndBadFilesAreClearErrors) {
-  const std::string good = TempModelFile(std::string(EmbeddedFetchModelXml()));
+  const ScopedTempFile file("fetch.xml", std::string(EmbeddedFetchModelXml()));
+  const std::string& good = file.path();
   const auto from_file = MakeFetchDomain({{"steps", 30}, {"chunks", 5}, {"model_path", good}});
   const auto embedded = MakeFetchDomain(kShort);
   auto wf = from_file->MakeWorkspace(), we = embedded->MakeWorkspace();
@@ -383,13 +400,13 @@ TEST(FetchDomain, ModelPathLoadsAUsersFileAndBadFilesAreClearErrors) {
     return "(accepted)";
   };
   EXPECT_NE(error("/nonexistent/fetch.xml").find("/nonexistent/fetch.xml"), std::string::npos);
-  const std::string broken = TempModelFile("<mujoco><worldbody><body></mujoco>");
-  EXPECT_NE(error(broken).find(broken), std::string::npos);
-  const std::string no_grip = TempModelFile(
-      "<mujoco><worldbody><body><joint name=\"x\"/><geom "
-      "size=\"0.1\"/></body></worldbody></mujoco>");
-  const std::string message = error(no_grip);
-  EXPECT_NE(message.find(no_grip), std::string::npos) << message;
+  const ScopedTempFile broken("broken.xml", "<mujoco><worldbody><body></mujoco>");
+  EXPECT_NE(error(broken.path()).find(broken.path()), std::string::npos);
+  const ScopedTempFile no_grip_file("no_grip.xml",
+                                    "<mujoco><worldbody><body><joint name=\"x\"/><geom "
+                                    "size=\"0.1\"/></body></worldbody></mujoco>");
+  const std::string message = error(no_grip_file.path());
+  EXPECT_NE(message.find(no_grip_file.path()), std::string::npos) << message;
   EXPECT_NE(message.find("shoulder_pan_joint"), std::string::npos) << message;
 }
 
@@ -397,8 +414,8 @@ TEST(FetchDomain, UnstableUserModelIsARuntimeErrorAndTheProcessSurvives) {
   std::string xml(EmbeddedFetchModelXml());
   const std::string from = "<option timestep=\"0.0005\">";
   xml.replace(xml.find(from), from.size(), "<option timestep=\"0.0005\" gravity=\"0 0 -1e12\">");
-  const auto domain =
-      MakeFetchDomain({{"steps", 10}, {"chunks", 5}, {"model_path", TempModelFile(xml)}});
+  const ScopedTempFile file("unstable.xml", xml);
+  const auto domain = MakeFetchDomain({{"steps", 10}, {"chunks", 5}, {"model_path", file.path()}});
   auto ws = domain->MakeWorkspace();
   Eigen::VectorXd phi(3);
   for (int attempt = 0; attempt < 2; ++attempt) {

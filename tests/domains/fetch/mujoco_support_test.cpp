@@ -1,6 +1,7 @@
 #include "domains/fetch/mujoco_support.hpp"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
@@ -15,13 +16,27 @@ const char* const kPendulum =
     "<mujoco><worldbody><body pos=\"0 0 1\"><joint type=\"hinge\" axis=\"0 1 0\"/>"
     "<geom type=\"capsule\" fromto=\"0 0 0 0 0 -0.5\" size=\"0.05\"/></body></worldbody></mujoco>";
 
-std::string TempFile(const std::string& name, const std::string& text) {
-  char dir[] = "/tmp/dempref_mujoco_support_XXXXXX";
-  if (mkdtemp(dir) == nullptr) throw std::runtime_error("mkdtemp failed");
-  const std::string path = std::string(dir) + "/" + name;
-  std::ofstream(path) << text;
-  return path;
-}
+// A file in a fresh directory under /tmp, removed with its directory when the test ends.
+class ScopedTempFile {
+ public:
+  ScopedTempFile(const std::string& name, const std::string& text) {
+    char dir[] = "/tmp/dempref_mujoco_support_XXXXXX";
+    if (mkdtemp(dir) == nullptr) throw std::runtime_error("mkdtemp failed");
+    dir_ = dir;
+    path_ = dir_ + "/" + name;
+    std::ofstream(path_) << text;
+  }
+  ~ScopedTempFile() {
+    std::remove(path_.c_str());
+    rmdir(dir_.c_str());
+  }
+  ScopedTempFile(const ScopedTempFile&) = delete;
+  ScopedTempFile& operator=(const ScopedTempFile&) = delete;
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string dir_, path_;
+};
 
 TEST(MujocoSupport, LoadsModelsFromMemoryIncludingIncludedFiles) {
   const MjModelPtr model = LoadMjcfFromMemory(
@@ -58,15 +73,15 @@ TEST(MujocoSupport, FileErrorsNameThePath) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/dir/model.xml"), std::string::npos)
         << e.what();
   }
-  const std::string garbage = TempFile("garbage.xml", "this is not XML <<<");
+  const ScopedTempFile garbage("garbage.xml", "this is not XML <<<");
   try {
-    LoadMjcfFromFile(garbage);
+    LoadMjcfFromFile(garbage.path());
     FAIL() << "no exception";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find(garbage), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(garbage.path()), std::string::npos) << e.what();
   }
-  const std::string good = TempFile("pendulum.xml", kPendulum);
-  EXPECT_NE(LoadMjcfFromFile(good), nullptr);
+  const ScopedTempFile good("pendulum.xml", kPendulum);
+  EXPECT_NE(LoadMjcfFromFile(good.path()), nullptr);
 }
 
 TEST(MujocoSupport, FatalEngineErrorsBecomeExceptionsThroughMujocosCFrames) {

@@ -1,0 +1,121 @@
+// dempref-human: a simulated person behind the LCM interface protocol, for experiments and tests.
+// Answers every query of the session it serves (optimal: by w_true; noisy: sampling the answer model
+// with its own beta), resends each answer until acknowledged, and exits when the session is done.
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cstdio>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+#include "bus/bus.hpp"
+#include "coordinator/session.hpp"
+#include "learning/simulated_human.hpp"
+#include "optimisation/random.hpp"
+#include "tools/interface_client.hpp"
+#include "workers/service_common.hpp"
+
+namespace dempref {
+namespace {
+
+Eigen::VectorXd ParseWeights(const std::string& text) {
+  std::string cleaned = text;
+  for (char& c : cleaned) c = c == ',' ? ' ' : c;
+  std::istringstream in(cleaned);
+  std::vector<double> values;
+  double v;
+  while (in >> v) values.push_back(v);
+  if (!in.eof() || values.empty()) throw std::invalid_argument("--w-true \"" + text + "\": expected numbers like 0.5,-0.2,0.2,-0.7");
+  Eigen::VectorXd w = Eigen::Map<Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
+  if (!w.allFinite() || w.norm() == 0.0) throw std::invalid_argument("--w-true must be finite and not all zero");
+  return w.normalized();
+}
+
+int Main(int argc, char** argv) {
+  CLI::App app{"DemPref simulated person (LCM interface)"};
+  bus::BusOptions bus_options;
+  bus_options.rethrow_handler_exceptions = false;
+  InterfaceClientOptions options;
+  std::string domain = "driver", w_text, kind = "optimal", stats_path, log_level = "info";
+  double beta = 5.0, think_seconds = 0.0;
+  std::uint64_t seed = 0;
+  bool stay = false, allow_network = false;
+  app.add_option("--domain", domain, "domain whose default true weight is used (and whose queries are answered)");
+  app.add_option("--w-true", w_text, "true weight, e.g. 0.5,-0.2,0.2,-0.7 (default: the domain's)");
+  app.add_option("--human", kind, "optimal or noisy")->check(CLI::IsMember({"optimal", "noisy"}));
+  app.add_option("--beta", beta, "the noisy person's rationality")->check(CLI::PositiveNumber);
+  app.add_option("--seed", seed, "the noisy person's seed");
+  app.add_option("--think", think_seconds, "seconds to wait before answering");
+  app.add_option("--id", options.interface_id, "interface id (default host:pid:random)");
+  app.add_flag("--stay", stay, "keep running after the session is done");
+  app.add_option("--stats", stats_path, "JSON stats file written on exit");
+  app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
+  app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
+  app.add_flag("--allow-network", allow_network, "allow LCM URLs outside this project's network rule");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  CLI11_PARSE(app, argc, argv);
+  ConfigureServiceLog("human", log_level);
+  bus_options.enforce_network_policy = !allow_network;
+
+  const Eigen::VectorXd w_true = w_text.empty() ? DefaultTrueWeight(domain) : ParseWeights(w_text);
+  std::unique_ptr<SimulatedHuman> person;
+  if (kind == "noisy") {
+    person = std::make_unique<NoisyHuman>(w_true, beta, seed);
+  } else {
+    person = std::make_unique<OptimalHuman>(w_true);
+  }
+  std::atomic<bool>& stop = InstallStopSignals();
+  bus::Bus bus(bus_options);
+  InterfaceClient client(&bus, options);
+  int64_t dropped_queries = 0;
+  std::vector<ReceivedQuery> waiting;
+  client.set_on_query([&](const ReceivedQuery& q) {
+    if (q.domain != domain || q.features.cols() != w_true.size()) {
+      ++dropped_queries;
+      bus.CountDrop(bus::kQueryChannel, "other_domain",
+                    "query on " + q.domain + " with " + std::to_string(q.features.cols()) + " features");
+      return;
+    }
+    waiting.push_back(q);
+  });
+  client.set_on_ack([&](int64_t query_id, bool accepted, const std::string& message) {
+    spdlog::info("human {}: query {} {}: {}", client.id(), query_id, accepted ? "acknowledged" : "refused", message);
+  });
+  spdlog::info("human {} ({}) on {} with w_true of {} values", client.id(), kind, bus.url(), w_true.size());
+  while (!stop.load() && !(client.session_done() && client.pending_answers() == 0 && !stay)) {
+    client.Poll(50);
+    for (const ReceivedQuery& q : waiting) {
+      if (think_seconds > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(think_seconds));
+      try {
+        const Answer answer = person->Respond(q.features, q.model);
+        client.SendAnswer(q, answer);
+        std::string text;
+        for (int a : answer) text += std::to_string(a) + " ";
+        spdlog::info("human {}: query {} answered {}", client.id(), q.query_id, text);
+      } catch (const std::exception& e) {
+        bus.CountDrop(bus::kQueryChannel, "unanswerable", e.what());
+      }
+    }
+    waiting.clear();
+  }
+  nlohmann::json stats = client.StatsJson();
+  stats["queries_of_other_domains"] = dropped_queries;
+  stats["bus"] = BusCountersJson(bus);
+  WriteStatsFile(stats_path, stats);
+  return 0;
+}
+
+}  // namespace
+}  // namespace dempref
+
+int main(int argc, char** argv) {
+  try {
+    return dempref::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dempref-human: error: %s\n", e.what());
+    return 2;
+  }
+}
