@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <cerrno>
 #include <chrono>
 
 #include "bus/net_policy.hpp"
@@ -173,7 +174,10 @@ int Bus::HandleOnce(int timeout_ms) {
   if (timeout_ms < 0) throw std::invalid_argument("Bus::HandleOnce: timeout_ms must be >= 0");
   if (in_handle_) throw std::logic_error("Bus::HandleOnce called from inside a message handler");
   in_handle_ = true;
-  const int status = lcm_->handleTimeout(timeout_ms);
+  errno = 0;
+  int status = lcm_->handleTimeout(timeout_ms);
+  // A signal (e.g. the SIGTERM a service stops on) interrupts LCM's select(): nothing was handled.
+  if (status < 0 && errno == EINTR) status = 0;
   FinishHandle(status);
   return status > 0 ? 1 : 0;
 }

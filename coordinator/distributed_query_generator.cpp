@@ -115,8 +115,10 @@ void DistributedQueryGenerator::OnHeartbeat(const dempref_lcm::worker_heartbeat_
     it = workers_.emplace(msg.worker_id, WorkerInfo{}).first;
     it->second.first_heard = now;
     ++stats_.workers_seen;
-    spdlog::info("coordinator: worker {} joined (host {}, pid {}, {} thread(s), session {})", msg.worker_id, msg.host,
-                 msg.pid, msg.threads, msg.session_id == 0 ? std::string("none") : Hex(msg.session_id));
+    // Workers of other sessions are only of interest when debugging.
+    const auto level = msg.session_id == 0 || msg.session_id == session_id_ ? spdlog::level::info : spdlog::level::debug;
+    spdlog::log(level, "coordinator: worker {} joined (host {}, pid {}, {} thread(s), session {})", msg.worker_id,
+                msg.host, msg.pid, msg.threads, msg.session_id == 0 ? std::string("none") : Hex(msg.session_id));
   }
   WorkerInfo& w = it->second;
   w.last = msg;

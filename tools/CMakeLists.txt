@@ -16,3 +16,14 @@ target_link_libraries(dempref_interface PUBLIC dempref::workers dempref::bus PRI
 
 add_executable(dempref-human human_main.cpp)
 target_link_libraries(dempref-human PRIVATE dempref_interface dempref::session CLI11::CLI11 spdlog::spdlog)
+
+add_executable(dempref-terminal terminal_main.cpp)
+target_link_libraries(dempref-terminal PRIVATE dempref_interface CLI11::CLI11 spdlog::spdlog)
+
+add_executable(dempref-inject inject_main.cpp)
+target_link_libraries(dempref-inject PRIVATE dempref::workers dempref::bus CLI11::CLI11 spdlog::spdlog)
+
+if(DEMPREF_BUILD_BENCHMARKS)
+  add_executable(bench_service bench_service.cpp)
+  target_link_libraries(bench_service PRIVATE dempref::coordinator CLI11::CLI11 spdlog::spdlog)
+endif()

@@ -59,6 +59,7 @@ void InterfaceClient::Adopt() {
 
 void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
   const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
+  if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
     bus_->CountDrop(bus::kQueryChannel, "other_session",
                     fmt::format("query of session {:016x}", static_cast<uint64_t>(msg.session_id)));
@@ -120,6 +121,7 @@ void InterfaceClient::OnAck(const dempref_lcm::answer_ack_t& msg) {
 
 void InterfaceClient::OnStatus(const dempref_lcm::session_status_t& msg) {
   const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
+  if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
     bus_->CountDrop(bus::kSessionStatusChannel, "other_session",
                     fmt::format("status of session {:016x}", static_cast<uint64_t>(msg.session_id)));

@@ -14,8 +14,9 @@ SessionTracker::Verdict SessionTracker::Offer(int64_t session_id, double now) {
     last_heard_ = now;
     return Verdict::kCurrent;
   }
+  if (WasEnded(session_id)) return Verdict::kEnded;
   const bool free = current_ == 0 || ended_ || now - last_heard_ > timeout_;
-  if (!free || WasEnded(session_id)) return Verdict::kOther;
+  if (!free) return Verdict::kOther;
   current_ = session_id;
   last_heard_ = now;
   ended_ = false;

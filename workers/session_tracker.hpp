@@ -15,6 +15,7 @@ class SessionTracker {
     kCurrent,  // the session being served
     kAdopted,  // a new session, served from now on (the caller resets its state)
     kOther,    // another session: drop the message
+    kEnded,    // a session that said it is done (its last status messages): ignore quietly
   };
 
   // timeout_seconds > 0: silence after which the current session may be replaced.

@@ -1,5 +1,6 @@
 #include "workers/worker.hpp"
 
+#include <fmt/format.h>
 #include <poll.h>
 #include <spdlog/spdlog.h>
 #include <sys/eventfd.h>
@@ -131,7 +132,8 @@ void Worker::Poll(int timeout_ms) {
   double now = SteadyNow();
   // Wake up for the next timer at the latest.
   double next = std::min(next_heartbeat_, next_resend_);
-  if (active_ && active_->task) next = std::min(next, active_->next_pull);
+  // A pull is only due when a thread is free (a finished start wakes us through the eventfd).
+  if (active_ && active_->task && held_.load() < num_threads_) next = std::min(next, active_->next_pull);
   const int wait_ms =
       std::clamp(static_cast<int>(std::ceil((next - now) * 1000.0)), 0, std::max(0, timeout_ms));
   pollfd fds[2] = {{bus_->fileno(), POLLIN, 0}, {event_fd_, POLLIN, 0}};
@@ -191,9 +193,11 @@ void Worker::CancelActive(const char* why) {
 void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
   const double now = SteadyNow();
   const auto verdict = tracker_.Offer(msg.session_id, now);
+  if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
     bus_->CountDrop(bus::kQueryRequestChannel, "other_session",
-                    "session " + std::to_string(msg.session_id) + " while serving " + std::to_string(tracker_.current()));
+                    fmt::format("request of session {:016x} while serving {:016x}", static_cast<uint64_t>(msg.session_id),
+                                static_cast<uint64_t>(tracker_.current())));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
@@ -235,7 +239,8 @@ void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
 void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
   if (msg.worker_id != id_) return;  // another worker's grant: normal traffic
   if (!tracker_.IsCurrent(msg.session_id)) {
-    bus_->CountDrop(bus::kWorkGrantChannel, "other_session", "grant of session " + std::to_string(msg.session_id));
+    bus_->CountDrop(bus::kWorkGrantChannel, "other_session",
+                    fmt::format("grant of session {:016x}", static_cast<uint64_t>(msg.session_id)));
     return;
   }
   if (!active_ || msg.request_id != active_->msg.request_id) {
@@ -285,8 +290,10 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
 
 void Worker::OnStatus(const dempref_lcm::session_status_t& msg) {
   const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
+  if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(bus::kSessionStatusChannel, "other_session", "status of session " + std::to_string(msg.session_id));
+    bus_->CountDrop(bus::kSessionStatusChannel, "other_session",
+                    fmt::format("status of session {:016x}", static_cast<uint64_t>(msg.session_id)));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
@@ -305,7 +312,8 @@ void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
     return;
   }
   if (!tracker_.IsCurrent(msg.session_id)) {
-    bus_->CountDrop(bus::kSampleChunkChannel, "other_session", "chunk of session " + std::to_string(msg.session_id));
+    bus_->CountDrop(bus::kSampleChunkChannel, "other_session",
+                    fmt::format("chunk of session {:016x}", static_cast<uint64_t>(msg.session_id)));
     return;
   }
   const bus::ChunkResult result = receiver_.Accept(msg);

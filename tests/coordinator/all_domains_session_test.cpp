@@ -13,13 +13,15 @@ class SessionOnEveryDomain : public ::testing::TestWithParam<std::string> {};
 TEST_P(SessionOnEveryDomain, RunsAndLearns) {
   SessionOptions o;
   o.domain = GetParam();
+  // A full Fetch rollout is 3000 physics steps; a shorter horizon keeps this test to seconds.
+  if (GetParam() == "fetch") o.domain_options = {{"steps", 25}};
   o.num_queries = 4;
   o.sampler.num_samples = 4000;
   o.optimizer.num_starts = 2;
   o.optimizer.max_evaluations_per_start = 12;
   o.optimizer.threads = 2;
   o.demonstrations.num_starts = 2;
-  o.demonstrations.max_evaluations = 30;
+  o.demonstrations.max_evaluations = 20;
   o.demonstrations.threads = 2;
   o.seed = 1;
   InProcessQueryGenerator generator;

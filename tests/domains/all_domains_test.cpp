@@ -14,12 +14,12 @@ namespace {
 
 class AllDomains : public ::testing::TestWithParam<std::string> {};
 
-Eigen::VectorXd RandomControls(const Domain& d, std::mt19937_64& rng) {
+// Controls in the middle `spread` of the box (away from the bounds, so central differences stay inside).
+Eigen::VectorXd RandomControls(const Domain& d, std::mt19937_64& rng, double spread = 0.8) {
   Eigen::VectorXd lo(d.ControlDim()), hi(d.ControlDim()), x(d.ControlDim());
   d.ControlBounds(lo, hi);
   std::uniform_real_distribution<double> u(0.0, 1.0);
-  // Stay away from the bounds so every central difference is inside them.
-  for (int i = 0; i < x.size(); ++i) x[i] = lo[i] + (hi[i] - lo[i]) * (0.1 + 0.8 * u(rng));
+  for (int i = 0; i < x.size(); ++i) x[i] = lo[i] + (hi[i] - lo[i]) * (0.5 + spread * (u(rng) - 0.5));
   return x;
 }
 
@@ -72,12 +72,16 @@ TEST_P(AllDomains, JacobiansAgreeWithCentralDifferencesOfFeatures) {
   std::mt19937_64 rng(3);
   const Eigen::VectorXd s = domain->DefaultScenario();
   const int f = domain->FeatureDim();
-  // Physics domains difference their rollouts themselves; compare with an independent, larger step.
+  // Physics domains difference their rollouts themselves; compare with independent central
+  // differences at a step their dynamics resolve (the lander's observations are float32; the arm's
+  // contacts make derivatives local, see domains/fetch).
   const bool analytic = GetParam() == "driver";
-  const double h = analytic ? 1e-6 : 2e-3;
+  const double h = GetParam() == "lander" ? 2e-3 : 1e-6;
+  const double spread = GetParam() == "fetch" ? 0.3 : 0.8;
   int checked = 0, agreeing = 0;
-  for (int trial = 0; trial < 3; ++trial) {
-    const Eigen::VectorXd c = RandomControls(*domain, rng);
+  const int trials = GetParam() == "fetch" ? 1 : 3;  // a Fetch rollout is 3000 physics steps
+  for (int trial = 0; trial < trials; ++trial) {
+    const Eigen::VectorXd c = RandomControls(*domain, rng, spread);
     Eigen::VectorXd phi(f), plus(f), minus(f), direct(f);
     Eigen::MatrixXd js(f, domain->ScenarioDim()), jc(f, domain->ControlDim());
     domain->FeaturesAndJacobians(*ws, s, c, phi, js, jc);

@@ -1,0 +1,198 @@
+// bench_service: query latency of the distributed service against in-process optimisation and the
+// paper-style baseline. The posterior is the domain's demonstration posterior (as bench_query); the
+// problem is a query of --options options with the IC incumbent. Each distributed repetition uses
+// a new posterior version, so its latency includes sending the sample set to the workers.
+// Run it where workers are up (scripts/bench.sh starts them inside a private network namespace).
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+
+#include "bus/bus.hpp"
+#include "bus/ids.hpp"
+#include "coordinator/distributed_query_generator.hpp"
+#include "coordinator/session.hpp"
+#include "coordinator/status_publisher.hpp"
+#include "domains/trajectory_io.hpp"
+#include "workers/service_common.hpp"
+
+namespace dempref {
+namespace {
+
+double Percentile(std::vector<double> v, double p) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const double pos = p * static_cast<double>(v.size() - 1);
+  const size_t lo = static_cast<size_t>(pos);
+  const size_t hi = std::min(lo + 1, v.size() - 1);
+  return v[lo] + (pos - static_cast<double>(lo)) * (v[hi] - v[lo]);
+}
+
+struct Series {
+  std::string name;
+  std::vector<double> seconds, objectives;
+  std::vector<Eigen::VectorXd> best_x;
+  nlohmann::json Json() const {
+    return {{"name", name},
+            {"repeats", seconds.size()},
+            {"median_seconds", Percentile(seconds, 0.5)},
+            {"p95_seconds", Percentile(seconds, 0.95)},
+            {"median_objective", Percentile(objectives, 0.5)},
+            {"seconds", seconds},
+            {"objectives", objectives}};
+  }
+  void Print() const {
+    std::printf("  %-34s median %7.4f s  p95 %7.4f s  objective median %.5f (min %.5f, max %.5f)  n=%zu\n",
+                name.c_str(), Percentile(seconds, 0.5), Percentile(seconds, 0.95), Percentile(objectives, 0.5),
+                objectives.empty() ? 0.0 : *std::min_element(objectives.begin(), objectives.end()),
+                objectives.empty() ? 0.0 : *std::max_element(objectives.begin(), objectives.end()),
+                seconds.size());
+    std::fflush(stdout);
+  }
+};
+
+int Main(int argc, char** argv) {
+  CLI::App app{"Latency of the distributed query service vs in-process and the paper-style baseline"};
+  std::string domain_name = "driver", objective_name = "information_gain", json_path, log_level = "warn";
+  int samples = 50000, starts = 4, repeats = 10, options = 3, evaluations = 60, workers = 0;
+  int baseline_repeats = 3;
+  std::vector<int> in_process_threads{1, 2};
+  double wait_seconds = 30.0;
+  bus::BusOptions bus_options;
+  bus_options.rethrow_handler_exceptions = false;
+  bool allow_network = false;
+  app.add_option("--domain", domain_name, "any domain MakeDomain knows");
+  app.add_option("--samples", samples, "posterior samples");
+  app.add_option("--starts", starts, "starts per query");
+  app.add_option("--evaluations", evaluations, "max evaluations per start");
+  app.add_option("--options", options, "options per query (one is the IC incumbent)");
+  app.add_option("--objective", objective_name, "information_gain or volume_removal");
+  app.add_option("--repeats", repeats, "queries timed per configuration");
+  app.add_option("--workers", workers, "workers to wait for (0 = no distributed runs)");
+  app.add_option("--wait-seconds", wait_seconds, "how long to wait for them");
+  app.add_option("--in-process-threads", in_process_threads, "thread counts of the in-process runs (empty = none)");
+  app.add_option("--baseline-repeats", baseline_repeats, "repetitions of the paper-style baseline (0 = none)");
+  app.add_option("--json", json_path, "write the figures as JSON");
+  app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL)");
+  app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
+  app.add_flag("--allow-network", allow_network, "allow LCM URLs outside this project's network rule");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  CLI11_PARSE(app, argc, argv);
+  ConfigureServiceLog("bench", log_level);
+  bus_options.enforce_network_policy = !allow_network;
+
+  SessionOptions so;
+  so.domain = domain_name;
+  so.sampler.num_samples = samples;
+  so.num_options = options;
+  so.num_queries = 0;
+  so.objective = ObjectiveKindFromString(objective_name);
+  so.optimizer.num_starts = starts;
+  so.optimizer.max_evaluations_per_start = evaluations;
+  InProcessQueryGenerator unused_generator;
+  auto human = MakeSimulatedAnswerSource(so, DefaultTrueWeight(so.domain));
+  Session session(so, &unused_generator, human.get());
+  session.Start();
+  const QueryObjective objective(so.objective, so.answer_model, so.beta_pref, so.num_options, &session.samples());
+  QueryProblem problem;
+  problem.domain = &session.domain();
+  problem.objective = &objective;
+  if (!session.incumbents().empty()) problem.fixed_options = session.incumbents()[0].features.transpose();
+  QueryOptimizerOptions base = so.optimizer;
+  base.threads = 1;
+
+  std::printf("bench_service domain=%s objective=%s samples=%d options=%d (IC) starts=%d evaluations=%d repeats=%d\n",
+              domain_name.c_str(), objective_name.c_str(), samples, options, starts, evaluations, repeats);
+  std::vector<Series> series;
+  nlohmann::json out = {{"domain", domain_name}, {"samples", samples}, {"options", options}, {"starts", starts},
+                        {"evaluations", evaluations}};
+
+  std::unique_ptr<bus::Bus> bus;
+  std::unique_ptr<StatusPublisher> status;
+  std::unique_ptr<DistributedQueryGenerator> generator;
+  if (workers > 0) {
+    bus = std::make_unique<bus::Bus>(bus_options);
+    const int64_t session_id = bus::NewSessionId();
+    status = std::make_unique<StatusPublisher>(bus.get(), session_id, domain_name, repeats);
+    status->SetState("generating", "benchmark");
+    DistributedQueryGeneratorOptions go;
+    go.no_worker_seconds = wait_seconds;
+    generator = std::make_unique<DistributedQueryGenerator>(bus.get(), session_id, go);
+    generator->set_samples(&session.samples());
+    const int ready = generator->WaitForWorkers(workers, wait_seconds);
+    if (ready < workers) throw std::runtime_error(std::to_string(ready) + " of " + std::to_string(workers) + " workers");
+    QueryOptimizerOptions warm = base;
+    warm.seed = 999999;
+    generator->Generate(problem, warm, 0);  // workers build their domain and objective caches
+    Series s{"distributed, " + std::to_string(workers) + " worker(s)", {}, {}, {}};
+    for (int r = 0; r < repeats; ++r) {
+      QueryOptimizerOptions o = base;
+      o.seed = static_cast<std::uint64_t>(r + 1);
+      const QueryOptimizerSummary sum = generator->Generate(problem, o, r + 1);
+      s.seconds.push_back(sum.seconds);
+      s.objectives.push_back(sum.best.value);
+      s.best_x.push_back(sum.best.x);
+    }
+    s.Print();
+    out["distributed"] = s.Json();
+    out["workers"] = workers;
+    out["in_process_starts"] = generator->stats().starts_by_worker.count("in-process")
+                                   ? generator->stats().starts_by_worker.at("in-process")
+                                   : 0;
+    series.push_back(s);
+    status->SetState("done");
+  }
+  for (int threads : in_process_threads) {
+    Series s{"in-process, " + std::to_string(threads) + " thread(s)", {}, {}, {}};
+    for (int r = 0; r < repeats; ++r) {
+      QueryOptimizerOptions o = base;
+      o.seed = static_cast<std::uint64_t>(r + 1);
+      o.threads = threads;
+      const QueryOptimizerSummary sum = OptimizeQuery(problem, o);
+      s.seconds.push_back(sum.seconds);
+      s.objectives.push_back(sum.best.value);
+      s.best_x.push_back(sum.best.x);
+    }
+    s.Print();
+    out["in_process_" + std::to_string(threads)] = s.Json();
+    if (!series.empty() && series.front().name.rfind("distributed", 0) == 0) {
+      int same = 0;
+      for (int r = 0; r < repeats; ++r) same += series.front().best_x[r] == s.best_x[r] ? 1 : 0;
+      std::printf("    same best candidate as the distributed run: %d of %d queries\n", same, repeats);
+      out["same_best_as_distributed_" + std::to_string(threads)] = same;
+    }
+    series.push_back(s);
+  }
+  if (baseline_repeats > 0) {
+    Series s{"paper-style baseline (1 start, FD)", {}, {}, {}};
+    for (int r = 0; r < baseline_repeats; ++r) {
+      QueryOptimizerOptions o = base;
+      o.seed = static_cast<std::uint64_t>(r + 1);
+      o.num_starts = 1;
+      o.max_evaluations_per_start = 15000;
+      o.gradient = GradientMode::kFiniteDifferenceObjective;
+      const QueryOptimizerSummary sum = OptimizeQuery(problem, o);
+      s.seconds.push_back(sum.seconds);
+      s.objectives.push_back(sum.best.value);
+    }
+    s.Print();
+    out["paper_baseline"] = s.Json();
+  }
+  if (!json_path.empty()) WriteJsonFile(json_path, out);
+  return 0;
+}
+
+}  // namespace
+}  // namespace dempref
+
+int main(int argc, char** argv) {
+  try {
+    return dempref::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "bench_service: error: %s\n", e.what());
+    return 2;
+  }
+}

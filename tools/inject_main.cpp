@@ -1,0 +1,540 @@
+// dempref-inject: publishes hostile and malformed traffic on every channel of a session, for the
+// robustness tests: random bytes, messages of the wrong type, truncated encodings and trailing
+// bytes, NaN values, sizes that contradict the declared dimensions, well-formed messages of other
+// sessions, messages of the real session with stale or unknown request ids, versions and query ids,
+// and replays of real messages it overheard (duplicates). It never forges what a receiver could not
+// tell from the real thing (an answer to the open query, a "done" status of the real session).
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <deque>
+#include <limits>
+#include <map>
+#include <optional>
+#include <random>
+#include <set>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "bus/bus.hpp"
+#include "bus/ids.hpp"
+#include "bus/sample_set.hpp"
+#include "workers/service_common.hpp"
+
+namespace dempref {
+namespace {
+
+using namespace dempref_lcm;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr char kInjectedMark[] = R"({"injected": true})";
+
+const char* const kChannels[] = {bus::kWorkerHeartbeatChannel, bus::kSampleChunkChannel, bus::kSampleResendChannel,
+                                 bus::kQueryRequestChannel,    bus::kWorkRequestChannel, bus::kWorkGrantChannel,
+                                 bus::kCandidateChannel,       bus::kQueryChannel,       bus::kAnswerChannel,
+                                 bus::kAnswerAckChannel,       bus::kSessionStatusChannel};
+const char* const kCategories[] = {"random_bytes", "wrong_type",    "truncated",   "nan",
+                                   "wrong_sizes",  "other_session", "stale",       "replay"};
+constexpr int kNumChannels = sizeof kChannels / sizeof kChannels[0];
+constexpr int kNumCategories = sizeof kCategories / sizeof kCategories[0];
+
+template <class T>
+std::vector<uint8_t> Encode(T msg) {
+  if constexpr (bus::internal::HasSetLengths<T>::value) bus::SetLengths(&msg);
+  std::vector<uint8_t> bytes(static_cast<std::size_t>(msg.getEncodedSize()));
+  msg.encode(bytes.data(), 0, static_cast<int>(bytes.size()));
+  return bytes;
+}
+
+class Injector {
+ public:
+  Injector(bus::Bus* bus, uint64_t seed) : bus_(bus), rng_(seed) {
+    bus_->Subscribe<session_status_t>([this](const session_status_t& m) {
+      if (fake_sessions_.count(m.session_id) == 0) real_session_ = m.session_id;
+    });
+    bus_->Subscribe<query_request_t>([this](const query_request_t& m) {
+      if (m.session_id == real_session_ && m.domain_options_json != kInjectedMark) {
+        request_id_ = std::max(request_id_, m.request_id);
+        version_ = std::max(version_, m.posterior_version);
+        Keep(&requests_, m);
+      }
+    });
+    bus_->Subscribe<worker_heartbeat_t>([this](const worker_heartbeat_t& m) {
+      if (m.worker_id.rfind("inject", 0) != 0) workers_.insert(m.worker_id);
+    });
+    bus_->Subscribe<candidate_t>([this](const candidate_t& m) { Real(m.session_id, &candidates_, m); });
+    bus_->Subscribe<answer_t>([this](const answer_t& m) {
+      if (m.interface_id.rfind("inject", 0) != 0) Real(m.session_id, &answers_, m);
+    });
+    bus_->Subscribe<work_grant_t>([this](const work_grant_t& m) { Real(m.session_id, &grants_, m); });
+    bus_->Subscribe<work_request_t>([this](const work_request_t& m) {
+      if (m.worker_id.rfind("inject", 0) != 0) Real(m.session_id, &work_requests_, m);
+    });
+    bus_->Subscribe<sample_chunk_t>([this](const sample_chunk_t& m) {
+      if (m.num_values <= 64) return;  // our own small chunks
+      Real(m.session_id, &chunks_, m);
+    });
+  }
+
+  int64_t real_session() const { return real_session_; }
+
+  // Sends one message of `category` on channel index c; returns false when it had nothing to send.
+  bool Send(int c, int category) {
+    const std::string channel = kChannels[c];
+    switch (category) {
+      case 0: {
+        std::vector<uint8_t> bytes(Uniform(0, 2000));
+        for (auto& b : bytes) b = static_cast<uint8_t>(Uniform(0, 255));
+        // Sometimes the right fingerprint with garbage after it (exercises the decoders' bounds).
+        if (bytes.size() >= 8 && Uniform(0, 1) == 1) {
+          const auto real = ValidFor(c, OtherSession());
+          std::copy(real.begin(), real.begin() + 8, bytes.begin());
+        }
+        bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
+        return true;
+      }
+      case 1: {
+        const auto bytes = ValidFor((c + 1 + Uniform(0, kNumChannels - 2)) % kNumChannels, OtherSession());
+        bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
+        return true;
+      }
+      case 2: {
+        auto bytes = ValidFor(c, OtherSession());
+        if (Uniform(0, 1) == 0 && bytes.size() > 1) {
+          bytes.resize(static_cast<std::size_t>(Uniform(0, static_cast<int>(bytes.size()) - 1)));
+        } else {
+          bytes.insert(bytes.end(), static_cast<std::size_t>(Uniform(1, 16)), 0xab);
+        }
+        bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
+        return true;
+      }
+      case 3: return Publish(c, Nan(c));
+      case 4: return Publish(c, WrongSizes(c));
+      case 5: return Publish(c, ValidFor(c, OtherSession()));
+      case 6: return real_session_ != 0 && Publish(c, Stale(c));
+      case 7: return Publish(c, Replay(c));
+    }
+    return false;
+  }
+
+ private:
+  template <class T>
+  void Keep(std::deque<T>* buffer, const T& m) {
+    buffer->push_back(m);
+    if (buffer->size() > 8) buffer->pop_front();
+  }
+  template <class T>
+  void Real(int64_t session, std::deque<T>* buffer, const T& m) {
+    if (session == real_session_ && real_session_ != 0) Keep(buffer, m);
+  }
+  bool Publish(int c, const std::vector<uint8_t>& bytes) {
+    if (bytes.empty()) return false;
+    bus_->PublishRaw(kChannels[c], bytes.data(), static_cast<int>(bytes.size()));
+    return true;
+  }
+  int Uniform(int lo, int hi) { return std::uniform_int_distribution<int>(lo, hi)(rng_); }
+  int64_t OtherSession() {
+    int64_t id = 0;
+    while (id == 0 || id == real_session_) id = static_cast<int64_t>(rng_() >> 1);
+    fake_sessions_.insert(id);
+    if (fake_sessions_.size() > 100000) fake_sessions_.clear();
+    return id;
+  }
+
+  // Well-formed messages (they pass validation) of session `s`.
+  worker_heartbeat_t Heartbeat(int64_t s) {
+    worker_heartbeat_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.worker_id = "inject-" + std::to_string(Uniform(0, 999));
+    m.host = "nowhere";
+    m.pid = 1;
+    m.threads = 4;
+    m.domains = {"driver"};
+    m.num_domains = 1;
+    m.posterior_version = -1;
+    m.request_id = -1;
+    m.status = "injected";
+    return m;
+  }
+  sample_chunk_t Chunk(int64_t s, int64_t version) {
+    std::vector<double> values(40);
+    for (auto& v : values) v = std::uniform_real_distribution<double>(-1.0, 1.0)(rng_);
+    return bus::MakeSampleChunks(s, version, 10, 4, values, 40)[0];
+  }
+  sample_resend_t Resend(int64_t s, int64_t version) {
+    sample_resend_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.posterior_version = version;
+    m.worker_id = "inject-resend";
+    m.request_all = false;
+    m.chunk_indices = {0};
+    m.num_indices = 1;
+    return m;
+  }
+  query_request_t Request(int64_t s, int64_t request_id, int64_t version) {
+    query_request_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.request_id = request_id;
+    m.posterior_version = version;
+    m.sample_set_checksum = 1;
+    m.num_samples = 10;
+    m.sample_dim = 4;
+    m.domain = "driver";
+    m.domain_options_json = kInjectedMark;  // so the injector does not learn from its own requests
+    m.answer_model = "ranking";
+    m.objective_kind = "information_gain";
+    m.beta = 5.0;
+    m.num_options = 3;
+    m.num_new_options = 3;
+    m.feature_dim = 4;
+    m.optimiser = "lbfgs";
+    m.total_starts = 4;
+    return m;
+  }
+  work_request_t WorkRequest(int64_t s, int64_t request_id) {
+    work_request_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.request_id = request_id;
+    m.worker_id = "inject-" + std::to_string(Uniform(0, 999));
+    m.request_seq = Uniform(0, 1000000);
+    m.max_starts = 4;
+    return m;
+  }
+  work_grant_t Grant(int64_t s, int64_t request_id, const std::string& worker, int64_t seq) {
+    work_grant_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.request_id = request_id;
+    m.worker_id = worker;
+    m.request_seq = seq;
+    m.start_indices = {0, 1};
+    m.num_starts = 2;
+    return m;
+  }
+  candidate_t Candidate(int64_t s, int64_t request_id, int64_t version, int x_dim) {
+    candidate_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.request_id = request_id;
+    m.posterior_version = version;
+    m.worker_id = "inject-cand";
+    m.start_index = Uniform(0, 3);
+    m.status = candidate_t::STATUS_CONVERGED;
+    m.objective = 1e6;  // better than anything: a receiver that took it would show it at once
+    m.x.assign(static_cast<std::size_t>(x_dim), 0.5);
+    m.num_new_options = 2;
+    m.feature_dim = 4;
+    m.features.assign(8, 1.0);
+    m.evaluations = 1;
+    return m;
+  }
+  query_t Query(int64_t s, int64_t query_id) {
+    query_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.query_id = query_id;
+    m.posterior_version = 0;
+    m.domain = "driver";
+    m.num_options = 3;
+    m.feature_dim = 4;
+    m.features.assign(12, 0.25);
+    m.answer_model = "ranking";
+    return m;
+  }
+  answer_t Answer(int64_t s, int64_t query_id) {
+    answer_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.query_id = query_id;
+    m.interface_id = "inject-iface";
+    m.answer_model = "ranking";
+    m.num_options = 3;
+    m.answer_indices = {2, 1, 0};
+    return m;
+  }
+  answer_ack_t Ack(int64_t s, int64_t query_id) {
+    answer_ack_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.query_id = query_id;
+    m.interface_id = "inject-iface";
+    m.accepted = true;
+    m.message = "injected";
+    return m;
+  }
+  session_status_t Status(int64_t s, const std::string& state) {
+    session_status_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = s;
+    m.domain = "driver";
+    m.state = state;
+    m.num_queries = 3;
+    m.posterior_version = 0;
+    return m;
+  }
+
+  std::vector<uint8_t> ValidFor(int c, int64_t s) {
+    switch (c) {
+      case 0: return Encode(Heartbeat(s));
+      case 1: return Encode(Chunk(s, 0));
+      case 2: return Encode(Resend(s, 0));
+      case 3: return Encode(Request(s, 0, 0));
+      case 4: return Encode(WorkRequest(s, 0));
+      case 5: return Encode(Grant(s, 0, "inject-w", 0));
+      case 6: return Encode(Candidate(s, 0, 0, 68));
+      case 7: return Encode(Query(s, 1));
+      case 8: return Encode(Answer(s, 1));
+      case 9: return Encode(Ack(s, 1));
+      default: return Encode(Status(s, Uniform(0, 1) ? "generating" : "done"));
+    }
+  }
+
+  // Values that are not finite where the type has doubles; other types get an out-of-range field.
+  std::vector<uint8_t> Nan(int c) {
+    const int64_t s = real_session_ != 0 ? real_session_ : OtherSession();
+    switch (c) {
+      case 1: {
+        auto m = Chunk(s, version_);
+        m.values[3] = kNaN;
+        return Encode(m);
+      }
+      case 3: {
+        auto m = Request(s, request_id_ + 1000, version_);
+        m.beta = kNaN;
+        return Encode(m);
+      }
+      case 6: {
+        auto m = Candidate(s, request_id_, version_, 68);
+        m.x[0] = kNaN;
+        return Encode(m);
+      }
+      case 7: {
+        auto m = Query(s, 100000);
+        m.features[1] = std::numeric_limits<double>::infinity();
+        return Encode(m);
+      }
+      case 10: {
+        auto m = Status(OtherSession(), "generating");
+        m.m = kNaN;
+        return Encode(m);
+      }
+      case 0: {
+        auto m = Heartbeat(OtherSession());
+        m.threads = -3;
+        return Encode(m);
+      }
+      case 2: {
+        auto m = Resend(s, version_);
+        m.chunk_indices = {-5};
+        return Encode(m);
+      }
+      case 4: {
+        auto m = WorkRequest(s, request_id_);
+        m.max_starts = 0;
+        return Encode(m);
+      }
+      case 5: {
+        auto m = Grant(s, request_id_, "inject-w", 0);
+        m.start_indices = {1, 1};
+        return Encode(m);
+      }
+      case 8: {
+        auto m = Answer(s, 100000);
+        m.answer_indices = {0, 0, 7};
+        return Encode(m);
+      }
+      default: {
+        auto m = Ack(s, 1);
+        m.query_id = -4;
+        return Encode(m);
+      }
+    }
+  }
+
+  // Length fields agree with the vectors (so encoding is safe) but contradict the dimensions.
+  std::vector<uint8_t> WrongSizes(int c) {
+    const int64_t s = real_session_ != 0 ? real_session_ : OtherSession();
+    switch (c) {
+      case 0: {
+        auto m = Heartbeat(OtherSession());
+        m.domains = {"driver", "Not A Name!"};
+        return Encode(m);
+      }
+      case 1: {
+        auto m = Chunk(s, version_);
+        m.num_samples = 11;  // 44 values expected, 40 carried
+        return Encode(m);
+      }
+      case 3: {
+        auto m = Request(s, request_id_ + 1000, version_);
+        m.num_new_options = 2;  // one fixed option of 4 features is now missing
+        return Encode(m);
+      }
+      case 6: {
+        auto m = Candidate(s, request_id_, version_, 68);
+        m.num_new_options = 3;  // 12 feature values expected, 8 carried
+        return Encode(m);
+      }
+      case 7: {
+        auto m = Query(s, 100000);
+        m.num_options = 4;
+        return Encode(m);
+      }
+      case 8: {
+        auto m = Answer(s, 100000);
+        m.answer_indices = {2, 1};
+        return Encode(m);
+      }
+      case 5: {
+        auto m = Grant(s, request_id_, "inject-w", 0);
+        m.start_indices.assign(5000, 0);
+        return Encode(m);
+      }
+      case 2: {
+        auto m = Resend(s, version_);
+        m.request_all = false;
+        m.chunk_indices.clear();
+        return Encode(m);
+      }
+      case 4: {
+        auto m = WorkRequest(s, request_id_);
+        m.max_starts = 100000;
+        return Encode(m);
+      }
+      case 9: {
+        auto m = Ack(s, 1);
+        m.interface_id = std::string(300, 'x');
+        return Encode(m);
+      }
+      default: {
+        auto m = Status(OtherSession(), "generating");
+        m.state = "";
+        return Encode(m);
+      }
+    }
+  }
+
+  // Well-formed messages of the real session that are stale, unknown or out of place.
+  std::vector<uint8_t> Stale(int c) {
+    const int64_t s = real_session_;
+    const std::string worker = workers_.empty() ? "inject-w" : *workers_.begin();
+    switch (c) {
+      case 0: return Encode(Heartbeat(OtherSession()));  // a worker busy in another session
+      // Only older versions: a chunk of a newer version of the real session is indistinguishable from
+      // the coordinator's next set (that would be forgery, not staleness).
+      case 1: return version_ > 0 ? Encode(Chunk(s, version_ - 1)) : std::vector<uint8_t>{};
+      case 2: return Encode(Resend(s, std::max<int64_t>(0, version_ - 1)));
+      case 3: return request_id_ > 0 ? Encode(Request(s, request_id_ - 1, version_)) : std::vector<uint8_t>{};
+      case 4: return Encode(WorkRequest(s, request_id_));  // unknown worker
+      // Stale request ids only once there is an older request; the current request with a
+      // never-sent seq or a version it does not have.
+      case 5:
+        return request_id_ > 0 && Uniform(0, 1) ? Encode(Grant(s, request_id_ - 1, worker, 0))
+                                                : Encode(Grant(s, request_id_, worker, 1000000000));
+      case 6:
+        return request_id_ > 0 && Uniform(0, 1) ? Encode(Candidate(s, request_id_ - 1, version_, 68))
+                                                : Encode(Candidate(s, request_id_, version_ + 1000, 68));
+      case 7: return Encode(Query(s, 500000 + Uniform(0, 1000)));  // answered, then refused
+      case 8: return Encode(Answer(s, 1000000 + Uniform(0, 1000)));
+      case 9: return Encode(Ack(s, 1000000));
+      default: return Encode(Status(OtherSession(), "done"));
+    }
+  }
+
+  std::vector<uint8_t> Replay(int c) {
+    auto pick = [&](auto& buffer) -> std::vector<uint8_t> {
+      if (buffer.empty()) return {};
+      return Encode(buffer[static_cast<std::size_t>(Uniform(0, static_cast<int>(buffer.size()) - 1))]);
+    };
+    switch (c) {
+      case 1: return pick(chunks_);
+      case 3: return pick(requests_);
+      case 4: return pick(work_requests_);
+      case 5: return pick(grants_);
+      case 6: return pick(candidates_);
+      case 8: return pick(answers_);
+      default: return {};
+    }
+  }
+
+  bus::Bus* bus_;
+  std::mt19937_64 rng_;
+  int64_t real_session_ = 0;
+  int64_t request_id_ = 0;
+  int64_t version_ = 0;
+  std::set<int64_t> fake_sessions_;
+  std::set<std::string> workers_;
+  std::deque<query_request_t> requests_;
+  std::deque<candidate_t> candidates_;
+  std::deque<answer_t> answers_;
+  std::deque<work_grant_t> grants_;
+  std::deque<work_request_t> work_requests_;
+  std::deque<sample_chunk_t> chunks_;
+};
+
+int Main(int argc, char** argv) {
+  CLI::App app{"DemPref garbage injector (robustness tests): hostile traffic on every channel"};
+  bus::BusOptions bus_options;
+  bus_options.validate = false;  // it publishes invalid messages on purpose
+  bus_options.rethrow_handler_exceptions = false;
+  double seconds = 0.0, rate = 200.0, wait_session = 10.0;
+  uint64_t seed = 1;
+  std::string stats_path, log_level = "warn";
+  app.add_option("--seconds", seconds, "run this long (0 = until SIGINT/SIGTERM)");
+  app.add_option("--rate", rate, "messages per second")->check(CLI::Range(1.0, 100000.0));
+  app.add_option("--seed", seed, "random seed");
+  app.add_option("--wait-session", wait_session, "seconds to listen for the real session first (0 = none)");
+  app.add_option("--stats", stats_path, "JSON counts of what was sent, per channel and kind");
+  app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL)");
+  app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  CLI11_PARSE(app, argc, argv);
+  ConfigureServiceLog("inject", log_level);
+  std::atomic<bool>& stop = InstallStopSignals();
+  bus::Bus bus(bus_options);
+  Injector injector(&bus, seed);
+  const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
+  while (!stop.load() && injector.real_session() == 0 && elapsed() < wait_session) bus.HandleFor(50);
+  std::map<std::string, std::map<std::string, int64_t>> sent;
+  int64_t total = 0;
+  int tick = 0;
+  const double period = 1.0 / rate;
+  double next = elapsed();
+  while (!stop.load() && (seconds <= 0.0 || elapsed() < seconds)) {
+    const int c = tick % kNumChannels;
+    const int category = (tick / kNumChannels) % kNumCategories;
+    ++tick;
+    if (injector.Send(c, category)) {
+      ++sent[kChannels[c]][kCategories[category]];
+      ++total;
+    }
+    next += period;
+    const double wait = next - elapsed();
+    bus.HandleFor(std::max(0, static_cast<int>(wait * 1000.0)));
+  }
+  spdlog::info("inject: sent {} messages", total);
+  WriteStatsFile(stats_path, {{"total", total}, {"sent", sent}, {"real_session", injector.real_session()}});
+  return 0;
+}
+
+}  // namespace
+}  // namespace dempref
+
+int main(int argc, char** argv) {
+  try {
+    return dempref::Main(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "dempref-inject: error: %s\n", e.what());
+    return 2;
+  }
+}
