@@ -51,6 +51,7 @@ bool QueryOptimizerOptions::IsValid(std::string* why) const {
   };
   if (num_starts < 1) return fail("num_starts must be >= 1");
   if (max_evaluations_per_start < 1) return fail("max_evaluations_per_start must be >= 1");
+  if (start_candidates < 1) return fail("start_candidates must be >= 1");
   if (!(relative_tolerance >= 0.0)) return fail("relative_tolerance must be >= 0");
   if (!(deadline_seconds > 0.0)) return fail("deadline_seconds must be > 0");
   if (threads < 1 || threads > 1024) return fail("threads must be in [1, 1024]");
@@ -62,6 +63,7 @@ nlohmann::json QueryOptimizerOptions::ToJson() const {
                       {"gradient", gradient == GradientMode::kAnalytic ? "analytic" : "finite_difference"},
                       {"num_starts", num_starts},
                       {"max_evaluations_per_start", max_evaluations_per_start},
+                      {"start_candidates", start_candidates},
                       {"relative_tolerance", relative_tolerance},
                       {"threads", threads},
                       {"seed", seed}};
@@ -95,6 +97,8 @@ QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json
       o.num_starts = static_cast<int>(integer());
     } else if (key == "max_evaluations_per_start") {
       o.max_evaluations_per_start = static_cast<int>(integer());
+    } else if (key == "start_candidates") {
+      o.start_candidates = static_cast<int>(integer());
     } else if (key == "relative_tolerance") {
       o.relative_tolerance = number();
     } else if (key == "deadline_seconds") {
@@ -205,10 +209,12 @@ double QueryEvaluator::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eige
   return value;
 }
 
-Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index) {
+Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index, int candidate) {
   Eigen::VectorXd lower, upper;
   problem.Bounds(&lower, &upper);
-  SplitMix64 rng(MixSeed(seed, static_cast<std::uint64_t>(start_index)));
+  std::uint64_t stream = MixSeed(seed, static_cast<std::uint64_t>(start_index));
+  if (candidate > 0) stream = MixSeed(stream, static_cast<std::uint64_t>(candidate));
+  SplitMix64 rng(stream);
   Eigen::VectorXd x(lower.size());
   for (Eigen::Index i = 0; i < x.size(); ++i) x[i] = lower[i] + (upper[i] - lower[i]) * rng.Uniform();
   return x;
@@ -235,7 +241,7 @@ class StartContext {
       stopped_by_deadline_ = true;
       return true;
     }
-    if (evaluator_.evaluations() >= options_.max_evaluations_per_start) {
+    if (evaluator_.evaluations() - screening_evaluations_ >= options_.max_evaluations_per_start) {
       hit_evaluation_limit_ = true;
       return true;
     }
@@ -280,6 +286,24 @@ class StartContext {
     return r;
   }
 
+  // Scores the start's candidate points by value and returns the best one (the first on ties).
+  Eigen::VectorXd Screen(const QueryProblem& problem, std::uint64_t seed, int start_index, int candidates) {
+    Eigen::VectorXd best = StartingPoint(problem, seed, start_index);
+    if (candidates <= 1) return best;
+    double best_value = ValueAndGradient(best, nullptr);
+    for (int c = 1; c < candidates; ++c) {
+      if ((stop_ && stop_->load(std::memory_order_relaxed)) || SteadyNow() > deadline_) break;
+      Eigen::VectorXd x = StartingPoint(problem, seed, start_index, c);
+      const double value = ValueAndGradient(x, nullptr);
+      if (value > best_value) {
+        best_value = value;
+        best = std::move(x);
+      }
+    }
+    screening_evaluations_ = evaluator_.evaluations();
+    return best;
+  }
+
   const Eigen::VectorXd& lower() const { return lower_; }
   const Eigen::VectorXd& upper() const { return upper_; }
 
@@ -297,6 +321,7 @@ class StartContext {
   double deadline_;
   const std::atomic<bool>* stop_;
   int num_fixed_;
+  int screening_evaluations_ = 0;
   Eigen::VectorXd lower_, upper_, gradient_, probe_;
   bool stopped_by_deadline_ = false;
   bool hit_evaluation_limit_ = false;
@@ -355,7 +380,7 @@ StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& o
                      double deadline, const std::atomic<bool>* stop) {
   const double t0 = SteadyNow();
   StartContext ctx(problem, options, deadline, stop);
-  const Eigen::VectorXd x0 = StartingPoint(problem, options.seed, start_index);
+  const Eigen::VectorXd x0 = ctx.Screen(problem, options.seed, start_index, options.start_candidates);
   std::string message;
   StartStatus status;
   if (options.optimizer == LocalOptimizer::kIpopt) {

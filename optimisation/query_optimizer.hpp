@@ -34,7 +34,10 @@ struct QueryOptimizerOptions {
   LocalOptimizer optimizer = LocalOptimizer::kNloptLbfgs;
   GradientMode gradient = GradientMode::kAnalytic;
   int num_starts = 4;                 // independent random starts
-  int max_evaluations_per_start = 60;
+  int max_evaluations_per_start = 60;  // local-solver evaluations (screening not included)
+  // Random points scored (value only, no derivatives) per start; the best becomes the start's
+  // initial point. Cheap where derivatives cost many rollouts (Lander, Fetch).
+  int start_candidates = 1;
   double relative_tolerance = 1e-5;   // on x and on the objective, per start
   double deadline_seconds = std::numeric_limits<double>::infinity();  // for all starts together
   int threads = 1;                    // starts run in parallel on this many threads
@@ -97,7 +100,9 @@ class QueryEvaluator {
 };
 
 // The initial point of start `start_index`: uniform in the bounds, from (seed, start_index) only.
-Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index);
+// Candidate c > 0 of a start (for screening) comes from (seed, start_index, c).
+Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index,
+                              int candidate = 0);
 
 // Runs one start. `stop` (may be null) ends it early when set; `deadline` is a steady-clock time in
 // seconds since epoch of std::chrono::steady_clock (infinity for none).

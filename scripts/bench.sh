@@ -59,7 +59,7 @@ for n in $worker_counts; do
     pids+=("$!")
   done
   args=(--domain "$domain" --workers "$n" --json "$out/bench-$n.json")
-  if [[ $first -eq 0 ]]; then args+=(--in-process-threads= --baseline-repeats 0); fi
+  if [[ $first -eq 0 ]]; then args+=(--no-in-process --baseline-repeats 0); fi
   "$bench" "${args[@]}" "${extra[@]}"
   stop_workers
   first=0

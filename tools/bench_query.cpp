@@ -23,12 +23,15 @@ double Percentile(std::vector<double> v, double p) {
 int Main(int argc, char** argv) {
   CLI::App app{"Benchmark of one query optimisation in this process"};
   std::string domain_name = "driver", optimizer = "lbfgs", objective_name = "information_gain";
-  int samples = 50000, starts = 4, repeats = 7, threads = 1, options = 3, evaluations = 150;
+  int samples = 50000, starts = 4, repeats = 7, threads = 1, options = 3, evaluations = 60, candidates = 1;
+  std::string demonstrations;
   bool baseline = false;
   app.add_option("--domain", domain_name, "driver, lander or fetch");
   app.add_option("--samples", samples, "posterior samples");
   app.add_option("--starts", starts, "starts per query");
   app.add_option("--evaluations", evaluations, "max evaluations per start");
+  app.add_option("--candidates", candidates, "random candidates screened per start");
+  app.add_option("--demonstrations", demonstrations, "demonstrations file (default: simulate one)");
   app.add_option("--repeats", repeats, "queries to time");
   app.add_option("--threads", threads, "threads");
   app.add_option("--options", options, "options per query (one is the IC incumbent)");
@@ -45,6 +48,10 @@ int Main(int argc, char** argv) {
   so.optimizer.num_starts = baseline ? 1 : starts;
   so.optimizer.max_evaluations_per_start = baseline ? 15000 : evaluations;
   so.optimizer.threads = threads;
+  so.optimizer.start_candidates = baseline ? 1 : candidates;
+  so.demonstrations_path = demonstrations;
+  so.demonstrations.num_starts = 4;
+  so.demonstrations.max_evaluations = 30;
   so.objective = ObjectiveKindFromString(objective_name);
   so.optimizer.optimizer = LocalOptimizerFromString(optimizer);
   if (baseline) so.optimizer.gradient = GradientMode::kFiniteDifferenceObjective;
@@ -77,7 +84,8 @@ int Main(int argc, char** argv) {
               Percentile(seconds, 0.95), repeats);
   std::printf("  objective: median %.5f  min %.5f  max %.5f\n", Percentile(values, 0.5),
               *std::min_element(values.begin(), values.end()), *std::max_element(values.begin(), values.end()));
-  std::printf("  evaluations per query: %.1f\n", static_cast<double>(total_evaluations) / repeats);
+  std::printf("  evaluations per query: %.1f (candidates per start %d)\n", static_cast<double>(total_evaluations) / repeats,
+              so.optimizer.start_candidates);
   return 0;
 }
 

@@ -73,7 +73,9 @@ int Main(int argc, char** argv) {
   app.add_option("--repeats", repeats, "queries timed per configuration");
   app.add_option("--workers", workers, "workers to wait for (0 = no distributed runs)");
   app.add_option("--wait-seconds", wait_seconds, "how long to wait for them");
-  app.add_option("--in-process-threads", in_process_threads, "thread counts of the in-process runs (empty = none)");
+  bool no_in_process = false;
+  app.add_option("--in-process-threads", in_process_threads, "thread counts of the in-process runs");
+  app.add_flag("--no-in-process", no_in_process, "skip the in-process runs");
   app.add_option("--baseline-repeats", baseline_repeats, "repetitions of the paper-style baseline (0 = none)");
   app.add_option("--json", json_path, "write the figures as JSON");
   app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL)");
@@ -82,6 +84,7 @@ int Main(int argc, char** argv) {
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
   CLI11_PARSE(app, argc, argv);
   ConfigureServiceLog("bench", log_level);
+  if (no_in_process) in_process_threads.clear();
   bus_options.enforce_network_policy = !allow_network;
 
   SessionOptions so;

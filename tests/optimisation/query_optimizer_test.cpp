@@ -105,6 +105,23 @@ TEST(QueryOptimizer, EveryLocalOptimizerImprovesTheObjective) {
   }
 }
 
+TEST(QueryOptimizer, ScreeningStartsFromTheBestOfTheirCandidates) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.num_starts = 1;
+  options.seed = 3;
+  options.max_evaluations_per_start = 1;  // the solver gets one evaluation: the screened point
+  options.start_candidates = 8;
+  const StartResult r = RunStart(f.problem, options, 0, std::numeric_limits<double>::infinity());
+  QueryEvaluator evaluator(f.problem);
+  double best = -1e300;
+  for (int c = 0; c < 8; ++c) best = std::max(best, evaluator.Evaluate(StartingPoint(f.problem, 3, 0, c), nullptr));
+  EXPECT_GE(r.value, best);
+  // Screening evaluations do not eat the solver's budget.
+  EXPECT_GE(r.evaluations, 8);
+  EXPECT_LE(r.evaluations, 8 + 2);
+}
+
 TEST(QueryOptimizer, FiniteDifferenceBaselineCountsItsEvaluations) {
   Fixture f;
   QueryOptimizerOptions options;

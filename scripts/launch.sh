@@ -1,0 +1,159 @@
+#!/usr/bin/env bash
+# launch.sh [OPTIONS] [-- COORDINATOR ARGS...]
+#
+# Starts a whole distributed session on this machine: a coordinator, N workers and an interface,
+# by default inside a private network namespace of its own (scripts/netns/private-net.sh), so LCM's
+# multicast never leaves the machine. Waits for the coordinator, then stops the others by pid
+# (also on Ctrl-C / TERM) and returns the coordinator's exit status.
+#
+#   --workers N         workers to start (default 2)
+#   --threads T         optimisation threads per worker (default 1)
+#   --interface KIND    simulated (dempref-human, default), terminal (dempref-terminal on this
+#                       terminal; the coordinator's output then goes to OUT/coordinator.out) or none
+#   --human-args "A"    extra arguments of dempref-human (e.g. "--human noisy --seed 3")
+#   --worker-args "A"   extra arguments of every dempref-worker
+#   --log FILE          record every message of the session with lcm-logger (replay with lcm-logplayer)
+#   --url URL           LCM URL (default udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304)
+#   --build DIR         where the executables were built (default $DEMPREF_BUILD_DIR, else build/)
+#   --out DIR           logs and --stats/--result files of every process (default: a new temp folder)
+#   --no-netns          run in the current network namespace (a tcpq:// URL, or already in one)
+#
+# Coordinator arguments after -- (e.g. --queries 5 --samples 10000 --domain driver); the launcher
+# adds --wait-workers N and --result OUT/coordinator.json.
+set -euo pipefail
+here="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")" && pwd)"
+repo="$(cd "$here/.." && pwd)"
+# shellcheck source=netns/common.sh
+source "$here/netns/common.sh"
+
+workers=2
+threads=1
+interface=simulated
+human_args=""
+worker_args=""
+log=""
+url="udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
+build="${DEMPREF_BUILD_DIR:-$repo/build}"
+out=""
+netns=1
+original_args=("$@")
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --workers) [[ $# -ge 2 ]] || dempref_die "--workers needs a number"; workers="$2"; shift 2 ;;
+    --threads) [[ $# -ge 2 ]] || dempref_die "--threads needs a number"; threads="$2"; shift 2 ;;
+    --interface) [[ $# -ge 2 ]] || dempref_die "--interface needs simulated|terminal|none"; interface="$2"; shift 2 ;;
+    --human-args) [[ $# -ge 2 ]] || dempref_die "--human-args needs a value"; human_args="$2"; shift 2 ;;
+    --worker-args) [[ $# -ge 2 ]] || dempref_die "--worker-args needs a value"; worker_args="$2"; shift 2 ;;
+    --log) [[ $# -ge 2 ]] || dempref_die "--log needs a file"; log="$2"; shift 2 ;;
+    --url) [[ $# -ge 2 ]] || dempref_die "--url needs a URL"; url="$2"; shift 2 ;;
+    --build) [[ $# -ge 2 ]] || dempref_die "--build needs a folder"; build="$2"; shift 2 ;;
+    --out) [[ $# -ge 2 ]] || dempref_die "--out needs a folder"; out="$2"; shift 2 ;;
+    --no-netns) netns=0; shift ;;
+    -h|--help) dempref_usage "${BASH_SOURCE[0]}"; exit 0 ;;
+    --) shift; break ;;
+    *) dempref_die "unknown argument '$1' (see --help)" ;;
+  esac
+done
+coordinator_args=("$@")
+[[ "$workers" =~ ^[0-9]+$ ]] || dempref_die "--workers $workers: need a number >= 0"
+[[ "$threads" =~ ^[0-9]+$ && "$threads" -ge 1 ]] || dempref_die "--threads $threads: need a number >= 1"
+[[ "$interface" == simulated || "$interface" == terminal || "$interface" == none ]] ||
+  dempref_die "--interface $interface: need simulated, terminal or none"
+
+if [[ $netns -eq 1 ]] && ! dempref_in_private_netns; then
+  exec "$here/netns/private-net.sh" "$(readlink -f "${BASH_SOURCE[0]}")" "${original_args[@]}"
+fi
+
+coordinator="$build/coordinator/dempref-coordinator"
+worker="$build/workers/dempref-worker"
+human="$build/tools/dempref-human"
+terminal="$build/tools/dempref-terminal"
+for exe in "$coordinator" "$worker" "$human" "$terminal"; do
+  [[ -x "$exe" ]] || dempref_die "$exe not found: build the project (scripts/build.sh) or pass --build DIR"
+done
+if [[ -n "$log" ]]; then
+  command -v lcm-logger >/dev/null || dempref_die "lcm-logger not found: install liblcm-bin"
+  log="$(readlink -f "$log" 2>/dev/null || echo "$log")"
+fi
+[[ -n "$out" ]] || out="$(mktemp -d "${TMPDIR:-/tmp}/dempref-launch.XXXXXX")"
+mkdir -p "$out"
+export LCM_DEFAULT_URL="$url"
+
+pids=()            # workers and the interface, stopped when the coordinator is done
+logger_pid=""
+coordinator_pid=""
+stop_all() {
+  local rc=$? pid
+  trap - EXIT INT TERM
+  if [[ -n "$coordinator_pid" ]] && kill -0 "$coordinator_pid" 2>/dev/null; then
+    kill -TERM "$coordinator_pid" 2>/dev/null || true
+    wait "$coordinator_pid" 2>/dev/null || true
+  fi
+  for pid in "${pids[@]}"; do kill -TERM "$pid" 2>/dev/null || true; done
+  for _ in $(seq 1 50); do
+    local alive=0
+    for pid in "${pids[@]}"; do kill -0 "$pid" 2>/dev/null && alive=1; done
+    [[ $alive -eq 0 ]] && break
+    sleep 0.1
+  done
+  for pid in "${pids[@]}"; do kill -KILL "$pid" 2>/dev/null || true; done
+  for pid in "${pids[@]}"; do wait "$pid" 2>/dev/null || true; done
+  if [[ -n "$logger_pid" ]]; then
+    # lcm-logger flushes and closes the log on SIGINT.
+    kill -INT "$logger_pid" 2>/dev/null || true
+    wait "$logger_pid" 2>/dev/null || true
+  fi
+  exit "$rc"
+}
+trap stop_all EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+
+echo "launch.sh: $workers worker(s), interface $interface, LCM $url; logs in $out" >&2
+if [[ -n "$log" ]]; then
+  lcm-logger --lcm-url="$url" -f "$log" >"$out/lcm-logger.log" 2>&1 &
+  logger_pid=$!
+  sleep 0.3
+  kill -0 "$logger_pid" 2>/dev/null || dempref_die "lcm-logger did not start (see $out/lcm-logger.log)"
+  echo "launch.sh: recording every message to $log" >&2
+fi
+for ((k = 1; k <= workers; k++)); do
+  # shellcheck disable=SC2086  # worker_args are words on purpose
+  "$worker" --id "worker-$k" --threads "$threads" --stats "$out/worker-$k.json" $worker_args \
+    2>"$out/worker-$k.log" &
+  pids+=("$!")
+done
+coordinator_out=""  # empty: our own stdout
+case "$interface" in
+  simulated)
+    # shellcheck disable=SC2086
+    "$human" --stats "$out/human.json" $human_args 2>"$out/human.log" &
+    pids+=("$!")
+    ;;
+  terminal)
+    "$terminal" --stats "$out/terminal.json" 0<&0 2>"$out/terminal.log" &
+    pids+=("$!")
+    coordinator_out="$out/coordinator.out"
+    echo "launch.sh: the coordinator's output goes to $coordinator_out" >&2
+    ;;
+esac
+# In the background, so a TERM to this script stops everything at once (bash runs traps only
+# between foreground commands).
+if [[ -n "$coordinator_out" ]]; then
+  "$coordinator" --wait-workers "$workers" --result "$out/coordinator.json" "${coordinator_args[@]}" \
+    >"$coordinator_out" 2>"$out/coordinator.log" </dev/null &
+else
+  "$coordinator" --wait-workers "$workers" --result "$out/coordinator.json" "${coordinator_args[@]}" \
+    2>"$out/coordinator.log" </dev/null &
+fi
+coordinator_pid=$!
+status=0
+wait "$coordinator_pid" || status=$?
+coordinator_pid=""
+# The interface leaves by itself once the session is done; give it a moment to do so.
+if [[ "$interface" != none && ${#pids[@]} -gt 0 ]]; then
+  interface_pid="${pids[$((${#pids[@]} - 1))]}"
+  for _ in $(seq 1 30); do kill -0 "$interface_pid" 2>/dev/null || break; sleep 0.1; done
+fi
+echo "launch.sh: coordinator exited with status $status; result in $out/coordinator.json" >&2
+exit "$status"

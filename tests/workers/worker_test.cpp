@@ -1,0 +1,242 @@
+// The worker over memq://, with the test playing the coordinator on the same bus: it follows a
+// session, pulls starts for its free threads, returns the in-process candidates, ignores stale and
+// foreign traffic, cancels starts of an older request and asks for missing samples.
+
+#include "workers/worker.hpp"
+
+#include <gtest/gtest.h>
+
+#include <functional>
+#include <limits>
+
+#include "bus/ids.hpp"
+#include "service_fixtures.hpp"
+
+namespace dempref {
+namespace {
+
+using namespace dempref_lcm;
+using testing::DriverProblem;
+
+constexpr int64_t kSession = 0x5151;
+
+bus::BusOptions Memq() {
+  bus::BusOptions o;
+  o.url = "memq://";
+  o.rethrow_handler_exceptions = true;
+  return o;
+}
+
+// The coordinator's side of the conversation, recorded.
+struct FakeCoordinator {
+  bus::Bus* bus;
+  bus::SampleSetSender sender;
+  std::vector<work_request_t> requests;
+  std::vector<candidate_t> candidates;
+  std::vector<worker_heartbeat_t> beats;
+  std::vector<sample_resend_t> resends;
+
+  explicit FakeCoordinator(bus::Bus* b, int64_t session = kSession) : bus(b), sender(b, session) {
+    bus->Subscribe<work_request_t>([this](const work_request_t& m) { requests.push_back(m); });
+    bus->Subscribe<candidate_t>([this](const candidate_t& m) { candidates.push_back(m); });
+    bus->Subscribe<worker_heartbeat_t>([this](const worker_heartbeat_t& m) { beats.push_back(m); });
+    bus->Subscribe<sample_resend_t>([this](const sample_resend_t& m) { resends.push_back(m); });
+  }
+  void Status(const std::string& state, int64_t session = kSession) {
+    session_status_t m{};
+    m.utime = bus::NowUtime();
+    m.session_id = session;
+    m.domain = "driver";
+    m.state = state;
+    m.num_queries = 1;
+    m.posterior_version = 0;
+    bus->Publish(m);
+  }
+  query_request_t Request(const DriverProblem& p, int64_t request_id, int64_t version, int64_t session = kSession) {
+    return MakeQueryRequest(p.problem, p.options, session, request_id, version, sender.checksum(),
+                            static_cast<int>(p.samples.rows()), 0);
+  }
+  void Grant(const std::string& worker, int64_t request_id, int64_t seq, std::vector<int32_t> starts,
+             int64_t session = kSession) {
+    work_grant_t g{};
+    g.utime = bus::NowUtime();
+    g.session_id = session;
+    g.request_id = request_id;
+    g.worker_id = worker;
+    g.request_seq = seq;
+    g.start_indices = std::move(starts);
+    g.starts_remaining = 0;
+    bus->Publish(g);
+  }
+};
+
+bool PumpUntil(Worker& worker, const std::function<bool()>& done, double seconds = 20.0) {
+  const double end = SteadyNow() + seconds;
+  while (!done()) {
+    if (SteadyNow() > end) return false;
+    worker.Poll(10);
+  }
+  return true;
+}
+
+void PumpFor(Worker& worker, double seconds) {
+  const double end = SteadyNow() + seconds;
+  while (SteadyNow() < end) worker.Poll(10);
+}
+
+int64_t Drops(const bus::Bus& bus, const char* channel, const std::string& reason) {
+  const auto c = bus.Counters(channel);
+  const auto it = c.drops.find(reason);
+  return it == c.drops.end() ? 0 : it->second;
+}
+
+WorkerOptions Options(int threads) {
+  WorkerOptions o;
+  o.worker_id = "w-test";
+  o.threads = threads;
+  o.heartbeat_seconds = 0.1;
+  return o;
+}
+
+TEST(Worker, RunsGrantedStartsAndReturnsTheInProcessCandidates) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  Worker worker(&bus, Options(2));
+  DriverProblem p;
+  coordinator.Status("generating");
+  coordinator.sender.SetSamples(0, p.samples);
+  coordinator.sender.PublishAll();
+  bus.Publish(coordinator.Request(p, 0, 0));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }));
+  const work_request_t first = coordinator.requests.front();
+  EXPECT_EQ(first.worker_id, "w-test");
+  EXPECT_EQ(first.request_id, 0);
+  EXPECT_EQ(first.max_starts, 2);  // one per free thread
+  coordinator.Grant("w-test", 0, first.request_seq, {0, 3});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() >= 2; }));
+  for (const candidate_t& c : coordinator.candidates) {
+    EXPECT_EQ(c.session_id, kSession);
+    EXPECT_EQ(c.request_id, 0);
+    EXPECT_EQ(c.posterior_version, 0);
+    const StartResult here = RunStart(p.problem, p.options, c.start_index, std::numeric_limits<double>::infinity());
+    EXPECT_EQ(std::vector<double>(here.x.data(), here.x.data() + here.x.size()), c.x) << "start " << c.start_index;
+    EXPECT_EQ(here.value, c.objective);
+  }
+  // Freed threads pull again.
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
+  EXPECT_GT(coordinator.requests.back().request_seq, first.request_seq);
+
+  // The same grant again, a seq it never sent, another session's grant, another worker's grant.
+  coordinator.Grant("w-test", 0, first.request_seq, {0, 3});
+  coordinator.Grant("w-test", 0, 1000000, {1});
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {2}, kSession + 1);
+  coordinator.Grant("someone-else", 0, coordinator.requests.back().request_seq, {2});
+  PumpFor(worker, 0.5);
+  EXPECT_EQ(coordinator.candidates.size(), 2U);
+  EXPECT_EQ(Drops(bus, bus::kWorkGrantChannel, "duplicate_grant"), 1);
+  EXPECT_EQ(Drops(bus, bus::kWorkGrantChannel, "unknown_seq"), 1);
+  EXPECT_EQ(Drops(bus, bus::kWorkGrantChannel, "other_session"), 1);
+  ASSERT_FALSE(coordinator.beats.empty());
+  const worker_heartbeat_t& beat = coordinator.beats.back();
+  EXPECT_EQ(beat.session_id, kSession);
+  EXPECT_EQ(beat.threads, 2);
+  EXPECT_EQ(beat.starts_done_total, 2);
+  EXPECT_TRUE(beat.samples_complete);
+  EXPECT_EQ(worker.stats().starts_done, 2);
+}
+
+TEST(Worker, ANewerRequestCancelsTheStartsOfTheOlderOne) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  Worker worker(&bus, Options(1));
+  DriverProblem p;
+  p.options.max_evaluations_per_start = 400;
+  p.options.relative_tolerance = 0.0;
+  coordinator.Status("generating");
+  coordinator.sender.SetSamples(0, p.samples);
+  coordinator.sender.PublishAll();
+  bus.Publish(coordinator.Request(p, 0, 0));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }));
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {0, 1, 2, 3});
+  PumpFor(worker, 0.05);
+  const std::size_t before = coordinator.candidates.size();
+  coordinator.sender.SetSamples(1, p.samples);
+  coordinator.sender.PublishAll();
+  bus.Publish(coordinator.Request(p, 1, 1));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.back().request_id == 1; }));
+  PumpFor(worker, 0.3);
+  std::size_t old = 0;
+  for (const auto& c : coordinator.candidates) old += c.request_id == 0 ? 1 : 0;
+  EXPECT_LE(old, before + 1);  // at most the start that was finishing
+  EXPECT_GE(worker.stats().starts_cancelled, 2);
+  // A re-publication of the old request is stale now.
+  bus.Publish(coordinator.Request(p, 0, 0));
+  PumpFor(worker, 0.1);
+  EXPECT_EQ(Drops(bus, bus::kQueryRequestChannel, "stale_request"), 1);
+}
+
+TEST(Worker, FollowsOneSessionUntilItIsDone) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  bus::SampleSetSender other_sender(&bus, kSession + 1);
+  Worker worker(&bus, Options(1));
+  DriverProblem p;
+  coordinator.Status("generating");
+  PumpFor(worker, 0.05);
+  EXPECT_EQ(worker.session_id(), kSession);
+  other_sender.SetSamples(0, p.samples);
+  other_sender.PublishAll();
+  bus.Publish(MakeQueryRequest(p.problem, p.options, kSession + 1, 0, 0, other_sender.checksum(), 2000, 0));
+  PumpFor(worker, 0.3);
+  EXPECT_TRUE(coordinator.requests.empty());
+  EXPECT_GE(Drops(bus, bus::kQueryRequestChannel, "other_session"), 1);
+  coordinator.Status("done");
+  PumpFor(worker, 0.05);
+  EXPECT_EQ(worker.session_id(), 0);
+  other_sender.PublishAll();
+  bus.Publish(MakeQueryRequest(p.problem, p.options, kSession + 1, 0, 0, other_sender.checksum(), 2000, 0));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }, 5.0));
+  EXPECT_EQ(coordinator.requests.back().session_id, kSession + 1);
+  EXPECT_EQ(worker.session_id(), kSession + 1);
+}
+
+TEST(Worker, ARequestItCannotRunIsRefusedAndNotPulled) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  Worker worker(&bus, Options(1));
+  DriverProblem p;
+  coordinator.Status("generating");
+  coordinator.sender.SetSamples(0, p.samples);
+  coordinator.sender.PublishAll();
+  auto request = coordinator.Request(p, 0, 0);
+  request.objective_kind = "mystery_objective";
+  bus.Publish(request);
+  PumpFor(worker, 0.4);
+  EXPECT_TRUE(coordinator.requests.empty());
+  EXPECT_EQ(Drops(bus, bus::kQueryRequestChannel, "cannot_run"), 1);
+  ASSERT_FALSE(coordinator.beats.empty());
+  EXPECT_NE(coordinator.beats.back().status.find("cannot run"), std::string::npos) << coordinator.beats.back().status;
+  EXPECT_EQ(worker.stats().requests_rejected, 1);
+}
+
+TEST(Worker, AsksForTheSampleSetItMissed) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  WorkerOptions options = Options(1);
+  options.chunk_loss = 0.5;  // half of what arrives is dropped on purpose
+  options.seed = 3;
+  Worker worker(&bus, options);
+  DriverProblem p;
+  coordinator.Status("generating");
+  PumpFor(worker, 0.05);
+  coordinator.sender.SetSamples(0, p.samples);
+  bus.Publish(coordinator.Request(p, 0, 0));  // before any chunk: the worker must ask for all
+  ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }, 20.0));
+  EXPECT_FALSE(coordinator.resends.empty());
+  EXPECT_TRUE(coordinator.resends.front().request_all);
+  EXPECT_GT(worker.stats().chunks_dropped_on_purpose, 0);
+  EXPECT_EQ(worker.stats().sample_sets_completed, 1);
+}
+
+}  // namespace
+}  // namespace dempref
