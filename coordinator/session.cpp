@@ -5,6 +5,7 @@
 #include <fstream>
 #include <stdexcept>
 
+#include "domains/json_option.hpp"
 #include "domains/trajectory_io.hpp"
 #include "learning/posterior_summary.hpp"
 #include "learning/simulated_human.hpp"
@@ -111,23 +112,11 @@ SessionOptions SessionOptions::FromJson(const nlohmann::json& json) {
   if (json.is_null()) return o;
   if (!json.is_object()) throw std::invalid_argument("session: expected a JSON object");
   for (const auto& [key, value] : json.items()) {
-    const std::string where = "session: \"" + key + "\"";
-    auto integer = [&]() {
-      if (!value.is_number_integer()) throw std::invalid_argument(where + " must be an integer");
-      return value.get<long long>();
-    };
-    auto number = [&]() {
-      if (!value.is_number()) throw std::invalid_argument(where + " must be a number");
-      return value.get<double>();
-    };
-    auto text = [&]() {
-      if (!value.is_string()) throw std::invalid_argument(where + " must be a string");
-      return value.get<std::string>();
-    };
-    auto flag = [&]() {
-      if (!value.is_boolean()) throw std::invalid_argument(where + " must be true or false");
-      return value.get<bool>();
-    };
+    const JsonOption option("session", key, value);
+    auto integer = [&]() { return option.Integer(); };
+    auto number = [&]() { return option.Number(); };
+    auto text = [&]() { return option.Text(); };
+    auto flag = [&]() { return option.Flag(); };
     if (key == "domain") o.domain = text();
     else if (key == "domain_options") o.domain_options = value;
     else if (key == "w_true") o.w_true = VectorFromJson(value, "session.w_true");
@@ -143,7 +132,7 @@ SessionOptions SessionOptions::FromJson(const nlohmann::json& json) {
     else if (key == "human") o.human = text();
     else if (key == "human_beta") o.human_beta = number();
     else if (key == "sampler") {
-      if (!value.is_object()) throw std::invalid_argument(where + " must be an object");
+      if (!value.is_object()) throw option.Error("must be an object");
       for (const auto& [k, v] : value.items()) {
         if (!v.is_number_integer()) throw std::invalid_argument("session.sampler.\"" + k + "\" must be an integer");
         if (k == "num_samples") o.sampler.num_samples = v.get<int>();

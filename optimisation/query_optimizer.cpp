@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "domains/json_option.hpp"
 #include "optimisation/ipopt_solver.hpp"
 #include "optimisation/random.hpp"
 
@@ -76,23 +77,16 @@ QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json
   if (json.is_null()) return o;
   if (!json.is_object()) throw std::invalid_argument("optimizer options: expected a JSON object");
   for (const auto& [key, value] : json.items()) {
-    const std::string where = "optimizer options: \"" + key + "\"";
-    auto integer = [&]() {
-      if (!value.is_number_integer()) throw std::invalid_argument(where + " must be an integer");
-      return value.get<long long>();
-    };
-    auto number = [&]() {
-      if (!value.is_number()) throw std::invalid_argument(where + " must be a number");
-      return value.get<double>();
-    };
+    const JsonOption option("optimizer options", key, value);
+    auto integer = [&]() { return option.Integer(); };
+    auto number = [&]() { return option.Number(); };
     if (key == "optimizer") {
-      if (!value.is_string()) throw std::invalid_argument(where + " must be a string");
-      o.optimizer = LocalOptimizerFromString(value.get<std::string>());
+      o.optimizer = LocalOptimizerFromString(option.Text());
     } else if (key == "gradient") {
       const std::string g = value.is_string() ? value.get<std::string>() : "";
       if (g == "analytic") o.gradient = GradientMode::kAnalytic;
       else if (g == "finite_difference") o.gradient = GradientMode::kFiniteDifferenceObjective;
-      else throw std::invalid_argument(where + " must be \"analytic\" or \"finite_difference\"");
+      else throw option.Error("must be \"analytic\" or \"finite_difference\"");
     } else if (key == "num_starts") {
       o.num_starts = static_cast<int>(integer());
     } else if (key == "max_evaluations_per_start") {

@@ -5,6 +5,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "domains/json_option.hpp"
 #include "domains/trajectory_io.hpp"
 
 namespace dempref {
@@ -63,16 +64,13 @@ DriverOptions DriverOptions::FromJson(const nlohmann::json& json) {
   if (json.is_null()) return o;
   if (!json.is_object()) throw std::invalid_argument("driver options: expected a JSON object");
   for (const auto& [key, value] : json.items()) {
-    const std::string where = "driver options: \"" + key + "\"";
+    const JsonOption option("driver options", key, value);
     if (key == "steps") {
-      if (!value.is_number_integer()) throw std::invalid_argument(where + " must be an integer");
-      o.steps = value.get<int>();
+      o.steps = static_cast<int>(option.Integer());
     } else if (key == "store_initial_state") {
-      if (!value.is_boolean()) throw std::invalid_argument(where + " must be true or false");
-      o.store_initial_state = value.get<bool>();
+      o.store_initial_state = option.Flag();
     } else if (key == "dt" || key == "friction") {
-      if (!value.is_number()) throw std::invalid_argument(where + " must be a number");
-      (key == "dt" ? o.dt : o.friction) = value.get<double>();
+      (key == "dt" ? o.dt : o.friction) = option.Number();
     } else {
       throw std::invalid_argument("driver options: unknown key \"" + key + "\"");
     }
