@@ -2,6 +2,8 @@
 
 #include <coin/IpIpoptApplication.hpp>
 #include <coin/IpTNLP.hpp>
+#include <cmath>
+#include <mutex>
 #include <stdexcept>
 
 namespace dempref {
@@ -10,12 +12,29 @@ namespace {
 using Ipopt::Index;
 using Ipopt::Number;
 
+// Debian's Ipopt factorises with sequential MUMPS, whose Fortran modules keep global state: two
+// solves at once crash. Solves hold this lock, and let go of it while our callbacks evaluate the
+// objective, so that evaluations (nearly all the time) still run in parallel.
+std::mutex mumps_mutex;
+
+// Releases the solve's lock for the duration of one callback.
+class Unlocked {
+ public:
+  explicit Unlocked(std::unique_lock<std::mutex>& lock) : lock_(lock) { lock_.unlock(); }
+  ~Unlocked() { lock_.lock(); }
+  Unlocked(const Unlocked&) = delete;
+  Unlocked& operator=(const Unlocked&) = delete;
+
+ private:
+  std::unique_lock<std::mutex>& lock_;
+};
+
 // The query as an Ipopt NLP with bounds only: minimise −f.
 class BoundedProblem : public Ipopt::TNLP {
  public:
   BoundedProblem(const IpoptCallbacks& callbacks, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
-                 const Eigen::VectorXd& x0)
-      : callbacks_(callbacks), lower_(lower), upper_(upper), x0_(x0) {}
+                 const Eigen::VectorXd& x0, std::unique_lock<std::mutex>& lock)
+      : callbacks_(callbacks), lower_(lower), upper_(upper), x0_(x0), lock_(lock) {}
 
   bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& style) override {
     n = static_cast<Index>(x0_.size());
@@ -37,10 +56,12 @@ class BoundedProblem : public Ipopt::TNLP {
     return true;
   }
   bool eval_f(Index n, const Number* x, bool, Number& obj_value) override {
+    const Unlocked unlocked(lock_);
     obj_value = -callbacks_.value_and_gradient(Eigen::Map<const Eigen::VectorXd>(x, n), nullptr);
     return std::isfinite(obj_value);
   }
   bool eval_grad_f(Index n, const Number* x, bool, Number* grad_f) override {
+    const Unlocked unlocked(lock_);
     const double v = callbacks_.value_and_gradient(Eigen::Map<const Eigen::VectorXd>(x, n), grad_f);
     for (Index i = 0; i < n; ++i) grad_f[i] = -grad_f[i];
     return std::isfinite(v);
@@ -61,6 +82,7 @@ class BoundedProblem : public Ipopt::TNLP {
   const Eigen::VectorXd& lower_;
   const Eigen::VectorXd& upper_;
   const Eigen::VectorXd& x0_;
+  std::unique_lock<std::mutex>& lock_;
 };
 
 }  // namespace
@@ -68,7 +90,8 @@ class BoundedProblem : public Ipopt::TNLP {
 bool MaximizeWithIpopt(const IpoptCallbacks& callbacks, const Eigen::VectorXd& lower,
                        const Eigen::VectorXd& upper, const Eigen::VectorXd& x0, int max_iterations,
                        double tolerance, std::string* message) {
-  Ipopt::SmartPtr<Ipopt::TNLP> problem = new BoundedProblem(callbacks, lower, upper, x0);
+  std::unique_lock<std::mutex> lock(mumps_mutex);
+  Ipopt::SmartPtr<Ipopt::TNLP> problem = new BoundedProblem(callbacks, lower, upper, x0, lock);
   Ipopt::SmartPtr<Ipopt::IpoptApplication> app = IpoptApplicationFactory();
   app->Options()->SetIntegerValue("print_level", 0);
   app->Options()->SetStringValue("sb", "yes");

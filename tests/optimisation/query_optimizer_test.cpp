@@ -105,6 +105,22 @@ TEST(QueryOptimizer, EveryLocalOptimizerImprovesTheObjective) {
   }
 }
 
+// Debian's Ipopt uses sequential MUMPS, which crashes when two solves factorise at once.
+TEST(QueryOptimizer, IpoptStartsRunSafelyOnSeveralThreads) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.optimizer = LocalOptimizer::kIpopt;
+  options.num_starts = 6;
+  options.max_evaluations_per_start = 25;
+  options.seed = 8;
+  const QueryOptimizerSummary one = OptimizeQuery(f.problem, options);
+  options.threads = 3;
+  const QueryOptimizerSummary three = OptimizeQuery(f.problem, options);
+  EXPECT_EQ(three.starts_done, 6);
+  EXPECT_EQ(one.best.x, three.best.x);
+  EXPECT_EQ(one.best.value, three.best.value);
+}
+
 TEST(QueryOptimizer, ScreeningStartsFromTheBestOfTheirCandidates) {
   Fixture f;
   QueryOptimizerOptions options;
