@@ -72,6 +72,7 @@ class QueryObjective {
   AnswerModel model() const { return model_; }
   double beta() const { return beta_; }
   const std::vector<Answer>& answers() const { return answers_; }
+  const Eigen::MatrixXd& samples() const { return *samples_; }
 
   // Chunks where some |β w·(Φ_i − Φ_0)| exceeds this take the slow log-space path (exp(r_i − r_0)
   // would leave the range where sums and products are safe); everything else runs vectorised.

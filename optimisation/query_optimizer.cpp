@@ -53,6 +53,7 @@ bool QueryOptimizerOptions::IsValid(std::string* why) const {
   if (num_starts < 1) return fail("num_starts must be >= 1");
   if (max_evaluations_per_start < 1) return fail("max_evaluations_per_start must be >= 1");
   if (start_candidates < 1) return fail("start_candidates must be >= 1");
+  if (search_samples < 0) return fail("search_samples must be >= 0 (0 = all)");
   if (!(relative_tolerance >= 0.0)) return fail("relative_tolerance must be >= 0");
   if (!(deadline_seconds > 0.0)) return fail("deadline_seconds must be > 0");
   if (threads < 1 || threads > 1024) return fail("threads must be in [1, 1024]");
@@ -65,6 +66,7 @@ nlohmann::json QueryOptimizerOptions::ToJson() const {
                       {"num_starts", num_starts},
                       {"max_evaluations_per_start", max_evaluations_per_start},
                       {"start_candidates", start_candidates},
+                      {"search_samples", search_samples},
                       {"relative_tolerance", relative_tolerance},
                       {"threads", threads},
                       {"seed", seed}};
@@ -91,6 +93,8 @@ QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json
       o.num_starts = static_cast<int>(integer());
     } else if (key == "max_evaluations_per_start") {
       o.max_evaluations_per_start = static_cast<int>(integer());
+    } else if (key == "search_samples") {
+      o.search_samples = static_cast<int>(integer());
     } else if (key == "start_candidates") {
       o.start_candidates = static_cast<int>(integer());
     } else if (key == "relative_tolerance") {
@@ -370,8 +374,18 @@ StartStatus RunNlopt(StartContext& ctx, const QueryOptimizerOptions& options, Ei
 
 }  // namespace
 
-StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& options, int start_index,
-                     double deadline, const std::atomic<bool>* stop) {
+Eigen::MatrixXd ThinSamples(const Eigen::MatrixXd& samples, int count) {
+  const Eigen::Index rows = samples.rows();
+  if (count <= 0 || count >= rows) return samples;
+  Eigen::MatrixXd thinned(count, samples.cols());
+  for (Eigen::Index i = 0; i < count; ++i) thinned.row(i) = samples.row(i * rows / count);
+  return thinned;
+}
+
+namespace {
+
+StartResult RunStartOn(const QueryProblem& problem, const QueryOptimizerOptions& options, int start_index,
+                       double deadline, const std::atomic<bool>* stop) {
   const double t0 = SteadyNow();
   StartContext ctx(problem, options, deadline, stop);
   const Eigen::VectorXd x0 = ctx.Screen(problem, options.seed, start_index, options.start_candidates);
@@ -396,6 +410,31 @@ StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& o
     ctx.ValueAndGradient(x0, nullptr);
     result = ctx.Result(start_index, StartStatus::kDeadline, SteadyNow() - t0, message);
   }
+  return result;
+}
+
+}  // namespace
+
+StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& options, int start_index,
+                     double deadline, const std::atomic<bool>* stop) {
+  const Eigen::MatrixXd& samples = problem.objective->samples();
+  if (options.search_samples <= 0 || options.search_samples >= samples.rows()) {
+    return RunStartOn(problem, options, start_index, deadline, stop);
+  }
+  const double t0 = SteadyNow();
+  const Eigen::MatrixXd thinned = ThinSamples(samples, options.search_samples);
+  const QueryObjective& full = *problem.objective;
+  const QueryObjective search(full.kind(), full.model(), full.beta(), full.num_options(), &thinned);
+  QueryProblem search_problem = problem;
+  search_problem.objective = &search;
+  StartResult result = RunStartOn(search_problem, options, start_index, deadline, stop);
+  if (result.x.size() > 0) {
+    // One consistent score: the full sample set.
+    QueryEvaluator evaluator(problem);
+    result.value = evaluator.Evaluate(result.x, nullptr);
+    result.evaluations += 1;
+  }
+  result.seconds = SteadyNow() - t0;
   return result;
 }
 

@@ -34,10 +34,14 @@ struct QueryOptimizerOptions {
   LocalOptimizer optimizer = LocalOptimizer::kNloptLbfgs;
   GradientMode gradient = GradientMode::kAnalytic;
   int num_starts = 4;                 // independent random starts
-  int max_evaluations_per_start = 60;  // local-solver evaluations (screening not included)
+  int max_evaluations_per_start = 200;  // local-solver evaluations (screening not included)
   // Random points scored (value only, no derivatives) per start; the best becomes the start's
   // initial point. Cheap where derivatives cost many rollouts (Lander, Fetch).
   int start_candidates = 1;
+  // Samples (evenly thinned from the chain) the local search evaluates; 0 = all. A start's result
+  // is always re-scored on the full set. The chain is autocorrelated (its effective sample size is
+  // a few thousand of 50,000), so a thinned set is nearly as informative and many times cheaper.
+  int search_samples = 5000;
   double relative_tolerance = 1e-5;   // on x and on the objective, per start
   double deadline_seconds = std::numeric_limits<double>::infinity();  // for all starts together
   int threads = 1;                    // starts run in parallel on this many threads
@@ -103,6 +107,9 @@ class QueryEvaluator {
 // Candidate c > 0 of a start (for screening) comes from (seed, start_index, c).
 Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index,
                               int candidate = 0);
+
+// `count` evenly spaced rows of `samples` (all of them when count <= 0 or >= rows).
+Eigen::MatrixXd ThinSamples(const Eigen::MatrixXd& samples, int count);
 
 // Runs one start. `stop` (may be null) ends it early when set; `deadline` is a steady-clock time in
 // seconds since epoch of std::chrono::steady_clock (infinity for none).

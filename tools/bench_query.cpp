@@ -23,7 +23,8 @@ double Percentile(std::vector<double> v, double p) {
 int Main(int argc, char** argv) {
   CLI::App app{"Benchmark of one query optimisation in this process"};
   std::string domain_name = "driver", optimizer = "lbfgs", objective_name = "information_gain";
-  int samples = 50000, starts = 4, repeats = 7, threads = 1, options = 3, evaluations = 60, candidates = 1;
+  int samples = 50000, starts = 4, repeats = 7, threads = 1, options = 3, evaluations = 60, candidates = 1,
+      search_samples = 0;
   std::string demonstrations;
   bool baseline = false;
   app.add_option("--domain", domain_name, "driver, lander or fetch");
@@ -31,6 +32,7 @@ int Main(int argc, char** argv) {
   app.add_option("--starts", starts, "starts per query");
   app.add_option("--evaluations", evaluations, "max evaluations per start");
   app.add_option("--candidates", candidates, "random candidates screened per start");
+  app.add_option("--search-samples", search_samples, "thinned samples the local search uses (0 = all)");
   app.add_option("--demonstrations", demonstrations, "demonstrations file (default: simulate one)");
   app.add_option("--repeats", repeats, "queries to time");
   app.add_option("--threads", threads, "threads");
@@ -49,6 +51,7 @@ int Main(int argc, char** argv) {
   so.optimizer.max_evaluations_per_start = baseline ? 15000 : evaluations;
   so.optimizer.threads = threads;
   so.optimizer.start_candidates = baseline ? 1 : candidates;
+  so.optimizer.search_samples = baseline ? 0 : search_samples;
   so.demonstrations_path = demonstrations;
   so.demonstrations.num_starts = 4;
   so.demonstrations.max_evaluations = 30;
@@ -84,8 +87,9 @@ int Main(int argc, char** argv) {
               Percentile(seconds, 0.95), repeats);
   std::printf("  objective: median %.5f  min %.5f  max %.5f\n", Percentile(values, 0.5),
               *std::min_element(values.begin(), values.end()), *std::max_element(values.begin(), values.end()));
-  std::printf("  evaluations per query: %.1f (candidates per start %d)\n", static_cast<double>(total_evaluations) / repeats,
-              so.optimizer.start_candidates);
+  std::printf("  evaluations per query: %.1f (candidates per start %d, search samples %d)\n",
+              static_cast<double>(total_evaluations) / repeats, so.optimizer.start_candidates,
+              so.optimizer.search_samples);
   return 0;
 }
 

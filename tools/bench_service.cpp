@@ -4,9 +4,9 @@
 // a new posterior version, so its latency includes sending the sample set to the workers.
 // Run it where workers are up (scripts/bench.sh starts them inside a private network namespace).
 
-#include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
 #include <memory>
@@ -45,19 +45,26 @@ struct Series {
             {"objectives", objectives}};
   }
   void Print() const {
-    std::printf("  %-34s median %7.4f s  p95 %7.4f s  objective median %.5f (min %.5f, max %.5f)  n=%zu\n",
-                name.c_str(), Percentile(seconds, 0.5), Percentile(seconds, 0.95), Percentile(objectives, 0.5),
-                objectives.empty() ? 0.0 : *std::min_element(objectives.begin(), objectives.end()),
-                objectives.empty() ? 0.0 : *std::max_element(objectives.begin(), objectives.end()),
-                seconds.size());
+    std::printf(
+        "  %-34s median %7.4f s  p95 %7.4f s  objective median %.5f (min %.5f, max %.5f)  n=%zu\n",
+        name.c_str(), Percentile(seconds, 0.5), Percentile(seconds, 0.95),
+        Percentile(objectives, 0.5),
+        objectives.empty() ? 0.0 : *std::min_element(objectives.begin(), objectives.end()),
+        objectives.empty() ? 0.0 : *std::max_element(objectives.begin(), objectives.end()),
+        seconds.size());
     std::fflush(stdout);
   }
 };
 
 int Main(int argc, char** argv) {
-  CLI::App app{"Latency of the distributed query service vs in-process and the paper-style baseline"};
-  std::string domain_name = "driver", objective_name = "information_gain", json_path, log_level = "warn";
-  int samples = 50000, starts = 4, repeats = 10, options = 3, evaluations = 60, workers = 0;
+  CLI::App app{
+      "Latency of the distributed query service vs in-process and the paper-style baseline"};
+  std::string domain_name = "driver", objective_name = "information_gain", json_path,
+              log_level = "warn";
+  const QueryOptimizerOptions defaults;
+  int samples = 50000, repeats = 10, options = 3, workers = 0;
+  int starts = defaults.num_starts, evaluations = defaults.max_evaluations_per_start;
+  int candidates = defaults.start_candidates, search_samples = defaults.search_samples;
   int baseline_repeats = 3;
   std::vector<int> in_process_threads{1, 2};
   double wait_seconds = 30.0;
@@ -68,19 +75,27 @@ int Main(int argc, char** argv) {
   app.add_option("--samples", samples, "posterior samples");
   app.add_option("--starts", starts, "starts per query");
   app.add_option("--evaluations", evaluations, "max evaluations per start");
+  app.add_option("--candidates", candidates, "random candidates screened per start");
+  app.add_option("--search-samples", search_samples,
+                 "thinned samples the local search uses (0 = all)");
   app.add_option("--options", options, "options per query (one is the IC incumbent)");
   app.add_option("--objective", objective_name, "information_gain or volume_removal");
   app.add_option("--repeats", repeats, "queries timed per configuration");
   app.add_option("--workers", workers, "workers to wait for (0 = no distributed runs)");
   app.add_option("--wait-seconds", wait_seconds, "how long to wait for them");
   bool no_in_process = false;
-  app.add_option("--in-process-threads", in_process_threads, "thread counts of the in-process runs");
+  app.add_option("--in-process-threads", in_process_threads,
+                 "thread counts of the in-process runs");
   app.add_flag("--no-in-process", no_in_process, "skip the in-process runs");
-  app.add_option("--baseline-repeats", baseline_repeats, "repetitions of the paper-style baseline (0 = none)");
+  // The last one wins, so scripts/bench.sh can turn the baseline off after the first run.
+  app.add_option("--baseline-repeats", baseline_repeats,
+                 "repetitions of the paper-style baseline (0 = none)")
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("--json", json_path, "write the figures as JSON");
   app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL)");
   app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
-  app.add_flag("--allow-network", allow_network, "allow LCM URLs outside this project's network rule");
+  app.add_flag("--allow-network", allow_network,
+               "allow LCM URLs outside this project's network rule");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
   CLI11_PARSE(app, argc, argv);
   ConfigureServiceLog("bench", log_level);
@@ -95,23 +110,35 @@ int Main(int argc, char** argv) {
   so.objective = ObjectiveKindFromString(objective_name);
   so.optimizer.num_starts = starts;
   so.optimizer.max_evaluations_per_start = evaluations;
+  so.optimizer.start_candidates = candidates;
+  so.optimizer.search_samples = search_samples;
   InProcessQueryGenerator unused_generator;
   auto human = MakeSimulatedAnswerSource(so, DefaultTrueWeight(so.domain));
   Session session(so, &unused_generator, human.get());
   session.Start();
-  const QueryObjective objective(so.objective, so.answer_model, so.beta_pref, so.num_options, &session.samples());
+  const QueryObjective objective(so.objective, so.answer_model, so.beta_pref, so.num_options,
+                                 &session.samples());
   QueryProblem problem;
   problem.domain = &session.domain();
   problem.objective = &objective;
-  if (!session.incumbents().empty()) problem.fixed_options = session.incumbents()[0].features.transpose();
+  if (!session.incumbents().empty())
+    problem.fixed_options = session.incumbents()[0].features.transpose();
   QueryOptimizerOptions base = so.optimizer;
   base.threads = 1;
 
-  std::printf("bench_service domain=%s objective=%s samples=%d options=%d (IC) starts=%d evaluations=%d repeats=%d\n",
-              domain_name.c_str(), objective_name.c_str(), samples, options, starts, evaluations, repeats);
+  std::printf(
+      "bench_service domain=%s objective=%s samples=%d options=%d (IC) starts=%d evaluations=%d "
+      "candidates=%d search_samples=%d repeats=%d\n",
+      domain_name.c_str(), objective_name.c_str(), samples, options, starts, evaluations,
+      candidates, search_samples, repeats);
   std::vector<Series> series;
-  nlohmann::json out = {{"domain", domain_name}, {"samples", samples}, {"options", options}, {"starts", starts},
-                        {"evaluations", evaluations}};
+  nlohmann::json out = {{"domain", domain_name},
+                        {"samples", samples},
+                        {"options", options},
+                        {"starts", starts},
+                        {"evaluations", evaluations},
+                        {"candidates", candidates},
+                        {"search_samples", search_samples}};
 
   std::unique_ptr<bus::Bus> bus;
   std::unique_ptr<StatusPublisher> status;
@@ -126,7 +153,9 @@ int Main(int argc, char** argv) {
     generator = std::make_unique<DistributedQueryGenerator>(bus.get(), session_id, go);
     generator->set_samples(&session.samples());
     const int ready = generator->WaitForWorkers(workers, wait_seconds);
-    if (ready < workers) throw std::runtime_error(std::to_string(ready) + " of " + std::to_string(workers) + " workers");
+    if (ready < workers)
+      throw std::runtime_error(std::to_string(ready) + " of " + std::to_string(workers) +
+                               " workers");
     QueryOptimizerOptions warm = base;
     warm.seed = 999999;
     generator->Generate(problem, warm, 0);  // workers build their domain and objective caches
@@ -164,7 +193,8 @@ int Main(int argc, char** argv) {
     if (!series.empty() && series.front().name.rfind("distributed", 0) == 0) {
       int same = 0;
       for (int r = 0; r < repeats; ++r) same += series.front().best_x[r] == s.best_x[r] ? 1 : 0;
-      std::printf("    same best candidate as the distributed run: %d of %d queries\n", same, repeats);
+      std::printf("    same best candidate as the distributed run: %d of %d queries\n", same,
+                  repeats);
       out["same_best_as_distributed_" + std::to_string(threads)] = same;
     }
     series.push_back(s);
@@ -176,6 +206,8 @@ int Main(int argc, char** argv) {
       o.seed = static_cast<std::uint64_t>(r + 1);
       o.num_starts = 1;
       o.max_evaluations_per_start = 15000;
+      o.start_candidates = 1;
+      o.search_samples = 0;  // the paper searches on every sample
       o.gradient = GradientMode::kFiniteDifferenceObjective;
       const QueryOptimizerSummary sum = OptimizeQuery(problem, o);
       s.seconds.push_back(sum.seconds);

@@ -1,10 +1,11 @@
 // dempref-human: a simulated person behind the LCM interface protocol, for experiments and tests.
-// Answers every query of the session it serves (optimal: by w_true; noisy: sampling the answer model
-// with its own beta), resends each answer until acknowledged, and exits when the session is done.
+// Answers every query of the session it serves (optimal: by w_true; noisy: sampling the answer
+// model with its own beta), resends each answer until acknowledged, and exits when the session is
+// done.
 
-#include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdio>
 #include <memory>
@@ -28,9 +29,13 @@ Eigen::VectorXd ParseWeights(const std::string& text) {
   std::vector<double> values;
   double v;
   while (in >> v) values.push_back(v);
-  if (!in.eof() || values.empty()) throw std::invalid_argument("--w-true \"" + text + "\": expected numbers like 0.5,-0.2,0.2,-0.7");
-  Eigen::VectorXd w = Eigen::Map<Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
-  if (!w.allFinite() || w.norm() == 0.0) throw std::invalid_argument("--w-true must be finite and not all zero");
+  if (!in.eof() || values.empty())
+    throw std::invalid_argument("--w-true \"" + text +
+                                "\": expected numbers like 0.5,-0.2,0.2,-0.7");
+  Eigen::VectorXd w =
+      Eigen::Map<Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
+  if (!w.allFinite() || w.norm() == 0.0)
+    throw std::invalid_argument("--w-true must be finite and not all zero");
   return w.normalized();
 }
 
@@ -43,7 +48,8 @@ int Main(int argc, char** argv) {
   double beta = 5.0, think_seconds = 0.0;
   std::uint64_t seed = 0;
   bool stay = false, allow_network = false;
-  app.add_option("--domain", domain, "domain whose default true weight is used (and whose queries are answered)");
+  app.add_option("--domain", domain,
+                 "domain whose default true weight is used (and whose queries are answered)");
   app.add_option("--w-true", w_text, "true weight, e.g. 0.5,-0.2,0.2,-0.7 (default: the domain's)");
   app.add_option("--human", kind, "optimal or noisy")->check(CLI::IsMember({"optimal", "noisy"}));
   app.add_option("--beta", beta, "the noisy person's rationality")->check(CLI::PositiveNumber);
@@ -52,9 +58,11 @@ int Main(int argc, char** argv) {
   app.add_option("--id", options.interface_id, "interface id (default host:pid:random)");
   app.add_flag("--stay", stay, "keep running after the session is done");
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
-  app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
+  app.add_option("--url", bus_options.url,
+                 "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
   app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
-  app.add_flag("--allow-network", allow_network, "allow LCM URLs outside this project's network rule");
+  app.add_flag("--allow-network", allow_network,
+               "allow LCM URLs outside this project's network rule");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
   CLI11_PARSE(app, argc, argv);
   ConfigureServiceLog("human", log_level);
@@ -75,20 +83,24 @@ int Main(int argc, char** argv) {
   client.set_on_query([&](const ReceivedQuery& q) {
     if (q.domain != domain || q.features.cols() != w_true.size()) {
       ++dropped_queries;
-      bus.CountDrop(bus::kQueryChannel, "other_domain",
-                    "query on " + q.domain + " with " + std::to_string(q.features.cols()) + " features");
+      bus.CountDrop(
+          bus::kQueryChannel, "other_domain",
+          "query on " + q.domain + " with " + std::to_string(q.features.cols()) + " features");
       return;
     }
     waiting.push_back(q);
   });
   client.set_on_ack([&](int64_t query_id, bool accepted, const std::string& message) {
-    spdlog::info("human {}: query {} {}: {}", client.id(), query_id, accepted ? "acknowledged" : "refused", message);
+    spdlog::info("human {}: query {} {}: {}", client.id(), query_id,
+                 accepted ? "acknowledged" : "refused", message);
   });
-  spdlog::info("human {} ({}) on {} with w_true of {} values", client.id(), kind, bus.url(), w_true.size());
+  spdlog::info("human {} ({}) on {} with w_true of {} values", client.id(), kind, bus.url(),
+               w_true.size());
   while (!stop.load() && !(client.session_done() && client.pending_answers() == 0 && !stay)) {
     client.Poll(50);
     for (const ReceivedQuery& q : waiting) {
-      if (think_seconds > 0.0) std::this_thread::sleep_for(std::chrono::duration<double>(think_seconds));
+      if (think_seconds > 0.0)
+        std::this_thread::sleep_for(std::chrono::duration<double>(think_seconds));
       try {
         const Answer answer = person->Respond(q.features, q.model);
         client.SendAnswer(q, answer);

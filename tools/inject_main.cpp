@@ -5,9 +5,9 @@
 // and replays of real messages it overheard (duplicates). It never forges what a receiver could not
 // tell from the real thing (an answer to the open query, a "done" status of the real session).
 
-#include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -34,12 +34,13 @@ using namespace dempref_lcm;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr char kInjectedMark[] = R"({"injected": true})";
 
-const char* const kChannels[] = {bus::kWorkerHeartbeatChannel, bus::kSampleChunkChannel, bus::kSampleResendChannel,
-                                 bus::kQueryRequestChannel,    bus::kWorkRequestChannel, bus::kWorkGrantChannel,
-                                 bus::kCandidateChannel,       bus::kQueryChannel,       bus::kAnswerChannel,
-                                 bus::kAnswerAckChannel,       bus::kSessionStatusChannel};
-const char* const kCategories[] = {"random_bytes", "wrong_type",    "truncated",   "nan",
-                                   "wrong_sizes",  "other_session", "stale",       "replay"};
+const char* const kChannels[] = {
+    bus::kWorkerHeartbeatChannel, bus::kSampleChunkChannel,  bus::kSampleResendChannel,
+    bus::kQueryRequestChannel,    bus::kWorkRequestChannel,  bus::kWorkGrantChannel,
+    bus::kCandidateChannel,       bus::kQueryChannel,        bus::kAnswerChannel,
+    bus::kAnswerAckChannel,       bus::kSessionStatusChannel};
+const char* const kCategories[] = {"random_bytes", "wrong_type",    "truncated", "nan",
+                                   "wrong_sizes",  "other_session", "stale",     "replay"};
 constexpr int kNumChannels = sizeof kChannels / sizeof kChannels[0];
 constexpr int kNumCategories = sizeof kCategories / sizeof kCategories[0];
 
@@ -67,11 +68,13 @@ class Injector {
     bus_->Subscribe<worker_heartbeat_t>([this](const worker_heartbeat_t& m) {
       if (m.worker_id.rfind("inject", 0) != 0) workers_.insert(m.worker_id);
     });
-    bus_->Subscribe<candidate_t>([this](const candidate_t& m) { Real(m.session_id, &candidates_, m); });
+    bus_->Subscribe<candidate_t>(
+        [this](const candidate_t& m) { Real(m.session_id, &candidates_, m); });
     bus_->Subscribe<answer_t>([this](const answer_t& m) {
       if (m.interface_id.rfind("inject", 0) != 0) Real(m.session_id, &answers_, m);
     });
-    bus_->Subscribe<work_grant_t>([this](const work_grant_t& m) { Real(m.session_id, &grants_, m); });
+    bus_->Subscribe<work_grant_t>(
+        [this](const work_grant_t& m) { Real(m.session_id, &grants_, m); });
     bus_->Subscribe<work_request_t>([this](const work_request_t& m) {
       if (m.worker_id.rfind("inject", 0) != 0) Real(m.session_id, &work_requests_, m);
     });
@@ -99,7 +102,8 @@ class Injector {
         return true;
       }
       case 1: {
-        const auto bytes = ValidFor((c + 1 + Uniform(0, kNumChannels - 2)) % kNumChannels, OtherSession());
+        const auto bytes =
+            ValidFor((c + 1 + Uniform(0, kNumChannels - 2)) % kNumChannels, OtherSession());
         bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
         return true;
       }
@@ -113,11 +117,16 @@ class Injector {
         bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
         return true;
       }
-      case 3: return Publish(c, Nan(c));
-      case 4: return Publish(c, WrongSizes(c));
-      case 5: return Publish(c, ValidFor(c, OtherSession()));
-      case 6: return real_session_ != 0 && Publish(c, Stale(c));
-      case 7: return Publish(c, Replay(c));
+      case 3:
+        return Publish(c, Nan(c));
+      case 4:
+        return Publish(c, WrongSizes(c));
+      case 5:
+        return Publish(c, ValidFor(c, OtherSession()));
+      case 6:
+        return real_session_ != 0 && Publish(c, Stale(c));
+      case 7:
+        return Publish(c, Replay(c));
     }
     return false;
   }
@@ -284,17 +293,28 @@ class Injector {
 
   std::vector<uint8_t> ValidFor(int c, int64_t s) {
     switch (c) {
-      case 0: return Encode(Heartbeat(s));
-      case 1: return Encode(Chunk(s, 0));
-      case 2: return Encode(Resend(s, 0));
-      case 3: return Encode(Request(s, 0, 0));
-      case 4: return Encode(WorkRequest(s, 0));
-      case 5: return Encode(Grant(s, 0, "inject-w", 0));
-      case 6: return Encode(Candidate(s, 0, 0, 68));
-      case 7: return Encode(Query(s, 1));
-      case 8: return Encode(Answer(s, 1));
-      case 9: return Encode(Ack(s, 1));
-      default: return Encode(Status(s, Uniform(0, 1) ? "generating" : "done"));
+      case 0:
+        return Encode(Heartbeat(s));
+      case 1:
+        return Encode(Chunk(s, 0));
+      case 2:
+        return Encode(Resend(s, 0));
+      case 3:
+        return Encode(Request(s, 0, 0));
+      case 4:
+        return Encode(WorkRequest(s, 0));
+      case 5:
+        return Encode(Grant(s, 0, "inject-w", 0));
+      case 6:
+        return Encode(Candidate(s, 0, 0, 68));
+      case 7:
+        return Encode(Query(s, 1));
+      case 8:
+        return Encode(Answer(s, 1));
+      case 9:
+        return Encode(Ack(s, 1));
+      default:
+        return Encode(Status(s, Uniform(0, 1) ? "generating" : "done"));
     }
   }
 
@@ -428,41 +448,60 @@ class Injector {
     const int64_t s = real_session_;
     const std::string worker = workers_.empty() ? "inject-w" : *workers_.begin();
     switch (c) {
-      case 0: return Encode(Heartbeat(OtherSession()));  // a worker busy in another session
-      // Only older versions: a chunk of a newer version of the real session is indistinguishable from
-      // the coordinator's next set (that would be forgery, not staleness).
-      case 1: return version_ > 0 ? Encode(Chunk(s, version_ - 1)) : std::vector<uint8_t>{};
-      case 2: return Encode(Resend(s, std::max<int64_t>(0, version_ - 1)));
-      case 3: return request_id_ > 0 ? Encode(Request(s, request_id_ - 1, version_)) : std::vector<uint8_t>{};
-      case 4: return Encode(WorkRequest(s, request_id_));  // unknown worker
+      case 0:
+        return Encode(Heartbeat(OtherSession()));  // a worker busy in another session
+      // Only older versions: a chunk of a newer version of the real session is indistinguishable
+      // from the coordinator's next set (that would be forgery, not staleness).
+      case 1:
+        return version_ > 0 ? Encode(Chunk(s, version_ - 1)) : std::vector<uint8_t>{};
+      case 2:
+        return Encode(Resend(s, std::max<int64_t>(0, version_ - 1)));
+      case 3:
+        return request_id_ > 0 ? Encode(Request(s, request_id_ - 1, version_))
+                               : std::vector<uint8_t>{};
+      case 4:
+        return Encode(WorkRequest(s, request_id_));  // unknown worker
       // Stale request ids only once there is an older request; the current request with a
       // never-sent seq or a version it does not have.
       case 5:
         return request_id_ > 0 && Uniform(0, 1) ? Encode(Grant(s, request_id_ - 1, worker, 0))
                                                 : Encode(Grant(s, request_id_, worker, 1000000000));
       case 6:
-        return request_id_ > 0 && Uniform(0, 1) ? Encode(Candidate(s, request_id_ - 1, version_, 68))
-                                                : Encode(Candidate(s, request_id_, version_ + 1000, 68));
-      case 7: return Encode(Query(s, 500000 + Uniform(0, 1000)));  // answered, then refused
-      case 8: return Encode(Answer(s, 1000000 + Uniform(0, 1000)));
-      case 9: return Encode(Ack(s, 1000000));
-      default: return Encode(Status(OtherSession(), "done"));
+        return request_id_ > 0 && Uniform(0, 1)
+                   ? Encode(Candidate(s, request_id_ - 1, version_, 68))
+                   : Encode(Candidate(s, request_id_, version_ + 1000, 68));
+      case 7:
+        return Encode(Query(s, 500000 + Uniform(0, 1000)));  // answered, then refused
+      case 8:
+        return Encode(Answer(s, 1000000 + Uniform(0, 1000)));
+      case 9:
+        return Encode(Ack(s, 1000000));
+      default:
+        return Encode(Status(OtherSession(), "done"));
     }
   }
 
   std::vector<uint8_t> Replay(int c) {
     auto pick = [&](auto& buffer) -> std::vector<uint8_t> {
       if (buffer.empty()) return {};
-      return Encode(buffer[static_cast<std::size_t>(Uniform(0, static_cast<int>(buffer.size()) - 1))]);
+      return Encode(
+          buffer[static_cast<std::size_t>(Uniform(0, static_cast<int>(buffer.size()) - 1))]);
     };
     switch (c) {
-      case 1: return pick(chunks_);
-      case 3: return pick(requests_);
-      case 4: return pick(work_requests_);
-      case 5: return pick(grants_);
-      case 6: return pick(candidates_);
-      case 8: return pick(answers_);
-      default: return {};
+      case 1:
+        return pick(chunks_);
+      case 3:
+        return pick(requests_);
+      case 4:
+        return pick(work_requests_);
+      case 5:
+        return pick(grants_);
+      case 6:
+        return pick(candidates_);
+      case 8:
+        return pick(answers_);
+      default:
+        return {};
     }
   }
 
@@ -492,7 +531,8 @@ int Main(int argc, char** argv) {
   app.add_option("--seconds", seconds, "run this long (0 = until SIGINT/SIGTERM)");
   app.add_option("--rate", rate, "messages per second")->check(CLI::Range(1.0, 100000.0));
   app.add_option("--seed", seed, "random seed");
-  app.add_option("--wait-session", wait_session, "seconds to listen for the real session first (0 = none)");
+  app.add_option("--wait-session", wait_session,
+                 "seconds to listen for the real session first (0 = none)");
   app.add_option("--stats", stats_path, "JSON counts of what was sent, per channel and kind");
   app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL)");
   app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
@@ -503,8 +543,11 @@ int Main(int argc, char** argv) {
   bus::Bus bus(bus_options);
   Injector injector(&bus, seed);
   const auto t0 = std::chrono::steady_clock::now();
-  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
-  while (!stop.load() && injector.real_session() == 0 && elapsed() < wait_session) bus.HandleFor(50);
+  auto elapsed = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  };
+  while (!stop.load() && injector.real_session() == 0 && elapsed() < wait_session)
+    bus.HandleFor(50);
   std::map<std::string, std::map<std::string, int64_t>> sent;
   int64_t total = 0;
   int tick = 0;
@@ -523,7 +566,8 @@ int Main(int argc, char** argv) {
     bus.HandleFor(std::max(0, static_cast<int>(wait * 1000.0)));
   }
   spdlog::info("inject: sent {} messages", total);
-  WriteStatsFile(stats_path, {{"total", total}, {"sent", sent}, {"real_session", injector.real_session()}});
+  WriteStatsFile(stats_path,
+                 {{"total", total}, {"sent", sent}, {"real_session", injector.real_session()}});
   return 0;
 }
 

@@ -25,7 +25,8 @@ bool InterfaceClientOptions::IsValid(std::string* why) const {
   if (max_pending < 1) return fail("max_pending must be >= 1");
   for (char c : interface_id) {
     if (static_cast<unsigned char>(c) <= ' ' || static_cast<unsigned char>(c) >= 0x7f) {
-      return fail("interface_id \"" + interface_id + "\" holds a space or a non-printable character");
+      return fail("interface_id \"" + interface_id +
+                  "\" holds a space or a non-printable character");
     }
   }
   if (interface_id.size() > 128) return fail("interface_id is longer than 128 characters");
@@ -40,8 +41,8 @@ InterfaceClient::InterfaceClient(bus::Bus* bus, InterfaceClientOptions options)
   id_ = options_.interface_id.empty() ? bus::MakeProcessId() : options_.interface_id;
   subscriptions_.push_back(
       bus_->Subscribe<dempref_lcm::query_t>([this](const dempref_lcm::query_t& m) { OnQuery(m); }));
-  subscriptions_.push_back(
-      bus_->Subscribe<dempref_lcm::answer_ack_t>([this](const dempref_lcm::answer_ack_t& m) { OnAck(m); }));
+  subscriptions_.push_back(bus_->Subscribe<dempref_lcm::answer_ack_t>(
+      [this](const dempref_lcm::answer_ack_t& m) { OnAck(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::session_status_t>(
       [this](const dempref_lcm::session_status_t& m) { OnStatus(m); }));
 }
@@ -53,8 +54,8 @@ InterfaceClient::~InterfaceClient() {
 void InterfaceClient::Adopt() {
   seen_queries_.clear();
   pending_.clear();
-  done_ = false;
-  spdlog::info("interface {}: serving session {:016x}", id_, static_cast<uint64_t>(tracker_.current()));
+  spdlog::info("interface {}: serving session {:016x}", id_,
+               static_cast<uint64_t>(tracker_.current()));
 }
 
 void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
@@ -92,6 +93,9 @@ void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
       q.display = nullptr;  // validation accepted it, so this cannot happen; show features only
     }
   }
+  // Bounded under a flood of made-up query ids: forgetting the oldest only risks answering one
+  // twice.
+  if (seen_queries_.size() >= 10000) seen_queries_.erase(seen_queries_.begin());
   seen_queries_.insert(msg.query_id);
   ++stats_.queries_received;
   if (on_query_) on_query_(q);
@@ -106,7 +110,8 @@ void InterfaceClient::OnAck(const dempref_lcm::answer_ack_t& msg) {
   }
   const auto it = pending_.find(msg.query_id);
   if (it == pending_.end()) {
-    bus_->CountDrop(bus::kAnswerAckChannel, "not_pending", "ack for query " + std::to_string(msg.query_id));
+    bus_->CountDrop(bus::kAnswerAckChannel, "not_pending",
+                    "ack for query " + std::to_string(msg.query_id));
     return;
   }
   pending_.erase(it);
@@ -123,15 +128,21 @@ void InterfaceClient::OnStatus(const dempref_lcm::session_status_t& msg) {
   const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
   if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(bus::kSessionStatusChannel, "other_session",
-                    fmt::format("status of session {:016x}", static_cast<uint64_t>(msg.session_id)));
+    bus_->CountDrop(
+        bus::kSessionStatusChannel, "other_session",
+        fmt::format("status of session {:016x}", static_cast<uint64_t>(msg.session_id)));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) Adopt();
   if (msg.state == "done" || msg.state == "stopped") {
     if (!done_) {
-      spdlog::info("interface {}: session {:016x} is {}", id_, static_cast<uint64_t>(msg.session_id), msg.state);
+      spdlog::info("interface {}: session {:016x} is {}", id_,
+                   static_cast<uint64_t>(msg.session_id), msg.state);
     }
+    // A finished session has every answer it used; what is still unacknowledged (answers to
+    // queries it did not ask, say) will never be.
+    stats_.answers_given_up += static_cast<int64_t>(pending_.size());
+    pending_.clear();
     done_ = true;
     tracker_.End(msg.session_id);
   }
@@ -162,8 +173,8 @@ void InterfaceClient::Resend(double now) {
   for (auto it = pending_.begin(); it != pending_.end();) {
     PendingAnswer& p = it->second;
     if (now - p.first_sent > options_.give_up_seconds) {
-      spdlog::warn("interface {}: no acknowledgement for query {} after {:.0f} s: given up", id_, it->first,
-                   now - p.first_sent);
+      spdlog::warn("interface {}: no acknowledgement for query {} after {:.0f} s: given up", id_,
+                   it->first, now - p.first_sent);
       ++stats_.answers_given_up;
       it = pending_.erase(it);
       continue;
@@ -221,10 +232,11 @@ Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_optio
     } catch (const std::exception&) {
       used = 0;
     }
-    if (used != token.size()) throw std::invalid_argument("\"" + token + "\" is not an option number");
+    if (used != token.size())
+      throw std::invalid_argument("\"" + token + "\" is not an option number");
     if (value < 1 || value > num_options) {
-      throw std::invalid_argument("option " + token + " does not exist (options are 1.." + std::to_string(num_options) +
-                                  ")");
+      throw std::invalid_argument("option " + token + " does not exist (options are 1.." +
+                                  std::to_string(num_options) + ")");
     }
     const int index = static_cast<int>(value - 1);
     if (std::find(answer.begin(), answer.end(), index) != answer.end()) {
@@ -232,12 +244,14 @@ Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_optio
     }
     answer.push_back(index);
   }
-  const std::size_t wanted = model == AnswerModel::kRanking ? static_cast<std::size_t>(num_options) : 1;
+  const std::size_t wanted =
+      model == AnswerModel::kRanking ? static_cast<std::size_t>(num_options) : 1;
   if (answer.size() != wanted) {
-    throw std::invalid_argument(model == AnswerModel::kRanking
-                                    ? "rank all " + std::to_string(num_options) + " options, best first (got " +
-                                          std::to_string(answer.size()) + ")"
-                                    : "name one option (got " + std::to_string(answer.size()) + ")");
+    throw std::invalid_argument(
+        model == AnswerModel::kRanking
+            ? "rank all " + std::to_string(num_options) + " options, best first (got " +
+                  std::to_string(answer.size()) + ")"
+            : "name one option (got " + std::to_string(answer.size()) + ")");
   }
   ValidateAnswer(model, num_options, answer);
   return answer;
@@ -245,7 +259,8 @@ Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_optio
 
 std::vector<std::vector<std::pair<double, double>>> OptionPaths(const nlohmann::json& display) {
   std::vector<std::vector<std::pair<double, double>>> paths;
-  if (!display.is_object() || !display.contains("options") || !display["options"].is_array()) return paths;
+  if (!display.is_object() || !display.contains("options") || !display["options"].is_array())
+    return paths;
   auto number = [](const nlohmann::json& j, double* out) {
     if (!j.is_number()) return false;
     *out = j.get<double>();
@@ -254,22 +269,27 @@ std::vector<std::vector<std::pair<double, double>>> OptionPaths(const nlohmann::
   for (const auto& option : display["options"]) {
     std::vector<std::pair<double, double>> path;
     const nlohmann::json* viewer = option.contains("viewer") ? &option["viewer"] : nullptr;
-    if (viewer && viewer->is_object() && viewer->contains("agent") && (*viewer)["agent"].is_array()) {
+    if (viewer && viewer->is_object() && viewer->contains("agent") &&
+        (*viewer)["agent"].is_array()) {
       for (const auto& p : (*viewer)["agent"]) {
         double x, y;
-        if (p.is_object() && p.contains("x") && p.contains("y") && number(p["x"], &x) && number(p["y"], &y)) {
+        if (p.is_object() && p.contains("x") && p.contains("y") && number(p["x"], &x) &&
+            number(p["y"], &y)) {
           path.emplace_back(x, y);
         }
       }
-    } else if (viewer && viewer->is_object() && viewer->contains("path") && (*viewer)["path"].is_array()) {
+    } else if (viewer && viewer->is_object() && viewer->contains("path") &&
+               (*viewer)["path"].is_array()) {
       for (const auto& p : (*viewer)["path"]) {
         double x, y;
-        if (p.is_array() && p.size() >= 2 && number(p[0], &x) && number(p[1], &y)) path.emplace_back(x, y);
+        if (p.is_array() && p.size() >= 2 && number(p[0], &x) && number(p[1], &y))
+          path.emplace_back(x, y);
       }
     } else if (option.contains("states") && option["states"].is_array()) {
       for (const auto& row : option["states"]) {
         double x, y;
-        if (row.is_array() && row.size() >= 2 && number(row[0], &x) && number(row[1], &y)) path.emplace_back(x, y);
+        if (row.is_array() && row.size() >= 2 && number(row[0], &x) && number(row[1], &y))
+          path.emplace_back(x, y);
       }
     }
     paths.push_back(std::move(path));
@@ -277,7 +297,8 @@ std::vector<std::vector<std::pair<double, double>>> OptionPaths(const nlohmann::
   return paths;
 }
 
-std::string SketchPaths(const std::vector<std::vector<std::pair<double, double>>>& paths, int width, int height) {
+std::string SketchPaths(const std::vector<std::vector<std::pair<double, double>>>& paths, int width,
+                        int height) {
   double x0 = INFINITY, x1 = -INFINITY, y0 = INFINITY, y1 = -INFINITY;
   for (const auto& path : paths) {
     for (const auto& [x, y] : path) {
@@ -290,13 +311,15 @@ std::string SketchPaths(const std::vector<std::vector<std::pair<double, double>>
   if (!(x0 <= x1) || width < 2 || height < 2) return {};
   if (x1 - x0 < 1e-12) x1 = x0 + 1e-12;
   if (y1 - y0 < 1e-12) y1 = y0 + 1e-12;
-  std::vector<std::string> grid(static_cast<std::size_t>(height), std::string(static_cast<std::size_t>(width), ' '));
+  std::vector<std::string> grid(static_cast<std::size_t>(height),
+                                std::string(static_cast<std::size_t>(width), ' '));
   for (std::size_t i = 0; i < paths.size(); ++i) {
     const char mark = i < 9 ? static_cast<char>('1' + i) : '*';
     for (std::size_t k = 0; k < paths[i].size(); ++k) {
       const auto [x, y] = paths[i][k];
       const int col = static_cast<int>(std::lround((x - x0) / (x1 - x0) * (width - 1)));
-      const int row = height - 1 - static_cast<int>(std::lround((y - y0) / (y1 - y0) * (height - 1)));
+      const int row =
+          height - 1 - static_cast<int>(std::lround((y - y0) / (y1 - y0) * (height - 1)));
       char& cell = grid[static_cast<std::size_t>(row)][static_cast<std::size_t>(col)];
       // Where paths cross, '+' says several options pass there.
       cell = (cell == ' ' || cell == mark) ? mark : '+';
@@ -305,7 +328,8 @@ std::string SketchPaths(const std::vector<std::vector<std::pair<double, double>>
   std::string out = "  +" + std::string(static_cast<std::size_t>(width), '-') + "+\n";
   for (const auto& line : grid) out += "  |" + line + "|\n";
   out += "  +" + std::string(static_cast<std::size_t>(width), '-') + "+\n";
-  out += fmt::format("  x {:.3g} .. {:.3g}, y {:.3g} .. {:.3g} (digit = option, + = several)\n", x0, x1, y0, y1);
+  out += fmt::format("  x {:.3g} .. {:.3g}, y {:.3g} .. {:.3g} (digit = option, + = several)\n", x0,
+                     x1, y0, y1);
   return out;
 }
 
@@ -313,19 +337,22 @@ std::string FormatQuery(const ReceivedQuery& query) {
   std::vector<std::string> names;
   if (query.display.is_object() && query.display.contains("feature_names") &&
       query.display["feature_names"].is_array()) {
-    for (const auto& n : query.display["feature_names"]) names.push_back(n.is_string() ? n.get<std::string>() : "?");
+    for (const auto& n : query.display["feature_names"])
+      names.push_back(n.is_string() ? n.get<std::string>() : "?");
   }
   for (Eigen::Index c = static_cast<Eigen::Index>(names.size()); c < query.features.cols(); ++c) {
     names.push_back("feature " + std::to_string(c + 1));
   }
-  std::string out = fmt::format("Query {} ({}, posterior version {}): {} options\n", query.query_id, query.domain,
-                                query.posterior_version, query.features.rows());
+  std::string out = fmt::format("Query {} ({}, posterior version {}): {} options\n", query.query_id,
+                                query.domain, query.posterior_version, query.features.rows());
   out += fmt::format("  {:<22}", "feature");
-  for (Eigen::Index r = 0; r < query.features.rows(); ++r) out += fmt::format("{:>12}", "option " + std::to_string(r + 1));
+  for (Eigen::Index r = 0; r < query.features.rows(); ++r)
+    out += fmt::format("{:>12}", "option " + std::to_string(r + 1));
   out += "\n";
   for (Eigen::Index c = 0; c < query.features.cols(); ++c) {
     out += fmt::format("  {:<22}", names[static_cast<std::size_t>(c)].substr(0, 22));
-    for (Eigen::Index r = 0; r < query.features.rows(); ++r) out += fmt::format("{:>12.4g}", query.features(r, c));
+    for (Eigen::Index r = 0; r < query.features.rows(); ++r)
+      out += fmt::format("{:>12.4g}", query.features(r, c));
     out += "\n";
   }
   out += SketchPaths(OptionPaths(query.display), 48, 12);

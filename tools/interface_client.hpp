@@ -21,11 +21,11 @@
 namespace dempref {
 
 struct InterfaceClientOptions {
-  std::string interface_id;          // empty: bus::MakeProcessId()
-  double resend_seconds = 0.5;       // answer_t re-sent until acknowledged
-  double give_up_seconds = 120.0;    // an answer never acknowledged is dropped after this
+  std::string interface_id;        // empty: bus::MakeProcessId()
+  double resend_seconds = 0.5;     // answer_t re-sent until acknowledged
+  double give_up_seconds = 120.0;  // an answer never acknowledged is dropped after this
   double session_timeout_seconds = 3.0;
-  std::size_t max_pending = 64;      // unacknowledged answers kept at most (oldest dropped)
+  std::size_t max_pending = 64;  // unacknowledged answers kept at most (oldest dropped)
   bool IsValid(std::string* why) const;
 };
 
@@ -36,13 +36,13 @@ struct ReceivedQuery {
   int64_t posterior_version = -1;
   std::string domain;
   AnswerModel model = AnswerModel::kRanking;
-  Eigen::MatrixXd features;    // num_options x F, display order
-  nlohmann::json display;      // {"feature_names", "options": [trajectory + "viewer"]}; null if absent
+  Eigen::MatrixXd features;  // num_options x F, display order
+  nlohmann::json display;  // {"feature_names", "options": [trajectory + "viewer"]}; null if absent
 };
 
 struct InterfaceClientStats {
   int64_t queries_received = 0;
-  int64_t answers_sent = 0;        // first sends
+  int64_t answers_sent = 0;  // first sends
   int64_t answer_resends = 0;
   int64_t answers_acknowledged = 0;
   int64_t answers_refused = 0;
@@ -58,9 +58,13 @@ class InterfaceClient {
   InterfaceClient& operator=(const InterfaceClient&) = delete;
 
   // Called once per new (session, query) of the session being served, from inside Poll().
-  void set_on_query(std::function<void(const ReceivedQuery&)> callback) { on_query_ = std::move(callback); }
+  void set_on_query(std::function<void(const ReceivedQuery&)> callback) {
+    on_query_ = std::move(callback);
+  }
   // Called with (query_id, accepted, message) for each acknowledgement of one of our answers.
-  void set_on_ack(std::function<void(int64_t, bool, const std::string&)> callback) { on_ack_ = std::move(callback); }
+  void set_on_ack(std::function<void(int64_t, bool, const std::string&)> callback) {
+    on_ack_ = std::move(callback);
+  }
 
   // Sends the answer and resends it until acknowledged. Throws std::invalid_argument (with the
   // reason) when the answer does not fit the query.
@@ -72,7 +76,9 @@ class InterfaceClient {
   int fileno() { return bus_->fileno(); }
 
   const std::string& id() const { return id_; }
-  // True once the session being served published state "done" or "stopped".
+  // True once a session served published state "done" or "stopped", and stays true if another
+  // session is adopted later (its unacknowledged answers are dropped: the session will not
+  // acknowledge them any more).
   bool session_done() const { return done_; }
   std::size_t pending_answers() const { return pending_.size(); }
   const InterfaceClientStats& stats() const { return stats_; }
@@ -94,8 +100,8 @@ class InterfaceClient {
   InterfaceClientOptions options_;
   std::string id_;
   SessionTracker tracker_;
-  std::set<int64_t> seen_queries_;             // of the current session
-  std::map<int64_t, PendingAnswer> pending_;   // query_id -> answer awaiting its ack
+  std::set<int64_t> seen_queries_;            // of the current session
+  std::map<int64_t, PendingAnswer> pending_;  // query_id -> answer awaiting its ack
   bool done_ = false;
   std::function<void(const ReceivedQuery&)> on_query_;
   std::function<void(int64_t, bool, const std::string&)> on_ack_;
@@ -114,7 +120,8 @@ std::vector<std::vector<std::pair<double, double>>> OptionPaths(const nlohmann::
 
 // All options' paths drawn on one width x height character grid (option i drawn with the digit
 // i + 1, a shared scale, y up), framed, with the axis ranges below. Empty when there is no path.
-std::string SketchPaths(const std::vector<std::vector<std::pair<double, double>>>& paths, int width, int height);
+std::string SketchPaths(const std::vector<std::vector<std::pair<double, double>>>& paths, int width,
+                        int height);
 
 // The whole query as the terminal prints it: a features table (names from the display JSON) and
 // the sketch.

@@ -4,11 +4,11 @@
 // coordinator acknowledges it. Exits 0 when the session is done, 3 when stdin closes while a query
 // still needs an answer.
 
-#include <CLI/CLI.hpp>
 #include <poll.h>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
+#include <CLI/CLI.hpp>
 #include <cerrno>
 #include <cstdio>
 #include <deque>
@@ -46,9 +46,11 @@ int Main(int argc, char** argv) {
   bool allow_network = false;
   app.add_option("--id", options.interface_id, "interface id (default host:pid:random)");
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
-  app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
+  app.add_option("--url", bus_options.url,
+                 "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
   app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
-  app.add_flag("--allow-network", allow_network, "allow LCM URLs outside this project's network rule");
+  app.add_flag("--allow-network", allow_network,
+               "allow LCM URLs outside this project's network rule");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
   CLI11_PARSE(app, argc, argv);
   ConfigureServiceLog("terminal", log_level);
@@ -94,7 +96,8 @@ int Main(int argc, char** argv) {
       continue;
     }
     if (eof && lines.empty() && !queries.empty()) {
-      Say("\nInput closed while query " + std::to_string(queries.front().query_id) + " waits for an answer.\n");
+      Say("\nInput closed while query " + std::to_string(queries.front().query_id) +
+          " waits for an answer.\n");
       exit_code = 3;
       break;
     }
