@@ -121,6 +121,21 @@ TEST(QueryOptimizer, IpoptStartsRunSafelyOnSeveralThreads) {
   EXPECT_EQ(one.best.value, three.best.value);
 }
 
+TEST(QueryOptimizer, ThinnedSearchIsScoredOnTheFullSampleSet) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.seed = 5;
+  options.search_samples = 500;  // of 2000
+  const StartResult r = RunStart(f.problem, options, 0, std::numeric_limits<double>::infinity());
+  QueryEvaluator full(f.problem);
+  EXPECT_EQ(r.value, full.Evaluate(r.x, nullptr));
+  EXPECT_GT(r.value, full.Evaluate(StartingPoint(f.problem, 5, 0), nullptr));
+  const Eigen::MatrixXd thinned = ThinSamples(f.samples, 500);
+  ASSERT_EQ(thinned.rows(), 500);
+  EXPECT_EQ(thinned.row(1), f.samples.row(4));
+  EXPECT_EQ(ThinSamples(f.samples, 0).rows(), 2000);
+}
+
 TEST(QueryOptimizer, ScreeningStartsFromTheBestOfTheirCandidates) {
   Fixture f;
   QueryOptimizerOptions options;
