@@ -16,14 +16,18 @@ DriverOptions Horizon(int steps) {
   return o;
 }
 
-void BM_DriverRollout(benchmark::State& state) {
-  const DriverDomain domain(Horizon(static_cast<int>(state.range(0))));
-  auto ws = domain.MakeWorkspace();
+Eigen::VectorXd RandomControls(const Domain& domain) {
   std::mt19937_64 rng(1);
   std::uniform_real_distribution<double> u(-1, 1);
   Eigen::VectorXd c(domain.ControlDim());
   for (auto& v : c) v = u(rng);
-  const Eigen::VectorXd s = domain.DefaultScenario();
+  return c;
+}
+
+void BM_DriverRollout(benchmark::State& state) {
+  const DriverDomain domain(Horizon(static_cast<int>(state.range(0))));
+  auto ws = domain.MakeWorkspace();
+  const Eigen::VectorXd c = RandomControls(domain), s = domain.DefaultScenario();
   Eigen::VectorXd phi(4);
   for (auto _ : state) {
     domain.Features(*ws, s, c, phi);
@@ -35,11 +39,7 @@ BENCHMARK(BM_DriverRollout)->Arg(10)->Arg(50)->Unit(benchmark::kMicrosecond);
 void BM_DriverJacobian(benchmark::State& state) {
   const DriverDomain domain(Horizon(static_cast<int>(state.range(0))));
   auto ws = domain.MakeWorkspace();
-  std::mt19937_64 rng(1);
-  std::uniform_real_distribution<double> u(-1, 1);
-  Eigen::VectorXd c(domain.ControlDim());
-  for (auto& v : c) v = u(rng);
-  const Eigen::VectorXd s = domain.DefaultScenario();
+  const Eigen::VectorXd c = RandomControls(domain), s = domain.DefaultScenario();
   Eigen::VectorXd phi(4);
   Eigen::MatrixXd js(4, domain.ScenarioDim()), jc(4, domain.ControlDim());
   for (auto _ : state) {
