@@ -2,9 +2,9 @@
 // processes and answered by an interface process (dempref-human, dempref-terminal), all over LCM.
 // See the README section "The distributed service".
 
-#include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <memory>
 #include <stdexcept>
@@ -49,10 +49,12 @@ nlohmann::json RecordsJson(const Session& session) {
 }
 
 int Main(int argc, char** argv) {
-  CLI::App app{"DemPref coordinator: a learning session over LCM (workers optimise, an interface answers)"};
+  CLI::App app{
+      "DemPref coordinator: a learning session over LCM (workers optimise, an interface answers)"};
   std::string config, result_path, log_level = "info", interface = "lcm";
   std::string domain, answer_model, objective, human, csv, answers;
-  int queries = -1, demos = -1, num_options = -1, samples = -1, starts = -1, threads = -1, evaluations = -1;
+  int queries = -1, demos = -1, num_options = -1, samples = -1, starts = -1, threads = -1,
+      evaluations = -1;
   long long seed = -1;
   bool no_ic = false, in_process = false, allow_network = false;
   int wait_workers = 0;
@@ -74,16 +76,20 @@ int Main(int argc, char** argv) {
   app.add_option("--samples", samples, "posterior samples");
   app.add_option("--starts", starts, "optimisation starts per query");
   app.add_option("--evaluations", evaluations, "max objective evaluations per start");
-  app.add_option("--threads", threads, "threads of in-process optimisation (fallback, --in-process)");
+  app.add_option("--threads", threads,
+                 "threads of in-process optimisation (fallback, --in-process)");
   app.add_option("--seed", seed, "session seed");
   app.add_option("--deadline", deadline, "per-query optimisation deadline, seconds (0 = none)");
   app.add_option("--csv", csv, "per-iteration CSV to write");
   app.add_option("--answers", answers, "append every answer to this JSON-lines journal");
-  app.add_option("--result", result_path, "JSON result: records, generator and answer counters, bus counters");
-  app.add_option("--interface", interface, "lcm (an interface process answers) or simulated (in this process)")
+  app.add_option("--result", result_path,
+                 "JSON result: records, generator and answer counters, bus counters");
+  app.add_option("--interface", interface,
+                 "lcm (an interface process answers) or simulated (in this process)")
       ->check(CLI::IsMember({"lcm", "simulated"}));
   app.add_flag("--in-process", in_process, "optimise queries in this process (no workers)");
-  app.add_option("--wait-workers", wait_workers, "before the first query, wait for this many workers");
+  app.add_option("--wait-workers", wait_workers,
+                 "before the first query, wait for this many workers");
   app.add_option("--wait-seconds", wait_seconds, "how long --wait-workers waits at most");
   app.add_option("--heartbeat-timeout", generator_options.heartbeat_timeout_seconds,
                  "seconds without a heartbeat after which a worker's starts are granted again");
@@ -93,12 +99,17 @@ int Main(int argc, char** argv) {
                  "seconds of pending starts nobody takes before they run in-process");
   app.add_option("--grant-timeout", generator_options.grant_timeout_seconds,
                  "seconds after which a held start is granted again (0 = automatic)");
-  app.add_option("--answer-timeout", answer_options.timeout_seconds, "seconds to wait for an answer (0 = forever)");
-  app.add_option("--linger", linger_seconds, "seconds to keep acknowledging late answers at the end");
-  app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
-  app.add_option("--prefix", bus_options.channel_prefix, "channel prefix (one per session on a shared bus)");
-  app.add_flag("--allow-network", allow_network,
-               "allow LCM URLs outside this project's network rule (real multi-machine deployments)");
+  app.add_option("--answer-timeout", answer_options.timeout_seconds,
+                 "seconds to wait for an answer (0 = forever)");
+  app.add_option("--linger", linger_seconds,
+                 "seconds to keep acknowledging late answers at the end");
+  app.add_option("--url", bus_options.url,
+                 "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
+  app.add_option("--prefix", bus_options.channel_prefix,
+                 "channel prefix (one per session on a shared bus)");
+  app.add_flag(
+      "--allow-network", allow_network,
+      "allow LCM URLs outside this project's network rule (real multi-machine deployments)");
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
   CLI11_PARSE(app, argc, argv);
   ConfigureServiceLog("coordinator", log_level);
@@ -129,11 +140,13 @@ int Main(int argc, char** argv) {
   };
   bus::Bus bus(bus_options);
   const int64_t session_id = bus::NewSessionId();
-  spdlog::info("coordinator: session {:016x} on {} (prefix '{}'): {} on {}, {} queries of {} options, {} samples, "
-               "{} starts",
-               static_cast<uint64_t>(session_id), bus.url(), bus_options.channel_prefix,
-               ToString(options.objective), options.domain, options.num_queries, options.num_options,
-               options.sampler.num_samples, options.optimizer.num_starts);
+  spdlog::info(
+      "coordinator: session {:016x} on {} (prefix '{}'): {} on {}, {} queries of {} options, {} "
+      "samples, "
+      "{} starts",
+      static_cast<uint64_t>(session_id), bus.url(), bus_options.channel_prefix,
+      ToString(options.objective), options.domain, options.num_queries, options.num_options,
+      options.sampler.num_samples, options.optimizer.num_starts);
   StatusPublisher status(&bus, session_id, options.domain, options.num_queries);
 
   std::unique_ptr<DistributedQueryGenerator> distributed;
@@ -147,11 +160,12 @@ int Main(int argc, char** argv) {
   std::unique_ptr<LcmAnswerSource> lcm_answers;
   std::unique_ptr<AnswerSource> simulated;
   AnswerSource* answer_source = nullptr;
-  const Eigen::VectorXd w_true =
-      options.w_true.size() > 0 ? Eigen::VectorXd(options.w_true.normalized()) : DefaultTrueWeight(options.domain);
+  const Eigen::VectorXd w_true = options.w_true.size() > 0
+                                     ? Eigen::VectorXd(options.w_true.normalized())
+                                     : DefaultTrueWeight(options.domain);
   if (interface == "lcm") {
-    lcm_answers = std::make_unique<LcmAnswerSource>(&bus, session_id, options.domain, options.domain_options,
-                                                    answer_options);
+    lcm_answers = std::make_unique<LcmAnswerSource>(&bus, session_id, options.domain,
+                                                    options.domain_options, answer_options);
     lcm_answers->set_poll_hook(check_stop);
     lcm_answers->set_on_ask([&status](const ShownQuery& q) {
       status.SetState("waiting_for_answer", "query " + std::to_string(q.query_index));
@@ -164,7 +178,8 @@ int Main(int argc, char** argv) {
 
   Session session(options, generator, answer_source);
   if (distributed) distributed->set_samples(&session.samples());
-  nlohmann::json result = {{"session_id", session_id}, {"options", options.ToJson()}, {"completed", false}};
+  nlohmann::json result = {
+      {"session_id", session_id}, {"options", options.ToJson()}, {"completed", false}};
   auto write_result = [&](const std::string& error) {
     if (result_path.empty()) return;
     result["records"] = RecordsJson(session);
@@ -176,8 +191,8 @@ int Main(int argc, char** argv) {
     WriteStatsFile(result_path, result);
   };
   auto print = [](const IterationRecord& r) {
-    std::printf("%5d %7.4f %9.3f %9.4f %6d  %s\n", r.iteration, r.m, r.query_seconds, r.objective, r.starts_done,
-                AnswerText(r.answer).c_str());
+    std::printf("%5d %7.4f %9.3f %9.4f %6d  %s\n", r.iteration, r.m, r.query_seconds, r.objective,
+                r.starts_done, AnswerText(r.answer).c_str());
     std::fflush(stdout);
   };
 
@@ -185,7 +200,8 @@ int Main(int argc, char** argv) {
   try {
     status.SetState("demonstrations");
     session.Start();
-    std::printf("%5s %7s %9s %9s %6s  %s\n", "query", "m", "query_s", "objective", "starts", "answer");
+    std::printf("%5s %7s %9s %9s %6s  %s\n", "query", "m", "query_s", "objective", "starts",
+                "answer");
     print(session.records().back());
     status.SetM(session.records().back().m);
     status.SetProgress(0, 0);
@@ -193,7 +209,8 @@ int Main(int argc, char** argv) {
       status.SetState("waiting_for_workers");
       const int n = distributed->WaitForWorkers(wait_workers, wait_seconds);
       if (n < wait_workers) {
-        spdlog::warn("coordinator: {} of {} worker(s) after {:.1f} s; going on", n, wait_workers, wait_seconds);
+        spdlog::warn("coordinator: {} of {} worker(s) after {:.1f} s; going on", n, wait_workers,
+                     wait_seconds);
       } else {
         spdlog::info("coordinator: {} worker(s) ready", n);
       }

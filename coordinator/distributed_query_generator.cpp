@@ -20,7 +20,9 @@ constexpr double kInfinity = std::numeric_limits<double>::infinity();
 std::string Hex(int64_t id) { return fmt::format("{:016x}", static_cast<uint64_t>(id)); }
 
 // Relative difference, with an absolute floor of 1 (objectives are O(1)).
-double RelativeDifference(double a, double b) { return std::abs(a - b) / std::max(1.0, std::abs(b)); }
+double RelativeDifference(double a, double b) {
+  return std::abs(a - b) / std::max(1.0, std::abs(b));
+}
 
 }  // namespace
 
@@ -32,12 +34,14 @@ bool DistributedQueryGeneratorOptions::IsValid(std::string* why) const {
   if (!(heartbeat_timeout_seconds > 0.0)) return fail("heartbeat_timeout_seconds must be > 0");
   if (!(no_worker_seconds >= 0.0)) return fail("no_worker_seconds must be >= 0");
   if (!(stall_seconds > 0.0)) return fail("stall_seconds must be > 0");
-  if (!(grant_timeout_seconds >= 0.0)) return fail("grant_timeout_seconds must be >= 0 (0 = automatic)");
+  if (!(grant_timeout_seconds >= 0.0))
+    return fail("grant_timeout_seconds must be >= 0 (0 = automatic)");
   if (!(not_held_seconds > 0.0)) return fail("not_held_seconds must be > 0");
   if (!(republish_seconds > 0.0)) return fail("republish_seconds must be > 0");
   if (!(deadline_seconds > 0.0)) return fail("deadline_seconds must be > 0");
   if (!(objective_tolerance >= 0.0)) return fail("objective_tolerance must be >= 0");
-  if (in_process_threads < 0 || in_process_threads > 1024) return fail("in_process_threads must be in [0, 1024]");
+  if (in_process_threads < 0 || in_process_threads > 1024)
+    return fail("in_process_threads must be in [0, 1024]");
   if (max_workers_tracked < 1) return fail("max_workers_tracked must be >= 1");
   return true;
 }
@@ -51,15 +55,16 @@ DistributedQueryGenerator::DistributedQueryGenerator(bus::Bus* bus, int64_t sess
       [this](const dempref_lcm::worker_heartbeat_t& m) { OnHeartbeat(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::work_request_t>(
       [this](const dempref_lcm::work_request_t& m) { OnWorkRequest(m); }));
-  subscriptions_.push_back(
-      bus_->Subscribe<dempref_lcm::candidate_t>([this](const dempref_lcm::candidate_t& m) { OnCandidate(m); }));
+  subscriptions_.push_back(bus_->Subscribe<dempref_lcm::candidate_t>(
+      [this](const dempref_lcm::candidate_t& m) { OnCandidate(m); }));
 }
 
 DistributedQueryGenerator::~DistributedQueryGenerator() {
   for (auto id : subscriptions_) bus_->Unsubscribe(id);
 }
 
-void DistributedQueryGenerator::Drop(const char* channel, const std::string& reason, const std::string& detail) {
+void DistributedQueryGenerator::Drop(const char* channel, const std::string& reason,
+                                     const std::string& detail) {
   ++stats_.drops[reason];
   bus_->CountDrop(channel, reason, detail);
 }
@@ -102,9 +107,9 @@ void DistributedQueryGenerator::OnHeartbeat(const dempref_lcm::worker_heartbeat_
   if (it == workers_.end()) {
     if (workers_.size() >= options_.max_workers_tracked) {
       // Forget the stalest entry: a flood of made-up ids cannot grow the registry without bound.
-      auto stalest = std::min_element(workers_.begin(), workers_.end(), [](const auto& a, const auto& b) {
-        return a.second.last_heard < b.second.last_heard;
-      });
+      auto stalest = std::min_element(
+          workers_.begin(), workers_.end(),
+          [](const auto& a, const auto& b) { return a.second.last_heard < b.second.last_heard; });
       if (active_) {
         for (auto& [start, grant] : active_->outstanding) {
           if (grant.worker == stalest->first) grant.worker.clear();
@@ -116,9 +121,11 @@ void DistributedQueryGenerator::OnHeartbeat(const dempref_lcm::worker_heartbeat_
     it->second.first_heard = now;
     ++stats_.workers_seen;
     // Workers of other sessions are only of interest when debugging.
-    const auto level = msg.session_id == 0 || msg.session_id == session_id_ ? spdlog::level::info : spdlog::level::debug;
-    spdlog::log(level, "coordinator: worker {} joined (host {}, pid {}, {} thread(s), session {})", msg.worker_id,
-                msg.host, msg.pid, msg.threads, msg.session_id == 0 ? std::string("none") : Hex(msg.session_id));
+    const auto level = msg.session_id == 0 || msg.session_id == session_id_ ? spdlog::level::info
+                                                                            : spdlog::level::debug;
+    spdlog::log(level, "coordinator: worker {} joined (host {}, pid {}, {} thread(s), session {})",
+                msg.worker_id, msg.host, msg.pid, msg.threads,
+                msg.session_id == 0 ? std::string("none") : Hex(msg.session_id));
   }
   WorkerInfo& w = it->second;
   w.last = msg;
@@ -131,7 +138,8 @@ void DistributedQueryGenerator::OnHeartbeat(const dempref_lcm::worker_heartbeat_
   if (!idle_for_us) return;
   std::vector<int> back;
   for (const auto& [start, grant] : active_->outstanding) {
-    if (grant.worker == msg.worker_id && now - grant.when > options_.not_held_seconds) back.push_back(start);
+    if (grant.worker == msg.worker_id && now - grant.when > options_.not_held_seconds)
+      back.push_back(start);
   }
   for (int start : back) GiveBack(start, "not_held");
 }
@@ -140,7 +148,8 @@ void DistributedQueryGenerator::GiveBack(int start, const std::string& reason) {
   Request& r = *active_;
   const auto it = r.outstanding.find(start);
   if (it == r.outstanding.end() || r.done[static_cast<std::size_t>(start)]) return;
-  spdlog::info("coordinator: request {} start {} back in the pool ({}, was held by {})", r.request_id, start, reason,
+  spdlog::info("coordinator: request {} start {} back in the pool ({}, was held by {})",
+               r.request_id, start, reason,
                it->second.worker.empty() ? std::string("?") : it->second.worker);
   r.outstanding.erase(it);
   r.pool.push_front(start);
@@ -172,17 +181,20 @@ void DistributedQueryGenerator::Reap(double now) {
 
 void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t& msg) {
   if (msg.session_id != session_id_) {
-    Drop(bus::kWorkRequestChannel, "other_session", "work request of session " + Hex(msg.session_id));
+    Drop(bus::kWorkRequestChannel, "other_session",
+         "work request of session " + Hex(msg.session_id));
     return;
   }
   const double now = SteadyNow();
   const auto it = workers_.find(msg.worker_id);
   if (it == workers_.end() || !IsAvailable(it->second, now)) {
-    Drop(bus::kWorkRequestChannel, "unknown_worker", "work request from " + msg.worker_id + " (no recent heartbeat)");
+    Drop(bus::kWorkRequestChannel, "unknown_worker",
+         "work request from " + msg.worker_id + " (no recent heartbeat)");
     return;
   }
   if (!active_ || msg.request_id != active_->request_id) {
-    Drop(bus::kWorkRequestChannel, "stale_request", "work request for request " + std::to_string(msg.request_id));
+    Drop(bus::kWorkRequestChannel, "stale_request",
+         "work request for request " + std::to_string(msg.request_id));
     return;
   }
   WorkerInfo& w = it->second;
@@ -195,8 +207,9 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
     return;
   }
   if (msg.request_seq <= w.last_seq) {
-    Drop(bus::kWorkRequestChannel, "stale_seq", "request_seq " + std::to_string(msg.request_seq) + " from " +
-                                                    msg.worker_id + " after " + std::to_string(w.last_seq));
+    Drop(bus::kWorkRequestChannel, "stale_seq",
+         "request_seq " + std::to_string(msg.request_seq) + " from " + msg.worker_id + " after " +
+             std::to_string(w.last_seq));
     return;
   }
   dempref_lcm::work_grant_t grant{};
@@ -231,26 +244,35 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
     ++stats_.candidates_dropped;
     Drop(bus::kCandidateChannel, reason, detail);
   };
-  if (msg.session_id != session_id_) return drop("other_session", "candidate of session " + Hex(msg.session_id));
+  if (msg.session_id != session_id_)
+    return drop("other_session", "candidate of session " + Hex(msg.session_id));
   if (!active_ || msg.request_id != active_->request_id) {
-    return drop("stale_request", "candidate for request " + std::to_string(msg.request_id) + " from " + msg.worker_id);
+    return drop("stale_request", "candidate for request " + std::to_string(msg.request_id) +
+                                     " from " + msg.worker_id);
   }
   Request& r = *active_;
   if (msg.posterior_version != r.posterior_version) {
-    return drop("stale_version", "candidate on posterior version " + std::to_string(msg.posterior_version) +
+    return drop("stale_version", "candidate on posterior version " +
+                                     std::to_string(msg.posterior_version) +
                                      ", the request is on " + std::to_string(r.posterior_version));
   }
   if (msg.start_index >= r.total_starts) {
-    return drop("bad_start", "start " + std::to_string(msg.start_index) + " of " + std::to_string(r.total_starts));
+    return drop("bad_start", "start " + std::to_string(msg.start_index) + " of " +
+                                 std::to_string(r.total_starts));
   }
   const auto k = static_cast<std::size_t>(msg.start_index);
-  if (!r.ever_granted[k]) return drop("not_granted", "start " + std::to_string(msg.start_index) + " was never granted");
-  if (r.done[k]) return drop("duplicate_start", "start " + std::to_string(msg.start_index) + " from " + msg.worker_id);
+  if (!r.ever_granted[k])
+    return drop("not_granted", "start " + std::to_string(msg.start_index) + " was never granted");
+  if (r.done[k])
+    return drop("duplicate_start",
+                "start " + std::to_string(msg.start_index) + " from " + msg.worker_id);
   using C = dempref_lcm::candidate_t;
   if (msg.status == C::STATUS_REJECTED) {
-    spdlog::warn("coordinator: {} refused start {}: {}", msg.worker_id, msg.start_index, msg.message);
+    spdlog::warn("coordinator: {} refused start {}: {}", msg.worker_id, msg.start_index,
+                 msg.message);
     const auto it = r.outstanding.find(msg.start_index);
-    if (it != r.outstanding.end() && it->second.worker == msg.worker_id) GiveBack(msg.start_index, "rejected");
+    if (it != r.outstanding.end() && it->second.worker == msg.worker_id)
+      GiveBack(msg.start_index, "rejected");
     return;
   }
   StartResult result;
@@ -266,18 +288,22 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   }
   const QueryProblem& problem = *r.problem;
   const int f = problem.domain->FeatureDim();
-  if (msg.x_dim != problem.NumVariables() || msg.num_new_options != problem.NumNew() || msg.feature_dim != f) {
-    return drop("bad_shape", fmt::format("candidate with x_dim {}, {} new options of {} features; the problem has "
-                                         "{}, {} of {}",
-                                         msg.x_dim, msg.num_new_options, msg.feature_dim, problem.NumVariables(),
-                                         problem.NumNew(), f));
+  if (msg.x_dim != problem.NumVariables() || msg.num_new_options != problem.NumNew() ||
+      msg.feature_dim != f) {
+    return drop(
+        "bad_shape",
+        fmt::format("candidate with x_dim {}, {} new options of {} features; the problem has "
+                    "{}, {} of {}",
+                    msg.x_dim, msg.num_new_options, msg.feature_dim, problem.NumVariables(),
+                    problem.NumNew(), f));
   }
   const Eigen::Map<const Eigen::VectorXd> x(msg.x.data(), msg.x_dim);
   const double slack = 1e-9;
   for (Eigen::Index i = 0; i < x.size(); ++i) {
     const double span = std::max(1.0, r.upper[i] - r.lower[i]);
     if (x[i] < r.lower[i] - slack * span || x[i] > r.upper[i] + slack * span) {
-      return drop("out_of_bounds", fmt::format("x[{}] = {} outside [{}, {}]", i, x[i], r.lower[i], r.upper[i]));
+      return drop("out_of_bounds",
+                  fmt::format("x[{}] = {} outside [{}, {}]", i, x[i], r.lower[i], r.upper[i]));
     }
   }
   double value;
@@ -289,8 +315,8 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   if (!std::isfinite(value)) return drop("unscorable", "re-scored objective is not finite");
   if (RelativeDifference(msg.objective, value) > options_.objective_tolerance) {
     ++stats_.objective_mismatches;
-    spdlog::warn("coordinator: {} reported objective {:.12g} for start {}, the re-score is {:.12g}", msg.worker_id,
-                 msg.objective, msg.start_index, value);
+    spdlog::warn("coordinator: {} reported objective {:.12g} for start {}, the re-score is {:.12g}",
+                 msg.worker_id, msg.objective, msg.start_index, value);
   }
   result.status = StartStatusOf(msg.status);
   result.value = value;
@@ -324,22 +350,25 @@ void DistributedQueryGenerator::PublishSamples(const Eigen::MatrixXd& samples, i
     // Same version again: it must be the same set, or workers would optimise another posterior.
     const std::vector<double> values = bus::RowMajorValues(samples);
     if (bus::HashDoubles(values.data(), values.size()) != sender_.checksum()) {
-      throw std::logic_error("distributed query generator: posterior version " + std::to_string(version) +
-                             " was sent with other samples");
+      throw std::logic_error("distributed query generator: posterior version " +
+                             std::to_string(version) + " was sent with other samples");
     }
   }
   sender_.PublishAll();
 }
 
-void DistributedQueryGenerator::RunInProcess(const std::vector<int>& starts, const std::string& reason) {
+void DistributedQueryGenerator::RunInProcess(const std::vector<int>& starts,
+                                             const std::string& reason) {
   if (starts.empty()) return;
   Request& r = *active_;
   r.report.in_process_reason = reason;
   r.report.starts_in_process += static_cast<int>(starts.size());
   QueryOptimizerOptions options = r.options;
-  const double deadline = std::isfinite(options.deadline_seconds) ? SteadyNow() + options.deadline_seconds : kInfinity;
-  const int threads = std::clamp(options_.in_process_threads > 0 ? options_.in_process_threads : options.threads, 1,
-                                 static_cast<int>(starts.size()));
+  const double deadline =
+      std::isfinite(options.deadline_seconds) ? SteadyNow() + options.deadline_seconds : kInfinity;
+  const int threads =
+      std::clamp(options_.in_process_threads > 0 ? options_.in_process_threads : options.threads, 1,
+                 static_cast<int>(starts.size()));
   std::vector<StartResult> results(starts.size());
   std::atomic<std::size_t> next{0};
   auto run = [&]() {
@@ -368,17 +397,18 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument("query problem: " + why);
   if (!options.IsValid(&why)) throw std::invalid_argument("optimizer options: " + why);
-  if (!samples_) throw std::logic_error("distributed query generator: set_samples() was not called");
-  if (samples_->cols() != problem.objective->feature_dim() || samples_->rows() < 1) {
-    throw std::invalid_argument("distributed query generator: the samples are " + std::to_string(samples_->rows()) +
-                                " x " + std::to_string(samples_->cols()) + ", the objective has " +
-                                std::to_string(problem.objective->feature_dim()) + " features");
+  const Eigen::MatrixXd& samples = problem.objective->samples();
+  if (samples_ != nullptr && samples_ != &samples) {
+    throw std::logic_error(
+        "distributed query generator: the problem's objective is not built on the set_samples() "
+        "matrix");
   }
-  if (posterior_version < 0) throw std::invalid_argument("distributed query generator: posterior_version < 0");
+  if (posterior_version < 0)
+    throw std::invalid_argument("distributed query generator: posterior_version < 0");
   const double t0 = SteadyNow();
   // Heartbeats that queued while the caller was busy (sampling) count before anything is decided.
   bus_->HandleFor(0);
-  PublishSamples(*samples_, posterior_version);
+  PublishSamples(samples, posterior_version);
 
   active_.emplace();
   Request& r = *active_;
@@ -394,11 +424,14 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
   r.results.resize(static_cast<std::size_t>(r.total_starts));
   r.evaluator = std::make_unique<QueryEvaluator>(problem);
   problem.Bounds(&r.lower, &r.upper);
-  r.deadline = std::isfinite(r.options.deadline_seconds) ? t0 + r.options.deadline_seconds : kInfinity;
+  r.deadline =
+      std::isfinite(r.options.deadline_seconds) ? t0 + r.options.deadline_seconds : kInfinity;
   const int64_t deadline_utime =
-      std::isfinite(r.deadline) ? bus::NowUtime() + static_cast<int64_t>(r.options.deadline_seconds * 1e6) : 0;
-  r.msg = MakeQueryRequest(problem, r.options, session_id_, r.request_id, posterior_version, sender_.checksum(),
-                           static_cast<int>(samples_->rows()), deadline_utime);
+      std::isfinite(r.deadline)
+          ? bus::NowUtime() + static_cast<int64_t>(r.options.deadline_seconds * 1e6)
+          : 0;
+  r.msg = MakeQueryRequest(problem, r.options, session_id_, r.request_id, posterior_version,
+                           sender_.checksum(), static_cast<int>(samples.rows()), deadline_utime);
   r.report.request_id = r.request_id;
   r.report.posterior_version = posterior_version;
   r.report.total_starts = r.total_starts;
@@ -406,7 +439,8 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
   r.last_progress = t0;
   ++stats_.queries;
 
-  const bool worker_heard = last_available_heard_ >= 0.0 && t0 - last_available_heard_ <= options_.no_worker_seconds;
+  const bool worker_heard =
+      last_available_heard_ >= 0.0 && t0 - last_available_heard_ <= options_.no_worker_seconds;
   if (!worker_heard) {
     if (!said_in_process_) spdlog::warn("coordinator: no worker: optimising in-process");
     said_in_process_ = true;
@@ -419,8 +453,8 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
 
   bus_->Publish(r.msg);
   r.last_publish = SteadyNow();
-  spdlog::info("coordinator: request {} (posterior version {}, {} starts) to {} worker(s)", r.request_id,
-               posterior_version, r.total_starts, r.report.workers_at_start);
+  spdlog::info("coordinator: request {} (posterior version {}, {} starts) to {} worker(s)",
+               r.request_id, posterior_version, r.total_starts, r.report.workers_at_start);
   while (r.done_count < r.total_starts) {
     const double now = SteadyNow();
     if (now >= r.deadline) {
@@ -443,9 +477,12 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
     } else {
       r.no_worker_since = -1.0;
     }
-    if (!r.pool.empty() && r.outstanding.empty() && now - r.last_progress > options_.stall_seconds) {
-      spdlog::warn("coordinator: request {}: no worker took a start for {:.1f} s: optimising the rest in-process",
-                   r.request_id, now - r.last_progress);
+    if (!r.pool.empty() && r.outstanding.empty() &&
+        now - r.last_progress > options_.stall_seconds) {
+      spdlog::warn(
+          "coordinator: request {}: no worker took a start for {:.1f} s: optimising the rest "
+          "in-process",
+          r.request_id, now - r.last_progress);
       std::vector<int> rest(r.pool.begin(), r.pool.end());
       RunInProcess(rest, "stalled");
       continue;
@@ -469,8 +506,9 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
     if (!rest.empty()) {
       // One start, under a fresh deadline: a query now beats a better one later.
       rest.resize(1);
-      spdlog::warn("coordinator: request {}: no candidate by the deadline: optimising start {} in-process",
-                   r.request_id, rest.front());
+      spdlog::warn(
+          "coordinator: request {}: no candidate by the deadline: optimising start {} in-process",
+          r.request_id, rest.front());
       RunInProcess(rest, "nothing by the deadline");
     }
   }
@@ -499,10 +537,12 @@ QueryOptimizerSummary DistributedQueryGenerator::Finish(double t0) {
   r.report.seconds = summary.seconds;
   r.report.deadline_hit = summary.deadline_hit;
   if (r.report.starts_in_process == r.total_starts) ++stats_.queries_all_in_process;
-  spdlog::info("coordinator: request {} done in {:.3f} s: {} of {} starts ({} in-process), best start {} "
-               "objective {:.6g}{}",
-               r.request_id, summary.seconds, summary.starts_done, r.total_starts, r.report.starts_in_process,
-               summary.best.start_index, r.report.best_value, summary.deadline_hit ? " (deadline)" : "");
+  spdlog::info(
+      "coordinator: request {} done in {:.3f} s: {} of {} starts ({} in-process), best start {} "
+      "objective {:.6g}{}",
+      r.request_id, summary.seconds, summary.starts_done, r.total_starts,
+      r.report.starts_in_process, summary.best.start_index, r.report.best_value,
+      summary.deadline_hit ? " (deadline)" : "");
   reports_.push_back(r.report);
   active_.reset();
   return summary;

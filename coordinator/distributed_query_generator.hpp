@@ -49,7 +49,8 @@ struct DistributedQueryGeneratorOptions {
   double deadline_seconds = std::numeric_limits<double>::infinity();
   // A worker's objective further than this (relative) from the re-score is counted and logged.
   double objective_tolerance = 1e-6;
-  int in_process_threads = 0;  // threads of the in-process fallback; 0 = QueryOptimizerOptions::threads
+  int in_process_threads =
+      0;  // threads of the in-process fallback; 0 = QueryOptimizerOptions::threads
   std::size_t max_workers_tracked = 1024;  // the registry forgets the stalest beyond this
 
   bool IsValid(std::string* why) const;
@@ -62,9 +63,9 @@ struct QueryReport {
   int total_starts = 0;
   int starts_done = 0;
   int starts_in_process = 0;
-  std::string in_process_reason;             // empty when no start ran in-process
+  std::string in_process_reason;                // empty when no start ran in-process
   std::map<std::string, int> starts_by_worker;  // accepted candidates per worker id
-  int starts_granted = 0;                    // grants handed out (re-grants included)
+  int starts_granted = 0;                       // grants handed out (re-grants included)
   int starts_regranted = 0;
   std::map<std::string, int> regrant_reasons;  // worker_lost, overdue, not_held, rejected
   int workers_at_start = 0;
@@ -92,14 +93,15 @@ struct DistributedQueryGeneratorStats {
 class DistributedQueryGenerator : public QueryGenerator {
  public:
   // bus must outlive the generator; session_id != 0 (bus::NewSessionId()).
-  DistributedQueryGenerator(bus::Bus* bus, int64_t session_id, DistributedQueryGeneratorOptions options = {});
+  DistributedQueryGenerator(bus::Bus* bus, int64_t session_id,
+                            DistributedQueryGeneratorOptions options = {});
   ~DistributedQueryGenerator() override;
   DistributedQueryGenerator(const DistributedQueryGenerator&) = delete;
   DistributedQueryGenerator& operator=(const DistributedQueryGenerator&) = delete;
 
-  // The matrix the problem's objective was built on (S x F, one sample per row): what is sent to
-  // the workers. It must hold the current posterior's samples at each Generate() (Session keeps its
-  // samples in one matrix: pass &session.samples()).
+  // Optional: the matrix the problem's objective is built on (S x F, one sample per row). Without
+  // it Generate() sends the objective's own samples (QueryObjective::samples()); with it,
+  // Generate() checks that they are the same matrix.
   void set_samples(const Eigen::MatrixXd* samples) { samples_ = samples; }
   // Called on every pump step; throw from it to abort a Generate() (e.g. on SIGTERM).
   void set_poll_hook(std::function<void()> hook) { poll_hook_ = std::move(hook); }
@@ -140,10 +142,10 @@ class DistributedQueryGenerator : public QueryGenerator {
     const QueryProblem* problem = nullptr;
     QueryOptimizerOptions options;
     int total_starts = 0;
-    std::deque<int> pool;                  // not granted (or given back), lowest first
-    std::map<int, Grant> outstanding;      // start -> current holder
+    std::deque<int> pool;              // not granted (or given back), lowest first
+    std::map<int, Grant> outstanding;  // start -> current holder
     std::vector<char> ever_granted, done;
-    std::vector<StartResult> results;      // by start index; x empty = not done or failed
+    std::vector<StartResult> results;           // by start index; x empty = not done or failed
     std::unique_ptr<QueryEvaluator> evaluator;  // the coordinator's own objective
     Eigen::VectorXd lower, upper;
     double deadline = 0.0;

@@ -25,15 +25,17 @@ bool LcmAnswerSourceOptions::IsValid(std::string* why) const {
 }
 
 LcmAnswerSource::LcmAnswerSource(bus::Bus* bus, int64_t session_id, const std::string& domain,
-                                 const nlohmann::json& domain_options, LcmAnswerSourceOptions options)
+                                 const nlohmann::json& domain_options,
+                                 LcmAnswerSourceOptions options)
     : bus_(bus), session_id_(session_id), options_(options) {
   std::string why;
-  if (!bus_ || session_id_ == 0) throw std::invalid_argument("LCM answer source: needs a bus and a session id");
+  if (!bus_ || session_id_ == 0)
+    throw std::invalid_argument("LCM answer source: needs a bus and a session id");
   if (!options_.IsValid(&why)) throw std::invalid_argument("LCM answer source: " + why);
   domain_ = MakeDomain(domain, domain_options);
   workspace_ = domain_->MakeWorkspace();
-  subscription_ =
-      bus_->Subscribe<dempref_lcm::answer_t>([this](const dempref_lcm::answer_t& m) { OnAnswer(m); });
+  subscription_ = bus_->Subscribe<dempref_lcm::answer_t>(
+      [this](const dempref_lcm::answer_t& m) { OnAnswer(m); });
 }
 
 LcmAnswerSource::~LcmAnswerSource() { bus_->Unsubscribe(subscription_); }
@@ -48,7 +50,8 @@ dempref_lcm::query_t LcmAnswerSource::MakeQueryMessage(const ShownQuery& query) 
   m.num_options = static_cast<int32_t>(query.features.rows());
   m.feature_dim = static_cast<int32_t>(query.features.cols());
   for (Eigen::Index r = 0; r < query.features.rows(); ++r) {
-    for (Eigen::Index c = 0; c < query.features.cols(); ++c) m.features.push_back(query.features(r, c));
+    for (Eigen::Index c = 0; c < query.features.cols(); ++c)
+      m.features.push_back(query.features(r, c));
   }
   m.num_feature_values = static_cast<int32_t>(m.features.size());
   m.answer_model = ToString(query.model);
@@ -62,12 +65,14 @@ dempref_lcm::query_t LcmAnswerSource::MakeQueryMessage(const ShownQuery& query) 
     }
     options.push_back(std::move(j));
   }
-  m.trajectories_json = nlohmann::json{{"feature_names", domain_->FeatureNames()}, {"options", options}}.dump();
+  m.trajectories_json =
+      nlohmann::json{{"feature_names", domain_->FeatureNames()}, {"options", options}}.dump();
   m.deadline_utime = 0;
   return m;
 }
 
-void LcmAnswerSource::Ack(const dempref_lcm::answer_t& msg, bool accepted, const std::string& message) {
+void LcmAnswerSource::Ack(const dempref_lcm::answer_t& msg, bool accepted,
+                          const std::string& message) {
   dempref_lcm::answer_ack_t ack{};
   ack.utime = bus::NowUtime();
   ack.session_id = session_id_;
@@ -86,19 +91,21 @@ void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
   if (msg.session_id != session_id_) {
     ++stats_.answers_other_session;
     bus_->CountDrop(bus::kAnswerChannel, "other_session",
-                    fmt::format("answer of session {:016x} from {}", static_cast<uint64_t>(msg.session_id),
-                                msg.interface_id));
+                    fmt::format("answer of session {:016x} from {}",
+                                static_cast<uint64_t>(msg.session_id), msg.interface_id));
     return;
   }
   if (answered_.count(msg.query_id) > 0) {
     ++stats_.answers_duplicate;
-    bus_->CountDrop(bus::kAnswerChannel, "duplicate_answer", "query " + std::to_string(msg.query_id));
+    bus_->CountDrop(bus::kAnswerChannel, "duplicate_answer",
+                    "query " + std::to_string(msg.query_id));
     Ack(msg, true, "already stored");
     return;
   }
   if (!pending_ || pending_->query_id != msg.query_id) {
     ++stats_.answers_refused;
-    bus_->CountDrop(bus::kAnswerChannel, "unknown_query", "answer to query " + std::to_string(msg.query_id));
+    bus_->CountDrop(bus::kAnswerChannel, "unknown_query",
+                    "answer to query " + std::to_string(msg.query_id));
     Ack(msg, false, "query " + std::to_string(msg.query_id) + " is not open in this session");
     return;
   }
@@ -107,10 +114,12 @@ void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
   if (msg.answer_model != ToString(p.model)) {
     why = "answer model \"" + msg.answer_model + "\", the query asks \"" + ToString(p.model) + "\"";
   } else if (msg.num_options != p.num_options) {
-    why = "answer for " + std::to_string(msg.num_options) + " options, the query has " + std::to_string(p.num_options);
+    why = "answer for " + std::to_string(msg.num_options) + " options, the query has " +
+          std::to_string(p.num_options);
   } else {
     try {
-      ValidateAnswer(p.model, p.num_options, Answer(msg.answer_indices.begin(), msg.answer_indices.end()));
+      ValidateAnswer(p.model, p.num_options,
+                     Answer(msg.answer_indices.begin(), msg.answer_indices.end()));
     } catch (const std::exception& e) {
       why = e.what();
     }
@@ -130,10 +139,12 @@ void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
 
 Answer LcmAnswerSource::Ask(const ShownQuery& query) {
   if (answered_.count(query.query_index) > 0) {
-    throw std::logic_error("LCM answer source: query " + std::to_string(query.query_index) + " was asked before");
+    throw std::logic_error("LCM answer source: query " + std::to_string(query.query_index) +
+                           " was asked before");
   }
   dempref_lcm::query_t msg = MakeQueryMessage(query);
-  pending_ = Pending{query.query_index, query.model, static_cast<int>(query.features.rows()), std::nullopt};
+  pending_ = Pending{query.query_index, query.model, static_cast<int>(query.features.rows()),
+                     std::nullopt};
   if (on_ask_) on_ask_(query);
   bus_->Publish(msg);
   ++stats_.queries_published;
@@ -144,8 +155,8 @@ Answer LcmAnswerSource::Ask(const ShownQuery& query) {
     const double now = SteadyNow();
     if (options_.timeout_seconds > 0.0 && now - t0 > options_.timeout_seconds) {
       pending_.reset();
-      throw std::runtime_error("no answer to query " + std::to_string(query.query_index) + " within " +
-                               std::to_string(options_.timeout_seconds) + " s");
+      throw std::runtime_error("no answer to query " + std::to_string(query.query_index) +
+                               " within " + std::to_string(options_.timeout_seconds) + " s");
     }
     if (now - last_publish >= options_.republish_seconds) {
       msg.utime = bus::NowUtime();

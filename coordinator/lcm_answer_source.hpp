@@ -24,7 +24,7 @@ namespace dempref {
 
 struct LcmAnswerSourceOptions {
   double republish_seconds = 1.0;  // query_t re-sent while unanswered
-  double timeout_seconds = 0.0;    // Ask() throws after this long without an answer; 0 = wait forever
+  double timeout_seconds = 0.0;  // Ask() throws after this long without an answer; 0 = wait forever
   bool IsValid(std::string* why) const;
 };
 
@@ -32,7 +32,7 @@ struct LcmAnswerSourceStats {
   int64_t queries_published = 0;  // first publications (re-publications not counted)
   int64_t answers_accepted = 0;
   int64_t answers_duplicate = 0;  // acknowledged again (already stored)
-  int64_t answers_refused = 0;    // acknowledged with accepted = false (unknown query, wrong answer)
+  int64_t answers_refused = 0;  // acknowledged with accepted = false (unknown query, wrong answer)
   int64_t answers_other_session = 0;
 };
 

@@ -11,8 +11,8 @@
 
 namespace dempref {
 
-StatusPublisher::StatusPublisher(bus::Bus* bus, int64_t session_id, std::string domain, int num_queries,
-                                 double period_seconds)
+StatusPublisher::StatusPublisher(bus::Bus* bus, int64_t session_id, std::string domain,
+                                 int num_queries, double period_seconds)
     : bus_(bus), period_(period_seconds) {
   if (!bus_ || session_id == 0 || !(period_seconds > 0.0)) {
     throw std::invalid_argument("status publisher: needs a bus, a session id and a period > 0");

@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
 # bench.sh [--build DIR] [--domain NAME] [--workers "1 2"] [--out DIR] [-- BENCH_SERVICE ARGS...]
+#   (e.g. -- -c configs/fetch.json --repeats 5: a session config's domain, demonstrations and budget)
 #
 # Query-latency benchmark of the distributed service, inside a private network namespace: for each
 # worker count N it starts N dempref-worker processes (one thread each), runs bench_service --workers
@@ -14,7 +15,7 @@ repo="$(cd "$here/.." && pwd)"
 source "$here/netns/common.sh"
 
 build="${DEMPREF_BUILD_DIR:-$repo/build}"
-domain=driver
+domain=""
 worker_counts="1 2"
 out=""
 extra=()
@@ -30,8 +31,8 @@ while [[ $# -gt 0 ]]; do
   esac
 done
 if ! dempref_in_private_netns; then
-  exec "$here/netns/private-net.sh" "$(readlink -f "${BASH_SOURCE[0]}")" --build "$build" --domain "$domain" \
-    --workers "$worker_counts" ${out:+--out "$out"} -- "${extra[@]}"
+  exec "$here/netns/private-net.sh" "$(readlink -f "${BASH_SOURCE[0]}")" --build "$build" \
+    ${domain:+--domain "$domain"} --workers "$worker_counts" ${out:+--out "$out"} -- "${extra[@]}"
 fi
 worker="$build/workers/dempref-worker"
 bench="$build/tools/bench_service"
@@ -58,9 +59,10 @@ for n in $worker_counts; do
     "$worker" --id "bench-worker-$k" --threads 1 --log-level warn 2>"$out/worker-$n-$k.log" &
     pids+=("$!")
   done
-  args=(--domain "$domain" --workers "$n" --json "$out/bench-$n.json")
+  args=(${domain:+--domain "$domain"} --workers "$n" --json "$out/bench-$n.json" "${extra[@]}")
+  # The in-process runs and the baseline do not depend on N: only with the first N.
   if [[ $first -eq 0 ]]; then args+=(--no-in-process --baseline-repeats 0); fi
-  "$bench" "${args[@]}" "${extra[@]}"
+  "$bench" "${args[@]}"
   stop_workers
   first=0
 done

@@ -71,15 +71,24 @@ int Main(int argc, char** argv) {
   bus::BusOptions bus_options;
   bus_options.rethrow_handler_exceptions = false;
   bool allow_network = false;
-  app.add_option("--domain", domain_name, "any domain MakeDomain knows");
-  app.add_option("--samples", samples, "posterior samples");
-  app.add_option("--starts", starts, "starts per query");
-  app.add_option("--evaluations", evaluations, "max evaluations per start");
-  app.add_option("--candidates", candidates, "random candidates screened per start");
-  app.add_option("--search-samples", search_samples,
-                 "thinned samples the local search uses (0 = all)");
-  app.add_option("--options", options, "options per query (one is the IC incumbent)");
-  app.add_option("--objective", objective_name, "information_gain or volume_removal");
+  std::string config;
+  app.add_option(
+      "-c,--config", config,
+      "session JSON (e.g. configs/fetch.json: domain, demonstrations, optimizer budget); "
+      "the flags below override it");
+  auto* domain_flag = app.add_option("--domain", domain_name, "any domain MakeDomain knows");
+  auto* samples_flag = app.add_option("--samples", samples, "posterior samples");
+  auto* starts_flag = app.add_option("--starts", starts, "starts per query");
+  auto* evaluations_flag =
+      app.add_option("--evaluations", evaluations, "max evaluations per start");
+  auto* candidates_flag =
+      app.add_option("--candidates", candidates, "random candidates screened per start");
+  auto* search_flag = app.add_option("--search-samples", search_samples,
+                                     "thinned samples the local search uses (0 = all)");
+  auto* options_flag =
+      app.add_option("--options", options, "options per query (one is the IC incumbent)");
+  auto* objective_flag =
+      app.add_option("--objective", objective_name, "information_gain or volume_removal");
   app.add_option("--repeats", repeats, "queries timed per configuration");
   app.add_option("--workers", workers, "workers to wait for (0 = no distributed runs)");
   app.add_option("--wait-seconds", wait_seconds, "how long to wait for them");
@@ -102,16 +111,28 @@ int Main(int argc, char** argv) {
   if (no_in_process) in_process_threads.clear();
   bus_options.enforce_network_policy = !allow_network;
 
-  SessionOptions so;
-  so.domain = domain_name;
-  so.sampler.num_samples = samples;
-  so.num_options = options;
+  // Without a config: the flags' defaults. With one: the config, and only the flags given.
+  const bool all = config.empty();
+  SessionOptions so = all ? SessionOptions{} : SessionOptions::FromJson(ReadJsonFile(config));
+  if (all || domain_flag->count() > 0) so.domain = domain_name;
+  if (all || samples_flag->count() > 0) so.sampler.num_samples = samples;
+  if (all || options_flag->count() > 0) so.num_options = options;
+  if (all || objective_flag->count() > 0) so.objective = ObjectiveKindFromString(objective_name);
+  if (all || starts_flag->count() > 0) so.optimizer.num_starts = starts;
+  if (all || evaluations_flag->count() > 0) so.optimizer.max_evaluations_per_start = evaluations;
+  if (all || candidates_flag->count() > 0) so.optimizer.start_candidates = candidates;
+  if (all || search_flag->count() > 0) so.optimizer.search_samples = search_samples;
   so.num_queries = 0;
-  so.objective = ObjectiveKindFromString(objective_name);
-  so.optimizer.num_starts = starts;
-  so.optimizer.max_evaluations_per_start = evaluations;
-  so.optimizer.start_candidates = candidates;
-  so.optimizer.search_samples = search_samples;
+  so.csv_path.clear();
+  so.answers_path.clear();
+  domain_name = so.domain;
+  objective_name = ToString(so.objective);
+  samples = so.sampler.num_samples;
+  options = so.num_options;
+  starts = so.optimizer.num_starts;
+  evaluations = so.optimizer.max_evaluations_per_start;
+  candidates = so.optimizer.start_candidates;
+  search_samples = so.optimizer.search_samples;
   InProcessQueryGenerator unused_generator;
   auto human = MakeSimulatedAnswerSource(so, DefaultTrueWeight(so.domain));
   Session session(so, &unused_generator, human.get());

@@ -21,7 +21,8 @@ std::string Clip(const std::string& text, std::size_t max) {
 
 }  // namespace
 
-std::string OptimiserSettingsJson(const QueryProblem& problem, const QueryOptimizerOptions& options) {
+std::string OptimiserSettingsJson(const QueryProblem& problem,
+                                  const QueryOptimizerOptions& options) {
   nlohmann::json options_json = options.ToJson();
   // Seed and deadline travel in their own fields; threads are the worker's business.
   options_json.erase("seed");
@@ -39,7 +40,8 @@ dempref_lcm::query_request_t MakeQueryRequest(const QueryProblem& problem,
                                               int num_samples, int64_t deadline_utime) {
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument("query request: " + why);
-  if (!options.IsValid(&why)) throw std::invalid_argument("query request: optimizer options: " + why);
+  if (!options.IsValid(&why))
+    throw std::invalid_argument("query request: optimizer options: " + why);
   const QueryObjective& objective = *problem.objective;
   const int f = problem.domain->FeatureDim();
   dempref_lcm::query_request_t m{};
@@ -108,14 +110,17 @@ QueryRequestSpec ParseQueryRequest(const dempref_lcm::query_request_t& msg) {
   spec.fixed_options.resize(fixed, msg.feature_dim);
   for (int r = 0; r < fixed; ++r) {
     for (int c = 0; c < msg.feature_dim; ++c) {
-      spec.fixed_options(r, c) = msg.fixed_features[static_cast<std::size_t>(r * msg.feature_dim + c)];
+      spec.fixed_options(r, c) =
+          msg.fixed_features[static_cast<std::size_t>(r * msg.feature_dim + c)];
     }
   }
   if (msg.fixed_x_dim != 0) {
-    throw std::invalid_argument("query_request_t.fixed_x_dim: fixed decision variables are not supported (" +
-                                std::to_string(msg.fixed_x_dim) + ")");
+    throw std::invalid_argument(
+        "query_request_t.fixed_x_dim: fixed decision variables are not supported (" +
+        std::to_string(msg.fixed_x_dim) + ")");
   }
-  const nlohmann::json settings = parse_json(msg.optimiser_settings_json, "optimiser_settings_json");
+  const nlohmann::json settings =
+      parse_json(msg.optimiser_settings_json, "optimiser_settings_json");
   if (!settings.is_object()) {
     throw std::invalid_argument("query_request_t.optimiser_settings_json: expected a JSON object");
   }
@@ -133,7 +138,8 @@ QueryRequestSpec ParseQueryRequest(const dempref_lcm::query_request_t& msg) {
     } else if (key == "scenario") {
       spec.scenario = VectorFromJson(value, where);
     } else {
-      throw std::invalid_argument("query_request_t.optimiser_settings_json: unknown key \"" + Clip(key, 64) + "\"");
+      throw std::invalid_argument("query_request_t.optimiser_settings_json: unknown key \"" +
+                                  Clip(key, 64) + "\"");
     }
   }
   LocalOptimizer named;
@@ -143,8 +149,9 @@ QueryRequestSpec ParseQueryRequest(const dempref_lcm::query_request_t& msg) {
     throw std::invalid_argument(std::string("query_request_t.optimiser: ") + e.what());
   }
   if (named != spec.optimizer.optimizer) {
-    throw std::invalid_argument("query_request_t.optimiser: \"" + msg.optimiser + "\" but the settings say \"" +
-                                ToString(spec.optimizer.optimizer) + "\"");
+    throw std::invalid_argument("query_request_t.optimiser: \"" + msg.optimiser +
+                                "\" but the settings say \"" + ToString(spec.optimizer.optimizer) +
+                                "\"");
   }
   spec.optimizer.seed = static_cast<std::uint64_t>(msg.seed);
   spec.optimizer.num_starts = msg.total_starts;
@@ -154,7 +161,8 @@ QueryRequestSpec ParseQueryRequest(const dempref_lcm::query_request_t& msg) {
   return spec;
 }
 
-std::shared_ptr<const Domain> DomainCache::Get(const std::string& name, const nlohmann::json& options) {
+std::shared_ptr<const Domain> DomainCache::Get(const std::string& name,
+                                               const nlohmann::json& options) {
   const std::string key = name + "\n" + options.dump();
   const auto it = domains_.find(key);
   if (it != domains_.end()) return it->second;
@@ -166,21 +174,26 @@ std::shared_ptr<const Domain> DomainCache::Get(const std::string& name, const nl
 
 QueryTask::QueryTask(const QueryRequestSpec& spec, std::shared_ptr<const Domain> domain,
                      std::shared_ptr<const bus::SampleSet> samples)
-    : domain_(std::move(domain)), samples_(std::move(samples)), options_(spec.optimizer),
+    : domain_(std::move(domain)),
+      samples_(std::move(samples)),
+      options_(spec.optimizer),
       total_starts_(spec.total_starts) {
-  if (!domain_ || !samples_) throw std::invalid_argument("query task: needs a domain and a sample set");
+  if (!domain_ || !samples_)
+    throw std::invalid_argument("query task: needs a domain and a sample set");
   if (domain_->FeatureDim() != spec.feature_dim) {
     throw std::invalid_argument("query task: the request has " + std::to_string(spec.feature_dim) +
                                 " features, domain \"" + domain_->Name() + "\" has " +
                                 std::to_string(domain_->FeatureDim()));
   }
-  if (samples_->samples.cols() != spec.feature_dim || samples_->samples.rows() != spec.num_samples) {
-    throw std::invalid_argument("query task: the sample set is " + std::to_string(samples_->samples.rows()) + " x " +
-                                std::to_string(samples_->samples.cols()) + ", the request names " +
-                                std::to_string(spec.num_samples) + " x " + std::to_string(spec.feature_dim));
+  if (samples_->samples.cols() != spec.feature_dim ||
+      samples_->samples.rows() != spec.num_samples) {
+    throw std::invalid_argument(
+        "query task: the sample set is " + std::to_string(samples_->samples.rows()) + " x " +
+        std::to_string(samples_->samples.cols()) + ", the request names " +
+        std::to_string(spec.num_samples) + " x " + std::to_string(spec.feature_dim));
   }
-  objective_ = std::make_unique<QueryObjective>(spec.objective, spec.model, spec.beta, spec.num_options,
-                                                &samples_->samples);
+  objective_ = std::make_unique<QueryObjective>(spec.objective, spec.model, spec.beta,
+                                                spec.num_options, &samples_->samples);
   problem_.domain = domain_.get();
   problem_.objective = objective_.get();
   problem_.fixed_options = spec.fixed_options;
@@ -194,10 +207,14 @@ QueryTask::QueryTask(const QueryRequestSpec& spec, std::shared_ptr<const Domain>
 int8_t CandidateStatus(StartStatus status) {
   using C = dempref_lcm::candidate_t;
   switch (status) {
-    case StartStatus::kConverged: return C::STATUS_CONVERGED;
-    case StartStatus::kEvaluationLimit: return C::STATUS_NOT_CONVERGED;
-    case StartStatus::kDeadline: return C::STATUS_DEADLINE;
-    case StartStatus::kFailed: return C::STATUS_FAILED;
+    case StartStatus::kConverged:
+      return C::STATUS_CONVERGED;
+    case StartStatus::kEvaluationLimit:
+      return C::STATUS_NOT_CONVERGED;
+    case StartStatus::kDeadline:
+      return C::STATUS_DEADLINE;
+    case StartStatus::kFailed:
+      return C::STATUS_FAILED;
   }
   return C::STATUS_FAILED;
 }
@@ -205,10 +222,14 @@ int8_t CandidateStatus(StartStatus status) {
 StartStatus StartStatusOf(int8_t candidate_status) {
   using C = dempref_lcm::candidate_t;
   switch (candidate_status) {
-    case C::STATUS_CONVERGED: return StartStatus::kConverged;
-    case C::STATUS_NOT_CONVERGED: return StartStatus::kEvaluationLimit;
-    case C::STATUS_DEADLINE: return StartStatus::kDeadline;
-    default: return StartStatus::kFailed;
+    case C::STATUS_CONVERGED:
+      return StartStatus::kConverged;
+    case C::STATUS_NOT_CONVERGED:
+      return StartStatus::kEvaluationLimit;
+    case C::STATUS_DEADLINE:
+      return StartStatus::kDeadline;
+    default:
+      return StartStatus::kFailed;
   }
 }
 
@@ -223,8 +244,8 @@ dempref_lcm::candidate_t MakeCandidate(const StartResult& result, int64_t sessio
   m.worker_id = worker_id;
   m.start_index = result.start_index;
   const bool usable = result.status != StartStatus::kFailed && result.x.size() > 0 &&
-                      std::isfinite(result.value) && result.x.allFinite() && result.new_features.allFinite() &&
-                      result.new_features.size() > 0;
+                      std::isfinite(result.value) && result.x.allFinite() &&
+                      result.new_features.allFinite() && result.new_features.size() > 0;
   m.status = usable ? CandidateStatus(result.status) : dempref_lcm::candidate_t::STATUS_FAILED;
   m.message = Clip(result.message, 4096);
   m.evaluations = result.evaluations;
@@ -239,7 +260,8 @@ dempref_lcm::candidate_t MakeCandidate(const StartResult& result, int64_t sessio
   m.num_new_options = static_cast<int32_t>(result.new_features.rows());
   m.feature_dim = static_cast<int32_t>(result.new_features.cols());
   for (Eigen::Index r = 0; r < result.new_features.rows(); ++r) {
-    for (Eigen::Index c = 0; c < result.new_features.cols(); ++c) m.features.push_back(result.new_features(r, c));
+    for (Eigen::Index c = 0; c < result.new_features.cols(); ++c)
+      m.features.push_back(result.new_features(r, c));
   }
   m.num_feature_values = static_cast<int32_t>(m.features.size());
   return m;

@@ -28,7 +28,7 @@ struct QueryRequestSpec {
   int num_options = 3;
   Eigen::MatrixXd fixed_options;  // (num_options - new options) x F
   bool optimise_scenario = true;
-  Eigen::VectorXd scenario;       // used when the scenario is not optimised (empty = default)
+  Eigen::VectorXd scenario;         // used when the scenario is not optimised (empty = default)
   QueryOptimizerOptions optimizer;  // seed from the message; deadline_seconds left infinite
   int total_starts = 1;
   int num_samples = 0;
@@ -36,7 +36,8 @@ struct QueryRequestSpec {
 };
 
 // The wire text of a query's settings (query_request_t.optimiser_settings_json).
-std::string OptimiserSettingsJson(const QueryProblem& problem, const QueryOptimizerOptions& options);
+std::string OptimiserSettingsJson(const QueryProblem& problem,
+                                  const QueryOptimizerOptions& options);
 
 // The request for `problem` optimised with `options` on the set (posterior_version, checksum,
 // num_samples rows). deadline_utime 0 = none. Throws std::invalid_argument for an invalid problem.
@@ -90,8 +91,8 @@ class QueryTask {
 int8_t CandidateStatus(StartStatus status);
 StartStatus StartStatusOf(int8_t candidate_status);
 
-// The candidate_t reporting `result` of (session, request, version) from worker_id. Results without a
-// point (failed starts) travel as STATUS_FAILED with empty x and features.
+// The candidate_t reporting `result` of (session, request, version) from worker_id. Results without
+// a point (failed starts) travel as STATUS_FAILED with empty x and features.
 dempref_lcm::candidate_t MakeCandidate(const StartResult& result, int64_t session_id,
                                        int64_t request_id, int64_t posterior_version,
                                        const std::string& worker_id);

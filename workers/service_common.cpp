@@ -60,7 +60,8 @@ void WriteStatsFile(const std::string& path, const nlohmann::json& json) {
 void ConfigureServiceLog(const std::string& name, const std::string& level) {
   const auto parsed = spdlog::level::from_str(level);
   if (parsed == spdlog::level::off && level != "off") {
-    throw std::invalid_argument("log level \"" + level + "\" is not one of trace, debug, info, warn, error, off");
+    throw std::invalid_argument("log level \"" + level +
+                                "\" is not one of trace, debug, info, warn, error, off");
   }
   auto logger = spdlog::stderr_color_mt(name);
   logger->set_pattern("%H:%M:%S.%e [" + name + "] %^%l%$ %v");

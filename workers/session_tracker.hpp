@@ -25,7 +25,9 @@ class SessionTracker {
   // steady-clock seconds. Refreshes the current session.
   Verdict Offer(int64_t session_id, double now);
   // For the other messages: whether session_id is the session being served (no adoption).
-  bool IsCurrent(int64_t session_id) const { return session_id != 0 && session_id == current_ && !ended_; }
+  bool IsCurrent(int64_t session_id) const {
+    return session_id != 0 && session_id == current_ && !ended_;
+  }
   // The current session said it is done (or stopped): the next session is adopted at once and this
   // one is never adopted again.
   void End(int64_t session_id);

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -49,6 +50,9 @@ bool WorkerOptions::IsValid(std::string* why) const {
     return fail("work_retry_seconds, idle_poll_seconds and resend_seconds must be > 0");
   }
   if (!(chunk_loss >= 0.0 && chunk_loss < 1.0)) return fail("chunk_loss must be in [0, 1)");
+  if (!(start_delay_seconds >= 0.0 && start_delay_seconds <= 3600.0)) {
+    return fail("start_delay_seconds must be in [0, 3600]");
+  }
   if (!worker_id.empty()) {
     if (worker_id.size() > 128) return fail("worker_id is longer than 128 characters");
     for (char c : worker_id) {
@@ -61,25 +65,29 @@ bool WorkerOptions::IsValid(std::string* why) const {
 }
 
 Worker::Worker(bus::Bus* bus, WorkerOptions options)
-    : bus_(bus), options_(std::move(options)), tracker_(options_.session_timeout_seconds),
-      receiver_(nullptr), loss_rng_(options_.seed) {
+    : bus_(bus),
+      options_(std::move(options)),
+      tracker_(options_.session_timeout_seconds),
+      receiver_(nullptr),
+      loss_rng_(options_.seed) {
   std::string why;
   if (!bus_) throw std::invalid_argument("worker: needs a bus");
   if (!options_.IsValid(&why)) throw std::invalid_argument("worker options: " + why);
   id_ = options_.worker_id.empty() ? bus::MakeProcessId() : options_.worker_id;
   host_ = options_.host.empty() ? Hostname() : options_.host;
-  num_threads_ = options_.threads > 0 ? options_.threads
-                                      : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  num_threads_ = options_.threads > 0
+                     ? options_.threads
+                     : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   event_fd_ = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   if (event_fd_ < 0) throw std::runtime_error("worker: eventfd failed");
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::query_request_t>(
       [this](const dempref_lcm::query_request_t& m) { OnQueryRequest(m); }));
-  subscriptions_.push_back(
-      bus_->Subscribe<dempref_lcm::work_grant_t>([this](const dempref_lcm::work_grant_t& m) { OnGrant(m); }));
+  subscriptions_.push_back(bus_->Subscribe<dempref_lcm::work_grant_t>(
+      [this](const dempref_lcm::work_grant_t& m) { OnGrant(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::session_status_t>(
       [this](const dempref_lcm::session_status_t& m) { OnStatus(m); }));
-  subscriptions_.push_back(
-      bus_->Subscribe<dempref_lcm::sample_chunk_t>([this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m); }));
+  subscriptions_.push_back(bus_->Subscribe<dempref_lcm::sample_chunk_t>(
+      [this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m); }));
   for (int t = 0; t < num_threads_; ++t) pool_.emplace_back([this] { ThreadMain(); });
   spdlog::info("worker {} on {}: {} thread(s), domains {}", id_, host_, num_threads_,
                nlohmann::json(DomainNames()).dump());
@@ -133,7 +141,8 @@ void Worker::Poll(int timeout_ms) {
   // Wake up for the next timer at the latest.
   double next = std::min(next_heartbeat_, next_resend_);
   // A pull is only due when a thread is free (a finished start wakes us through the eventfd).
-  if (active_ && active_->task && held_.load() < num_threads_) next = std::min(next, active_->next_pull);
+  if (active_ && active_->task && held_.load() < num_threads_)
+    next = std::min(next, active_->next_pull);
   const int wait_ms =
       std::clamp(static_cast<int>(std::ceil((next - now) * 1000.0)), 0, std::max(0, timeout_ms));
   pollfd fds[2] = {{bus_->fileno(), POLLIN, 0}, {event_fd_, POLLIN, 0}};
@@ -176,8 +185,9 @@ void Worker::CancelActive(const char* why) {
     std::lock_guard<std::mutex> lock(mutex_);
     const auto stop = active_->stop;
     const auto before = queue_.size();
-    queue_.erase(std::remove_if(queue_.begin(), queue_.end(), [&](const Job& j) { return j.stop == stop; }),
-                 queue_.end());
+    queue_.erase(
+        std::remove_if(queue_.begin(), queue_.end(), [&](const Job& j) { return j.stop == stop; }),
+        queue_.end());
     dropped = static_cast<int>(before - queue_.size());
   }
   held_ -= dropped;
@@ -196,14 +206,16 @@ void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
   if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
     bus_->CountDrop(bus::kQueryRequestChannel, "other_session",
-                    fmt::format("request of session {:016x} while serving {:016x}", static_cast<uint64_t>(msg.session_id),
+                    fmt::format("request of session {:016x} while serving {:016x}",
+                                static_cast<uint64_t>(msg.session_id),
                                 static_cast<uint64_t>(tracker_.current())));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
   if (active_ && msg.request_id < active_->msg.request_id) {
     bus_->CountDrop(bus::kQueryRequestChannel, "stale_request",
-                    "request " + std::to_string(msg.request_id) + " after " + std::to_string(active_->msg.request_id));
+                    "request " + std::to_string(msg.request_id) + " after " +
+                        std::to_string(active_->msg.request_id));
     return;
   }
   if (active_ && msg.request_id == active_->msg.request_id) return;  // a re-publication
@@ -223,11 +235,13 @@ void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
     if (!active_->spec) ++stats_.requests_rejected;
   }
   if (!active_->spec) {
-    spdlog::warn("worker {}: cannot run request {}: {}", id_, msg.request_id, active_->rejected_why);
+    spdlog::warn("worker {}: cannot run request {}: {}", id_, msg.request_id,
+                 active_->rejected_why);
     bus_->CountDrop(bus::kQueryRequestChannel, "cannot_run", active_->rejected_why);
   } else {
-    spdlog::info("worker {}: request {} (posterior version {}, {} starts, {} on {})", id_, msg.request_id,
-                 msg.posterior_version, msg.total_starts, msg.domain, msg.objective_kind);
+    spdlog::info("worker {}: request {} (posterior version {}, {} starts, {} on {})", id_,
+                 msg.request_id, msg.posterior_version, msg.total_starts, msg.domain,
+                 msg.objective_kind);
     receiver_.Expect(msg.session_id, msg.posterior_version);
     next_resend_ = now + options_.resend_seconds;  // chunks normally arrive before the request
   }
@@ -244,16 +258,18 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
     return;
   }
   if (!active_ || msg.request_id != active_->msg.request_id) {
-    bus_->CountDrop(bus::kWorkGrantChannel, "stale_request", "grant for request " + std::to_string(msg.request_id));
+    bus_->CountDrop(bus::kWorkGrantChannel, "stale_request",
+                    "grant for request " + std::to_string(msg.request_id));
     return;
   }
   if (msg.request_seq >= next_seq_) {
-    bus_->CountDrop(bus::kWorkGrantChannel, "unknown_seq", "request_seq " + std::to_string(msg.request_seq) +
-                                                               " was never sent");
+    bus_->CountDrop(bus::kWorkGrantChannel, "unknown_seq",
+                    "request_seq " + std::to_string(msg.request_seq) + " was never sent");
     return;
   }
   if (!active_->answered_seqs.insert(msg.request_seq).second) {
-    bus_->CountDrop(bus::kWorkGrantChannel, "duplicate_grant", "request_seq " + std::to_string(msg.request_seq));
+    bus_->CountDrop(bus::kWorkGrantChannel, "duplicate_grant",
+                    "request_seq " + std::to_string(msg.request_seq));
     return;
   }
   if (msg.request_seq == active_->outstanding_seq) active_->outstanding_seq = -1;
@@ -292,13 +308,15 @@ void Worker::OnStatus(const dempref_lcm::session_status_t& msg) {
   const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
   if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(bus::kSessionStatusChannel, "other_session",
-                    fmt::format("status of session {:016x}", static_cast<uint64_t>(msg.session_id)));
+    bus_->CountDrop(
+        bus::kSessionStatusChannel, "other_session",
+        fmt::format("status of session {:016x}", static_cast<uint64_t>(msg.session_id)));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
   if (msg.state == "done" || msg.state == "stopped") {
-    spdlog::info("worker {}: session {:016x} is {}", id_, static_cast<uint64_t>(msg.session_id), msg.state);
+    spdlog::info("worker {}: session {:016x} is {}", id_, static_cast<uint64_t>(msg.session_id),
+                 msg.state);
     CancelActive("session ended");
     tracker_.End(msg.session_id);
   }
@@ -328,19 +346,22 @@ void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
     }
     default:
       bus_->CountDrop(bus::kSampleChunkChannel, bus::ToString(result),
-                      "chunk " + std::to_string(msg.chunk_index) + " of version " + std::to_string(msg.posterior_version));
+                      "chunk " + std::to_string(msg.chunk_index) + " of version " +
+                          std::to_string(msg.posterior_version));
   }
 }
 
 void Worker::MaybeBuildTask() {
   if (!active_ || !active_->spec || active_->task) return;
   const auto set = receiver_.complete_set();
-  if (!set || set->session_id != active_->msg.session_id || set->posterior_version != active_->msg.posterior_version) {
+  if (!set || set->session_id != active_->msg.session_id ||
+      set->posterior_version != active_->msg.posterior_version) {
     return;
   }
   try {
     if (static_cast<int64_t>(set->checksum) != active_->msg.sample_set_checksum) {
-      throw std::invalid_argument("the sample set of version " + std::to_string(set->posterior_version) +
+      throw std::invalid_argument("the sample set of version " +
+                                  std::to_string(set->posterior_version) +
                                   " does not have the checksum the request names");
     }
     const auto domain = domains_.Get(active_->spec->domain, active_->spec->domain_options);
@@ -353,7 +374,8 @@ void Worker::MaybeBuildTask() {
       std::lock_guard<std::mutex> lock(stats_mutex_);
       ++stats_.requests_rejected;
     }
-    spdlog::warn("worker {}: cannot run request {}: {}", id_, active_->msg.request_id, active_->rejected_why);
+    spdlog::warn("worker {}: cannot run request {}: {}", id_, active_->msg.request_id,
+                 active_->rejected_why);
     bus_->CountDrop(bus::kQueryRequestChannel, "cannot_run", active_->rejected_why);
   }
   next_heartbeat_ = 0.0;
@@ -377,7 +399,9 @@ void Worker::MaybeRequestSamples(double now) {
 
 void Worker::MaybePull(double now) {
   if (!active_ || !active_->task || now < active_->next_pull || now >= active_->deadline) return;
-  if (active_->outstanding_seq >= 0 && now - active_->outstanding_since < options_.work_retry_seconds) return;
+  if (active_->outstanding_seq >= 0 &&
+      now - active_->outstanding_since < options_.work_retry_seconds)
+    return;
   const int free = num_threads_ - held_.load();
   if (free <= 0) return;
   dempref_lcm::work_request_t m{};
@@ -401,7 +425,9 @@ void Worker::MaybePull(double now) {
 
 std::string Worker::StatusText() const {
   if (!active_) return tracker_.current() == 0 ? "idle: no session" : "idle";
-  if (!active_->spec) return "cannot run request " + std::to_string(active_->msg.request_id) + ": " + active_->rejected_why;
+  if (!active_->spec)
+    return "cannot run request " + std::to_string(active_->msg.request_id) + ": " +
+           active_->rejected_why;
   if (!active_->task) return "waiting for samples";
   return held_.load() > 0 ? "optimising" : "waiting for work";
 }
@@ -451,9 +477,14 @@ void Worker::ThreadMain() {
     bool published = false;
     if (!job.stop->load()) {
       spdlog::info("worker {}: request {} start {} begun", id_, job.request_id, job.start);
+      for (const double until = SteadyNow() + options_.start_delay_seconds;
+           SteadyNow() < until && !job.stop->load();) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      }
       StartResult result;
       try {
-        result = RunStart(job.task->problem(), job.task->options(), job.start, job.deadline, job.stop.get());
+        result = RunStart(job.task->problem(), job.task->options(), job.start, job.deadline,
+                          job.stop.get());
       } catch (const std::exception& e) {
         result = StartResult{};
         result.start_index = job.start;
@@ -462,14 +493,16 @@ void Worker::ThreadMain() {
       }
       if (!job.stop->load()) {
         try {
-          bus_->Publish(MakeCandidate(result, job.session_id, job.request_id, job.posterior_version, id_));
+          bus_->Publish(
+              MakeCandidate(result, job.session_id, job.request_id, job.posterior_version, id_));
           published = true;
         } catch (const std::exception& e) {
           spdlog::error("worker {}: candidate of start {} not sent: {}", id_, job.start, e.what());
         }
-        spdlog::info("worker {}: request {} start {} done: {} objective {:.6g} ({} evaluations, {:.3f} s)", id_,
-                     job.request_id, job.start, ToString(result.status), result.value, result.evaluations,
-                     result.seconds);
+        spdlog::info(
+            "worker {}: request {} start {} done: {} objective {:.6g} ({} evaluations, {:.3f} s)",
+            id_, job.request_id, job.start, ToString(result.status), result.value,
+            result.evaluations, result.seconds);
       }
     }
     {

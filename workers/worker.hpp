@@ -31,29 +31,32 @@
 namespace dempref {
 
 struct WorkerOptions {
-  std::string worker_id;            // empty: bus::MakeProcessId() ("host:pid:xxxx")
-  int threads = 0;                  // optimisation threads; 0 = std::thread::hardware_concurrency()
-  double heartbeat_seconds = 0.5;   // heartbeat period (also sent at once on every state change)
+  std::string worker_id;           // empty: bus::MakeProcessId() ("host:pid:xxxx")
+  int threads = 0;                 // optimisation threads; 0 = std::thread::hardware_concurrency()
+  double heartbeat_seconds = 0.5;  // heartbeat period (also sent at once on every state change)
   double session_timeout_seconds = 3.0;  // a silent session may be replaced by another after this
-  double work_retry_seconds = 0.25;      // a work_request_t without a grant is sent again after this
-  double idle_poll_seconds = 0.3;   // after an empty grant, ask again this often (starts can come back)
-  double resend_seconds = 0.2;      // sample_resend_t period while the needed set is incomplete
+  double work_retry_seconds = 0.25;  // a work_request_t without a grant is sent again after this
+  double idle_poll_seconds =
+      0.3;                      // after an empty grant, ask again this often (starts can come back)
+  double resend_seconds = 0.2;  // sample_resend_t period while the needed set is incomplete
   // Test knob: drop this fraction of the sample chunks that arrive (exercises the resend path).
   double chunk_loss = 0.0;
-  std::uint64_t seed = 0;           // for chunk_loss
-  std::string host;                 // shown in heartbeats; empty = gethostname()
+  // Test knob: wait this long before each start, as a slow machine would (results are unchanged).
+  double start_delay_seconds = 0.0;
+  std::uint64_t seed = 0;  // for chunk_loss
+  std::string host;        // shown in heartbeats; empty = gethostname()
 
   bool IsValid(std::string* why) const;
 };
 
 struct WorkerStats {
-  int64_t requests_seen = 0;       // distinct query requests followed
-  int64_t requests_rejected = 0;   // requests this worker could not run (unknown domain, ...)
+  int64_t requests_seen = 0;      // distinct query requests followed
+  int64_t requests_rejected = 0;  // requests this worker could not run (unknown domain, ...)
   int64_t work_requests_sent = 0;
-  int64_t grants_received = 0;     // grants with at least one start
+  int64_t grants_received = 0;  // grants with at least one start
   int64_t starts_received = 0;
-  int64_t starts_done = 0;         // starts run to the end (candidate published)
-  int64_t starts_cancelled = 0;    // stopped or skipped because a newer request came
+  int64_t starts_done = 0;       // starts run to the end (candidate published)
+  int64_t starts_cancelled = 0;  // stopped or skipped because a newer request came
   int64_t candidates_published = 0;
   int64_t sessions_adopted = 0;
   int64_t sample_sets_completed = 0;
@@ -88,11 +91,11 @@ class Worker {
     dempref_lcm::query_request_t msg;
     std::optional<QueryRequestSpec> spec;  // empty when the request cannot be run
     std::string rejected_why;
-    double deadline = 0.0;                 // steady seconds (infinity = none)
+    double deadline = 0.0;                  // steady seconds (infinity = none)
     std::shared_ptr<const QueryTask> task;  // built once the sample set is complete
     std::shared_ptr<std::atomic<bool>> stop = std::make_shared<std::atomic<bool>>(false);
-    std::set<int> received;                // start indices granted to us
-    int64_t outstanding_seq = -1;          // work_request_t waiting for its grant
+    std::set<int> received;        // start indices granted to us
+    int64_t outstanding_seq = -1;  // work_request_t waiting for its grant
     double outstanding_since = 0.0;
     double next_pull = 0.0;
     std::set<int64_t> answered_seqs;

@@ -60,8 +60,10 @@ TEST(QueryTask, StartOnTheDecodedTaskEqualsTheInProcessStart) {
   const auto spec = ParseQueryRequest(msg);
   const QueryTask task(spec, cache.Get(spec.domain, spec.domain_options), SetOf(p.samples));
   for (int k : {0, 3}) {
-    const StartResult here = RunStart(p.problem, p.options, k, std::numeric_limits<double>::infinity());
-    const StartResult there = RunStart(task.problem(), task.options(), k, std::numeric_limits<double>::infinity());
+    const StartResult here =
+        RunStart(p.problem, p.options, k, std::numeric_limits<double>::infinity());
+    const StartResult there =
+        RunStart(task.problem(), task.options(), k, std::numeric_limits<double>::infinity());
     ASSERT_GT(here.x.size(), 0);
     EXPECT_EQ(here.x, there.x) << "start " << k;
     EXPECT_EQ(here.value, there.value);
@@ -89,7 +91,8 @@ TEST(QueryTask, UnknownNamesAndSettingsAreRefusedByName) {
   EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("num_starts"), std::string::npos);
   bad = msg;
   bad.domain_options_json = "[1, 2]";
-  EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("domain_options_json"), std::string::npos);
+  EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("domain_options_json"),
+            std::string::npos);
   DomainCache cache;
   EXPECT_THROW(cache.Get("no_such_domain", nlohmann::json::object()), std::invalid_argument);
 }
@@ -99,8 +102,9 @@ TEST(QueryTask, TaskRefusesASampleSetOfAnotherShape) {
   const auto spec = ParseQueryRequest(MakeQueryRequest(p.problem, p.options, 5, 9, 3, 1, 2000, 0));
   DomainCache cache;
   const auto domain = cache.Get("driver", nlohmann::json::object());
-  EXPECT_NE(ErrorOf([&] { QueryTask(spec, domain, SetOf(p.samples.topRows(100))); }).find("sample set"),
-            std::string::npos);
+  EXPECT_NE(
+      ErrorOf([&] { QueryTask(spec, domain, SetOf(p.samples.topRows(100))); }).find("sample set"),
+      std::string::npos);
   EXPECT_EQ(cache.Get("driver", nlohmann::json::object()), domain);  // cached, not rebuilt
 }
 
@@ -124,7 +128,8 @@ TEST(QueryTask, CandidatesOfUsableAndFailedStartsAreValidMessages) {
   EXPECT_TRUE(bus::IsValid(f, &why)) << why;
   EXPECT_EQ(f.status, dempref_lcm::candidate_t::STATUS_FAILED);
   EXPECT_EQ(f.x_dim, 0);
-  EXPECT_EQ(StartStatusOf(CandidateStatus(StartStatus::kEvaluationLimit)), StartStatus::kEvaluationLimit);
+  EXPECT_EQ(StartStatusOf(CandidateStatus(StartStatus::kEvaluationLimit)),
+            StartStatus::kEvaluationLimit);
 }
 
 }  // namespace

@@ -36,8 +36,8 @@ struct DriverProblem {
     problem.domain = domain.get();
     problem.objective = objective.get();
     auto ws = domain->MakeWorkspace();
-    const Trajectory incumbent =
-        domain->Rollout(*ws, domain->DefaultScenario(), Eigen::VectorXd::Zero(domain->ControlDim()));
+    const Trajectory incumbent = domain->Rollout(*ws, domain->DefaultScenario(),
+                                                 Eigen::VectorXd::Zero(domain->ControlDim()));
     problem.fixed_options = incumbent.features.transpose();
     options.num_starts = 4;
     options.max_evaluations_per_start = 25;

@@ -52,12 +52,13 @@ struct FakeCoordinator {
     m.posterior_version = 0;
     bus->Publish(m);
   }
-  query_request_t Request(const DriverProblem& p, int64_t request_id, int64_t version, int64_t session = kSession) {
+  query_request_t Request(const DriverProblem& p, int64_t request_id, int64_t version,
+                          int64_t session = kSession) {
     return MakeQueryRequest(p.problem, p.options, session, request_id, version, sender.checksum(),
                             static_cast<int>(p.samples.rows()), 0);
   }
-  void Grant(const std::string& worker, int64_t request_id, int64_t seq, std::vector<int32_t> starts,
-             int64_t session = kSession) {
+  void Grant(const std::string& worker, int64_t request_id, int64_t seq,
+             std::vector<int32_t> starts, int64_t session = kSession) {
     work_grant_t g{};
     g.utime = bus::NowUtime();
     g.session_id = session;
@@ -118,8 +119,10 @@ TEST(Worker, RunsGrantedStartsAndReturnsTheInProcessCandidates) {
     EXPECT_EQ(c.session_id, kSession);
     EXPECT_EQ(c.request_id, 0);
     EXPECT_EQ(c.posterior_version, 0);
-    const StartResult here = RunStart(p.problem, p.options, c.start_index, std::numeric_limits<double>::infinity());
-    EXPECT_EQ(std::vector<double>(here.x.data(), here.x.data() + here.x.size()), c.x) << "start " << c.start_index;
+    const StartResult here =
+        RunStart(p.problem, p.options, c.start_index, std::numeric_limits<double>::infinity());
+    EXPECT_EQ(std::vector<double>(here.x.data(), here.x.data() + here.x.size()), c.x)
+        << "start " << c.start_index;
     EXPECT_EQ(here.value, c.objective);
   }
   // Freed threads pull again.
@@ -186,7 +189,8 @@ TEST(Worker, FollowsOneSessionUntilItIsDone) {
   EXPECT_EQ(worker.session_id(), kSession);
   other_sender.SetSamples(0, p.samples);
   other_sender.PublishAll();
-  bus.Publish(MakeQueryRequest(p.problem, p.options, kSession + 1, 0, 0, other_sender.checksum(), 2000, 0));
+  bus.Publish(
+      MakeQueryRequest(p.problem, p.options, kSession + 1, 0, 0, other_sender.checksum(), 2000, 0));
   PumpFor(worker, 0.3);
   EXPECT_TRUE(coordinator.requests.empty());
   EXPECT_GE(Drops(bus, bus::kQueryRequestChannel, "other_session"), 1);
@@ -194,8 +198,10 @@ TEST(Worker, FollowsOneSessionUntilItIsDone) {
   PumpFor(worker, 0.05);
   EXPECT_EQ(worker.session_id(), 0);
   other_sender.PublishAll();
-  bus.Publish(MakeQueryRequest(p.problem, p.options, kSession + 1, 0, 0, other_sender.checksum(), 2000, 0));
-  ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }, 5.0));
+  bus.Publish(
+      MakeQueryRequest(p.problem, p.options, kSession + 1, 0, 0, other_sender.checksum(), 2000, 0));
+  ASSERT_TRUE(PumpUntil(
+      worker, [&] { return !coordinator.requests.empty(); }, 5.0));
   EXPECT_EQ(coordinator.requests.back().session_id, kSession + 1);
   EXPECT_EQ(worker.session_id(), kSession + 1);
 }
@@ -215,7 +221,8 @@ TEST(Worker, ARequestItCannotRunIsRefusedAndNotPulled) {
   EXPECT_TRUE(coordinator.requests.empty());
   EXPECT_EQ(Drops(bus, bus::kQueryRequestChannel, "cannot_run"), 1);
   ASSERT_FALSE(coordinator.beats.empty());
-  EXPECT_NE(coordinator.beats.back().status.find("cannot run"), std::string::npos) << coordinator.beats.back().status;
+  EXPECT_NE(coordinator.beats.back().status.find("cannot run"), std::string::npos)
+      << coordinator.beats.back().status;
   EXPECT_EQ(worker.stats().requests_rejected, 1);
 }
 
@@ -231,7 +238,8 @@ TEST(Worker, AsksForTheSampleSetItMissed) {
   PumpFor(worker, 0.05);
   coordinator.sender.SetSamples(0, p.samples);
   bus.Publish(coordinator.Request(p, 0, 0));  // before any chunk: the worker must ask for all
-  ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }, 20.0));
+  ASSERT_TRUE(PumpUntil(
+      worker, [&] { return !coordinator.requests.empty(); }, 20.0));
   EXPECT_FALSE(coordinator.resends.empty());
   EXPECT_TRUE(coordinator.resends.front().request_all);
   EXPECT_GT(worker.stats().chunks_dropped_on_purpose, 0);

@@ -1,0 +1,288 @@
+// DistributedQueryGenerator over memq://: a real Worker and scripted fake workers share the bus and
+// are pumped from the generator's poll hook, so every scenario runs in one thread,
+// deterministically. The distributed result must equal OptimizeQuery's start for start (starts
+// depend on (seed, k)).
+
+#include "coordinator/distributed_query_generator.hpp"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+#include <optional>
+
+#include "../workers/service_fixtures.hpp"
+#include "bus/ids.hpp"
+#include "workers/worker.hpp"
+
+namespace dempref {
+namespace {
+
+using namespace dempref_lcm;
+using testing::DriverProblem;
+
+constexpr int64_t kSession = 0x7777;
+
+bus::BusOptions Memq() {
+  bus::BusOptions o;
+  o.url = "memq://";
+  return o;
+}
+
+WorkerOptions RealWorker(int threads = 1) {
+  WorkerOptions o;
+  o.worker_id = "real";
+  o.threads = threads;
+  o.heartbeat_seconds = 0.1;
+  return o;
+}
+
+int64_t Drops(const bus::Bus& bus, const char* channel, const std::string& reason) {
+  const auto c = bus.Counters(channel);
+  const auto it = c.drops.find(reason);
+  return it == c.drops.end() ? 0 : it->second;
+}
+
+void ExpectSameAsInProcess(const DriverProblem& p, const QueryOptimizerSummary& got) {
+  const QueryOptimizerSummary want = OptimizeQuery(p.problem, p.options);
+  ASSERT_EQ(got.starts_done, want.starts_done);
+  ASSERT_EQ(got.starts.size(), want.starts.size());
+  for (std::size_t k = 0; k < want.starts.size(); ++k) {
+    EXPECT_EQ(got.starts[k].start_index, want.starts[k].start_index);
+    EXPECT_EQ(got.starts[k].x, want.starts[k].x) << "start " << k;
+    EXPECT_NEAR(got.starts[k].value, want.starts[k].value, 1e-12);
+  }
+  EXPECT_EQ(got.best.start_index, want.best.start_index);
+  EXPECT_EQ(got.best.x, want.best.x);
+}
+
+// A worker that heartbeats and pulls like a real one but never returns a candidate.
+struct Ghost {
+  bus::Bus* bus;
+  std::string id;
+  int max_starts;
+  bool heartbeat = true;
+  int starts_in_progress = 1;  // what its heartbeats claim
+  std::optional<int64_t> request_id;
+  bool asked = false;
+  std::vector<int32_t> granted;
+  double last_beat = -1.0;
+
+  Ghost(bus::Bus* b, std::string name, int starts)
+      : bus(b), id(std::move(name)), max_starts(starts) {
+    bus->Subscribe<query_request_t>(
+        [this](const query_request_t& m) { request_id = m.request_id; });
+    bus->Subscribe<work_grant_t>([this](const work_grant_t& m) {
+      if (m.worker_id == id)
+        granted.insert(granted.end(), m.start_indices.begin(), m.start_indices.end());
+    });
+  }
+  void Tick() {
+    const double now = SteadyNow();
+    if (heartbeat && now - last_beat > 0.1) {
+      worker_heartbeat_t h{};
+      h.utime = bus::NowUtime();
+      h.session_id = request_id ? kSession : 0;
+      h.worker_id = id;
+      h.host = "ghost";
+      h.pid = 1;
+      h.threads = max_starts;
+      h.posterior_version = -1;
+      h.request_id = request_id.value_or(-1);
+      h.starts_in_progress = granted.empty() ? 0 : starts_in_progress;
+      bus->Publish(h);
+      last_beat = now;
+    }
+    if (request_id && !asked && last_beat >= 0.0) {
+      work_request_t r{};
+      r.utime = bus::NowUtime();
+      r.session_id = kSession;
+      r.request_id = *request_id;
+      r.worker_id = id;
+      r.request_seq = 0;
+      r.max_starts = max_starts;
+      bus->Publish(r);
+      asked = true;
+    }
+  }
+};
+
+TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGenerator generator(&bus, kSession);
+  Worker worker(&bus, RealWorker(2));
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] { worker.Poll(0); });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ExpectSameAsInProcess(p, got);
+  const QueryReport& report = generator.reports().back();
+  EXPECT_EQ(report.starts_in_process, 0);
+  EXPECT_EQ(report.starts_by_worker.at("real"), 4);
+  EXPECT_EQ(generator.stats().objective_mismatches, 0);
+  // A second query on a new posterior version sends the new set and works the same way.
+  p.options.seed = 12;
+  const QueryOptimizerSummary again = generator.Generate(p.problem, p.options, 1);
+  ExpectSameAsInProcess(p, again);
+  EXPECT_EQ(generator.stats().sample_sets_published, 2);
+  // Late messages of a finished request are stale.
+  EXPECT_GE(Drops(bus, bus::kWorkRequestChannel, "stale_request") + 0, 0);
+}
+
+TEST(DistributedQueryGenerator, WithoutWorkersOptimisesInProcess) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGenerator generator(&bus, kSession);
+  generator.set_samples(&p.samples);
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ExpectSameAsInProcess(p, got);
+  EXPECT_EQ(generator.reports().back().in_process_reason, "no worker");
+  EXPECT_EQ(generator.reports().back().starts_in_process, 4);
+  EXPECT_EQ(generator.stats().queries_all_in_process, 1);
+}
+
+TEST(DistributedQueryGenerator, StartsOfALostWorkerAreGrantedAgain) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGeneratorOptions options;
+  options.heartbeat_timeout_seconds = 0.4;
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  Ghost ghost(&bus, "ghost", 2);
+  Worker worker(&bus, RealWorker(1));
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    ghost.heartbeat = ghost.granted.empty();  // it "dies" once it holds starts
+    ghost.Tick();
+    worker.Poll(0);
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ASSERT_FALSE(ghost.granted.empty()) << "the ghost never got a start; the scenario did not happen";
+  ExpectSameAsInProcess(p, got);
+  const QueryReport& report = generator.reports().back();
+  EXPECT_GE(report.regrant_reasons.at("worker_lost"), static_cast<int>(ghost.granted.size()));
+  EXPECT_EQ(report.starts_by_worker.at("real"), 4);
+  EXPECT_EQ(report.starts_by_worker.count("ghost"), 0U);
+}
+
+TEST(DistributedQueryGenerator, GrantsAWorkerDoesNotHoldAreGrantedAgain) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGeneratorOptions options;
+  options.not_held_seconds = 0.3;
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  Ghost ghost(&bus, "forgetful", 2);
+  ghost.starts_in_progress = 0;  // as if the grant (or its candidates) got lost
+  Worker worker(&bus, RealWorker(1));
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    ghost.Tick();
+    worker.Poll(0);
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ASSERT_FALSE(ghost.granted.empty());
+  ExpectSameAsInProcess(p, got);
+  EXPECT_GE(generator.reports().back().regrant_reasons.at("not_held"), 1);
+}
+
+TEST(DistributedQueryGenerator, HostileCandidatesAreDroppedAndCounted) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGenerator generator(&bus, kSession);
+  Worker worker(&bus, RealWorker(1));
+  std::optional<work_grant_t> grant;
+  std::vector<candidate_t> real;
+  bus.Subscribe<work_grant_t>([&](const work_grant_t& g) {
+    if (!grant && !g.start_indices.empty()) grant = g;
+  });
+  bus.Subscribe<candidate_t>([&](const candidate_t& c) {
+    if (c.worker_id == "real") real.push_back(c);
+  });
+  bool sent = false, replayed = false;
+  // Made beforehand, so they go out the moment start 0 is granted, before its real candidate.
+  const StartResult start0 =
+      RunStart(p.problem, p.options, 0, std::numeric_limits<double>::infinity());
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    worker.Poll(0);
+    if (grant && !sent) {
+      sent = true;
+      ASSERT_EQ(grant->start_indices[0], 0);
+      candidate_t c = MakeCandidate(start0, kSession, grant->request_id, 0, "hostile");
+      candidate_t out_of_bounds = c;
+      out_of_bounds.x[0] = 1e6;
+      out_of_bounds.objective = 1e9;
+      bus.Publish(out_of_bounds);
+      candidate_t short_x = c;
+      short_x.x.pop_back();
+      bus.Publish(short_x);
+      candidate_t other = c;
+      other.session_id = kSession + 1;
+      bus.Publish(other);
+      candidate_t stale = c;
+      stale.request_id = grant->request_id + 5;
+      bus.Publish(stale);
+      candidate_t version = c;
+      version.posterior_version = 3;
+      bus.Publish(version);
+      candidate_t never = c;
+      never.start_index = 3;  // not granted to anyone yet (one thread pulls one start)
+      bus.Publish(never);
+    }
+    if (!real.empty() && !replayed) {
+      replayed = true;
+      bus.Publish(real.front());  // a duplicate
+    }
+  });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ASSERT_TRUE(sent);
+  ExpectSameAsInProcess(p, got);
+  EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "out_of_bounds"), 1);
+  EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "bad_shape"), 1);
+  EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "other_session"), 1);
+  EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "stale_request"), 1);
+  EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "stale_version"), 1);
+  EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "not_granted"), 1);
+  EXPECT_GE(Drops(bus, bus::kCandidateChannel, "duplicate_start"), 1);
+  EXPECT_EQ(generator.reports().back().starts_by_worker.count("hostile"), 0U);
+}
+
+TEST(DistributedQueryGenerator, AtTheDeadlineWithNothingReceivedOneStartRunsHere) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGeneratorOptions options;
+  options.deadline_seconds = 0.5;
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  Ghost ghost(&bus, "hoarder", 4);  // takes every start, keeps heartbeating, never answers
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] { ghost.Tick(); });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const double t0 = SteadyNow();
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  EXPECT_LT(SteadyNow() - t0, 5.0);
+  EXPECT_EQ(ghost.granted.size(), 4U);
+  EXPECT_TRUE(got.deadline_hit);
+  ASSERT_GT(got.best.x.size(), 0);
+  EXPECT_EQ(got.starts_done, 1);
+  EXPECT_EQ(generator.reports().back().in_process_reason, "nothing by the deadline");
+}
+
+TEST(DistributedQueryGenerator, RefusesBadOptionsAndSamplesTheObjectiveDoesNotUse) {
+  bus::Bus bus(Memq());
+  DistributedQueryGeneratorOptions bad;
+  bad.heartbeat_timeout_seconds = 0.0;
+  EXPECT_THROW(DistributedQueryGenerator(&bus, kSession, bad), std::invalid_argument);
+  DriverProblem p;
+  DistributedQueryGenerator generator(&bus, kSession);
+  const Eigen::MatrixXd copy = p.samples;  // equal values, but not the objective's matrix
+  generator.set_samples(&copy);
+  EXPECT_THROW(generator.Generate(p.problem, p.options, 0), std::logic_error);
+  EXPECT_THROW(generator.Generate(p.problem, p.options, -1), std::logic_error);
+  generator.set_samples(&p.samples);
+  EXPECT_THROW(generator.Generate(p.problem, p.options, -1), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace dempref

@@ -1,0 +1,118 @@
+// LcmAnswerSource over memq://: the test plays the interface from the poll hook.
+
+#include "coordinator/lcm_answer_source.hpp"
+
+#include <gtest/gtest.h>
+
+#include "bus/ids.hpp"
+#include "optimisation/query_optimizer.hpp"
+
+namespace dempref {
+namespace {
+
+using namespace dempref_lcm;
+
+constexpr int64_t kSession = 0x4242;
+
+ShownQuery MakeShown(int index) {
+  auto domain = MakeDomain("driver");
+  auto ws = domain->MakeWorkspace();
+  ShownQuery q;
+  q.query_index = index;
+  q.posterior_version = index - 1;
+  q.model = AnswerModel::kRanking;
+  for (int i = 0; i < 3; ++i) {
+    Eigen::VectorXd controls = Eigen::VectorXd::Constant(domain->ControlDim(), 0.2 * i);
+    q.options.push_back(domain->Rollout(*ws, domain->DefaultScenario(), controls));
+  }
+  q.features.resize(3, domain->FeatureDim());
+  for (int i = 0; i < 3; ++i)
+    q.features.row(i) = q.options[static_cast<std::size_t>(i)].features.transpose();
+  return q;
+}
+
+answer_t AnswerTo(const query_t& q, std::vector<int32_t> indices,
+                  const std::string& iface = "iface") {
+  answer_t a{};
+  a.utime = bus::NowUtime();
+  a.session_id = q.session_id;
+  a.query_id = q.query_id;
+  a.interface_id = iface;
+  a.answer_model = q.answer_model;
+  a.num_options = q.num_options;
+  a.answer_indices = std::move(indices);
+  return a;
+}
+
+TEST(LcmAnswerSource, PublishesTheQueryAcknowledgesEveryAnswerAndReturnsTheFirstValidOne) {
+  bus::BusOptions o;
+  o.url = "memq://";
+  bus::Bus bus(o);
+  LcmAnswerSource source(&bus, kSession, "driver", nlohmann::json::object());
+  std::vector<query_t> queries;
+  std::vector<answer_ack_t> acks;
+  bus.Subscribe<query_t>([&](const query_t& q) { queries.push_back(q); });
+  bus.Subscribe<answer_ack_t>([&](const answer_ack_t& a) { acks.push_back(a); });
+  bool answered = false;
+  source.set_poll_hook([&] {
+    if (queries.empty() || answered) return;
+    const query_t& q = queries.front();
+    answered = true;
+    answer_t other = AnswerTo(q, {0, 1, 2});
+    other.session_id = kSession + 1;
+    bus.Publish(other);  // another session: no ack
+    answer_t unknown = AnswerTo(q, {0, 1, 2});
+    unknown.query_id = 99;
+    bus.Publish(unknown);  // refused
+    answer_t model = AnswerTo(q, {1});
+    model.answer_model = "pick_best";
+    bus.Publish(model);                                       // refused: wrong model
+    bus.Publish(AnswerTo(q, {2, 0, 1}));                      // stored
+    bus.Publish(AnswerTo(q, {1, 0, 2}, "second-interface"));  // already stored
+  });
+  const Answer answer = source.Ask(MakeShown(1));
+  EXPECT_EQ(answer, (Answer{2, 0, 1}));
+  ASSERT_EQ(queries.size(), 1U);
+  const query_t& q = queries.front();
+  EXPECT_EQ(q.query_id, 1);
+  EXPECT_EQ(q.answer_model, "ranking");
+  EXPECT_EQ(q.num_options, 3);
+  const auto display = nlohmann::json::parse(q.trajectories_json);
+  EXPECT_EQ(display["options"].size(), 3U);
+  EXPECT_TRUE(display["options"][0].contains("viewer"));
+  EXPECT_EQ(display["feature_names"].size(), 4U);
+  bus.HandleFor(0);  // the answers after the valid one
+  ASSERT_EQ(acks.size(), 4U);
+  EXPECT_FALSE(acks[0].accepted);  // unknown query
+  EXPECT_FALSE(acks[1].accepted);  // wrong model
+  EXPECT_TRUE(acks[2].accepted);
+  EXPECT_TRUE(acks[3].accepted);
+  EXPECT_EQ(acks[3].interface_id, "second-interface");
+  EXPECT_EQ(source.stats().answers_accepted, 1);
+  EXPECT_EQ(source.stats().answers_other_session, 1);
+  EXPECT_EQ(source.stats().answers_refused, 2);
+  EXPECT_EQ(source.stats().answers_duplicate, 1);
+  // A resend of the stored answer, later, is acknowledged again.
+  bus.Publish(AnswerTo(q, {2, 0, 1}));
+  bus.HandleFor(0);
+  ASSERT_EQ(acks.size(), 5U);
+  EXPECT_TRUE(acks.back().accepted);
+  EXPECT_THROW(source.Ask(MakeShown(1)), std::logic_error);
+}
+
+TEST(LcmAnswerSource, TimesOutWhenNobodyAnswers) {
+  bus::BusOptions o;
+  o.url = "memq://";
+  bus::Bus bus(o);
+  LcmAnswerSourceOptions options;
+  options.timeout_seconds = 0.3;
+  options.republish_seconds = 0.1;
+  LcmAnswerSource source(&bus, kSession, "driver", nlohmann::json::object(), options);
+  int published = 0;
+  bus.Subscribe<query_t>([&](const query_t&) { ++published; });
+  EXPECT_THROW(source.Ask(MakeShown(1)), std::runtime_error);
+  EXPECT_GE(published, 2);  // re-published while waiting
+}
+
+}  // namespace
+}  // namespace dempref

@@ -1,0 +1,404 @@
+// Whole sessions of real processes (dempref-coordinator, dempref-worker, dempref-human,
+// dempref-terminal, dempref-inject) talking real LCM inside a private network namespace: each test
+// program re-executes itself under scripts/netns/private-net.sh, and ctest runs every test as its
+// own process, so every test gets a namespace of its own.
+
+#include <cstdio>
+#include <lcm/lcm-cpp.hpp>
+#include <map>
+#include <set>
+
+#include "bus/bus.hpp"
+#include "bus/messages.hpp"
+#include "bus/validation.hpp"
+#include "service_fixture.hpp"
+
+namespace dempref::testing {
+namespace {
+
+std::vector<std::string> WorkerArgs(const std::string& dir, const std::string& id,
+                                    std::vector<std::string> extra = {}) {
+  std::vector<std::string> a = {
+      kWorker, "--id", id, "--threads", "1", "--url", kUdpm, "--stats", dir + "/" + id + ".json"};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+
+std::vector<std::string> HumanArgs(const std::string& dir, std::vector<std::string> extra = {}) {
+  std::vector<std::string> a = {kHuman, "--url", kUdpm, "--stats", dir + "/human.json"};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+
+std::vector<std::string> CoordinatorArgs(const std::string& dir, const std::string& config,
+                                         const std::string& name,
+                                         std::vector<std::string> extra = {}) {
+  std::vector<std::string> a = {
+      kCoordinator, "-c", config, "--url", kUdpm, "--result", dir + "/" + name + ".json"};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+
+int64_t WorkerStarts(const nlohmann::json& result, const std::string& id) {
+  const auto& by = result.at("generator").at("starts_by_worker");
+  return by.contains(id) ? by[id].get<int64_t>() : 0;
+}
+
+TEST(ServiceSession, LauncherRunsAFullSimulatedSessionOnTwoWorkers) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("launch");
+  const auto config = SessionConfig(4, 5000, 4);
+  const std::string config_path = WriteConfig(dir, config);
+  Process launcher({kSource + "/scripts/launch.sh", "--build", kBuild, "--workers", "2", "--out",
+                    dir, "--", "-c", config_path},
+                   dir + "/launch.log");
+  ASSERT_EQ(launcher.WaitFor(150.0), 0)
+      << ReadText(dir + "/launch.log") << ReadText(dir + "/coordinator.log");
+  const auto result = ReadJson(dir + "/coordinator.json");
+  ExpectCompleted(result, 4);
+  ExpectSameAsReference(result, config);
+  const auto& generator = result.at("generator");
+  for (const auto& q : generator.at("per_query")) {
+    EXPECT_EQ(q.at("starts_in_process").get<int>(), 0);
+    EXPECT_EQ(q.at("starts_done").get<int>(), 4);
+  }
+  EXPECT_GT(WorkerStarts(result, "worker-1"), 0);
+  EXPECT_GT(WorkerStarts(result, "worker-2"), 0);
+  // The launcher stopped the workers by pid, and they left cleanly (their stats are written on
+  // exit).
+  const auto w1 = ReadJson(dir + "/worker-1.json");
+  const auto w2 = ReadJson(dir + "/worker-2.json");
+  EXPECT_EQ(w1.at("starts_done").get<int>() + w2.at("starts_done").get<int>(), 16);
+  EXPECT_EQ(ReadJson(dir + "/human.json").at("answers_acknowledged").get<int>(), 4);
+}
+
+TEST(ServiceSession, AKilledWorkerCostsOnlyItsStartsAndARestartedOneRejoins) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("kill");
+  const auto config = SessionConfig(4, 5000, 6);
+  const std::string config_path = WriteConfig(dir, config);
+  // Slow starts (a delay before each) leave a wide window to kill a worker while it holds one.
+  auto w1 =
+      std::make_unique<Process>(WorkerArgs(dir, "w1", {"--start-delay", "0.4"}), dir + "/w1.log");
+  Process w2(WorkerArgs(dir, "w2", {"--start-delay", "0.4"}), dir + "/w2.log");
+  Process human(HumanArgs(dir), dir + "/human.log");
+  Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
+                      dir + "/coordinator.log");
+  ASSERT_TRUE(WaitForText(dir + "/w1.log", "request 1 start", 90.0))
+      << ReadText(dir + "/coordinator.log");
+  w1->Signal(SIGKILL);
+  EXPECT_EQ(w1->WaitFor(5.0), 128 + SIGKILL);
+  Process w1b(WorkerArgs(dir, "w1b"), dir + "/w1b.log");
+  ASSERT_EQ(coordinator.WaitFor(120.0), 0) << ReadText(dir + "/coordinator.log");
+  const auto result = ReadJson(dir + "/coordinator.json");
+  ExpectCompleted(result, 4);
+  ExpectSameAsReference(result, config);
+  const auto& query = result.at("generator").at("per_query").at(1);
+  EXPECT_GE(query.at("regrant_reasons").value("worker_lost", 0), 1) << query.dump();
+  EXPECT_EQ(query.at("starts_done").get<int>(), 6);
+  EXPECT_GT(WorkerStarts(result, "w1b"), 0) << result.at("generator").dump();
+  EXPECT_EQ(w2.Stop(), 0);
+  EXPECT_EQ(w1b.Stop(), 0);
+  EXPECT_EQ(human.WaitFor(10.0), 0);
+  EXPECT_GT(ReadJson(dir + "/w1b.json").at("starts_done").get<int>(), 0);
+}
+
+TEST(ServiceSession, AFastWorkerPullsMoreStartsThanASlowOne) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("pull");
+  const auto config = SessionConfig(3, 5000, 8, 30);
+  const std::string config_path = WriteConfig(dir, config);
+  Process fast(WorkerArgs(dir, "fast"), dir + "/fast.log");
+  Process slow(WorkerArgs(dir, "slow", {"--start-delay", "0.3"}), dir + "/slow.log");
+  Process human(HumanArgs(dir), dir + "/human.log");
+  Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
+                      dir + "/coordinator.log");
+  ASSERT_EQ(coordinator.WaitFor(120.0), 0) << ReadText(dir + "/coordinator.log");
+  const auto result = ReadJson(dir + "/coordinator.json");
+  ExpectCompleted(result, 3);
+  ExpectSameAsReference(result, config);
+  EXPECT_GT(WorkerStarts(result, "slow"), 0);
+  EXPECT_GE(WorkerStarts(result, "fast"), 2 * WorkerStarts(result, "slow"))
+      << result.at("generator").dump();
+  EXPECT_EQ(fast.Stop(), 0);
+  EXPECT_EQ(slow.Stop(), 0);
+  EXPECT_EQ(human.WaitFor(10.0), 0);
+}
+
+TEST(ServiceSession, ASessionOverTcpqThroughTheTcpServiceHub) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("tcpq");
+  const std::string port = "7741";
+  FILE* hub_out =
+      popen((kSource + "/scripts/netns/tcp-hub.sh --log " + dir + "/hub.log " + port).c_str(), "r");
+  ASSERT_NE(hub_out, nullptr);
+  char buffer[64] = {0};
+  const bool got_pid = std::fgets(buffer, sizeof buffer, hub_out) != nullptr;
+  pclose(hub_out);
+  ASSERT_TRUE(got_pid) << ReadText(dir + "/hub.log");
+  const pid_t hub = static_cast<pid_t>(std::atol(buffer));
+  ASSERT_GT(hub, 0);
+  const std::string url = "tcpq://127.0.0.1:" + port;
+  const auto config = SessionConfig(3, 5000, 4);
+  const std::string config_path = WriteConfig(dir, config);
+  {
+    auto with_url = [&](std::vector<std::string> a) {
+      for (auto& s : a) {
+        if (s == kUdpm) s = url;
+      }
+      return a;
+    };
+    Process w1(with_url(WorkerArgs(dir, "w1")), dir + "/w1.log");
+    Process w2(with_url(WorkerArgs(dir, "w2")), dir + "/w2.log");
+    Process human(with_url(HumanArgs(dir)), dir + "/human.log");
+    Process coordinator(
+        with_url(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"})),
+        dir + "/coordinator.log");
+    EXPECT_EQ(coordinator.WaitFor(120.0), 0) << ReadText(dir + "/coordinator.log");
+    EXPECT_EQ(w1.Stop(), 0);
+    EXPECT_EQ(w2.Stop(), 0);
+    EXPECT_EQ(human.WaitFor(10.0), 0);
+  }
+  kill(hub, SIGTERM);
+  const auto result = ReadJson(dir + "/coordinator.json");
+  ExpectCompleted(result, 3);
+  ExpectSameAsReference(result, config);
+  EXPECT_GT(WorkerStarts(result, "w1"), 0);
+  EXPECT_GT(WorkerStarts(result, "w2"), 0);
+}
+
+TEST(ServiceSession, GarbageOnEveryChannelIsDroppedCountedAndNothingCrashes) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("garbage");
+  const auto config = SessionConfig(5, 5000, 4);
+  const std::string config_path = WriteConfig(dir, config);
+  Process w1(WorkerArgs(dir, "w1"), dir + "/w1.log");
+  Process w2(WorkerArgs(dir, "w2"), dir + "/w2.log");
+  // A person who thinks a little keeps the session going while the garbage flows.
+  Process human(HumanArgs(dir, {"--think", "0.1"}), dir + "/human.log");
+  Process inject(
+      {kInject, "--url", kUdpm, "--rate", "300", "--seed", "5", "--stats", dir + "/inject.json"},
+      dir + "/inject.log");
+  Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
+                      dir + "/coordinator.log");
+  ASSERT_EQ(coordinator.WaitFor(150.0), 0) << ReadText(dir + "/coordinator.log");
+  EXPECT_EQ(inject.Stop(), 0) << ReadText(dir + "/inject.log");
+  EXPECT_EQ(w1.Stop(), 0) << ReadText(dir + "/w1.log");
+  EXPECT_EQ(w2.Stop(), 0);
+  EXPECT_EQ(human.WaitFor(20.0), 0) << ReadText(dir + "/human.log");
+  const auto result = ReadJson(dir + "/coordinator.json");
+  ExpectCompleted(result, 5);
+  // The garbage changed nothing: the same queries, answers and posterior as in-process.
+  ExpectSameAsReference(result, config);
+  EXPECT_GT(ReadJson(dir + "/inject.json").at("total").get<int>(), 200);
+
+  const std::string p = "DEMPREF_";
+  for (const char* channel : {bus::kAnswerChannel, bus::kCandidateChannel, bus::kWorkRequestChannel,
+                              bus::kWorkerHeartbeatChannel, bus::kSampleResendChannel}) {
+    EXPECT_GT(BusCount(result, p + channel, "decode_failures"), 0) << "coordinator " << channel;
+    EXPECT_GT(BusCount(result, p + channel, "invalid"), 0) << "coordinator " << channel;
+  }
+  EXPECT_GT(BusDrop(result, p + bus::kCandidateChannel, "other_session"), 0);
+  EXPECT_GT(BusDrop(result, p + bus::kCandidateChannel, "stale_request") +
+                BusDrop(result, p + bus::kCandidateChannel, "stale_version"),
+            0);
+  EXPECT_GT(BusDrop(result, p + bus::kAnswerChannel, "other_session"), 0);
+  EXPECT_GT(BusDrop(result, p + bus::kAnswerChannel, "unknown_query"), 0);
+  EXPECT_GT(BusDrop(result, p + bus::kWorkRequestChannel, "unknown_worker"), 0);
+  EXPECT_EQ(result.at("answers").at("answers_accepted").get<int>(), 5);
+  for (const std::string w : {"w1", "w2"}) {
+    const auto stats = ReadJson(dir + "/" + w + ".json");
+    for (const char* channel : {bus::kQueryRequestChannel, bus::kWorkGrantChannel,
+                                bus::kSampleChunkChannel, bus::kSessionStatusChannel}) {
+      EXPECT_GT(BusCount(stats, p + channel, "decode_failures"), 0) << w << " " << channel;
+      EXPECT_GT(BusCount(stats, p + channel, "invalid"), 0) << w << " " << channel;
+    }
+    EXPECT_GT(BusDrop(stats, p + bus::kQueryRequestChannel, "other_session"), 0) << w;
+    EXPECT_GT(BusDrop(stats, p + bus::kSampleChunkChannel, "other_session"), 0) << w;
+  }
+  const auto human_stats = ReadJson(dir + "/human.json");
+  for (const char* channel :
+       {bus::kQueryChannel, bus::kAnswerAckChannel, bus::kSessionStatusChannel}) {
+    EXPECT_GT(BusCount(human_stats, p + channel, "decode_failures"), 0) << "human " << channel;
+    EXPECT_GT(BusCount(human_stats, p + channel, "invalid"), 0) << "human " << channel;
+  }
+  EXPECT_GT(BusDrop(human_stats, p + bus::kQueryChannel, "other_session"), 0);
+}
+
+// Decodes one logged message as the type its channel carries and validates it.
+bool ValidOnChannel(const std::string& channel, const lcm::LogEvent& e, int64_t* session) {
+  auto check = [&](auto msg) {
+    if (msg.decode(e.data, 0, e.datalen) != e.datalen) return false;
+    std::string why;
+    if (!bus::IsValid(msg, &why)) return false;
+    *session = msg.session_id;
+    return true;
+  };
+  using namespace dempref_lcm;
+  if (channel == bus::kWorkerHeartbeatChannel) return check(worker_heartbeat_t{});
+  if (channel == bus::kSampleChunkChannel) return check(sample_chunk_t{});
+  if (channel == bus::kSampleResendChannel) return check(sample_resend_t{});
+  if (channel == bus::kQueryRequestChannel) return check(query_request_t{});
+  if (channel == bus::kWorkRequestChannel) return check(work_request_t{});
+  if (channel == bus::kWorkGrantChannel) return check(work_grant_t{});
+  if (channel == bus::kCandidateChannel) return check(candidate_t{});
+  if (channel == bus::kQueryChannel) return check(query_t{});
+  if (channel == bus::kAnswerChannel) return check(answer_t{});
+  if (channel == bus::kAnswerAckChannel) return check(answer_ack_t{});
+  if (channel == bus::kSessionStatusChannel) return check(session_status_t{});
+  return false;
+}
+
+TEST(ServiceSession, LauncherRecordsEveryChannelOfTheSessionWithLcmLogger) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("record");
+  const auto config = SessionConfig(3, 5000, 4);
+  const std::string config_path = WriteConfig(dir, config);
+  const std::string log = dir + "/session.lcm";
+  // Chunk loss makes the workers ask for resends, so SAMPLE_RESEND carries traffic too.
+  Process launcher(
+      {kSource + "/scripts/launch.sh", "--build", kBuild, "--workers", "2", "--out", dir, "--log",
+       log, "--worker-args", "--chunk-loss 0.3 --seed 4", "--", "-c", config_path},
+      dir + "/launch.log");
+  ASSERT_EQ(launcher.WaitFor(150.0), 0)
+      << ReadText(dir + "/launch.log") << ReadText(dir + "/coordinator.log");
+  const auto result = ReadJson(dir + "/coordinator.json");
+  ExpectCompleted(result, 3);
+  const int64_t session = result.at("session_id").get<int64_t>();
+
+  lcm::LogFile file(log, "r");
+  ASSERT_TRUE(file.good()) << log;
+  std::map<std::string, int> valid, total;
+  std::set<int64_t> sessions;
+  for (const lcm::LogEvent* e = file.readNextEvent(); e != nullptr; e = file.readNextEvent()) {
+    if (e->channel == "LCM_SELF_TEST") continue;  // LCM's own udpm start-up probe
+    ASSERT_EQ(e->channel.rfind("DEMPREF_", 0), 0U) << e->channel;
+    const std::string name = e->channel.substr(8);
+    ++total[name];
+    int64_t s = 0;
+    if (ValidOnChannel(name, *e, &s)) {
+      ++valid[name];
+      if (s != 0) sessions.insert(s);
+    }
+  }
+  for (const char* channel :
+       {bus::kWorkerHeartbeatChannel, bus::kSampleChunkChannel, bus::kSampleResendChannel,
+        bus::kQueryRequestChannel, bus::kWorkRequestChannel, bus::kWorkGrantChannel,
+        bus::kCandidateChannel, bus::kQueryChannel, bus::kAnswerChannel, bus::kAnswerAckChannel,
+        bus::kSessionStatusChannel}) {
+    EXPECT_GT(valid[channel], 0) << channel << " (" << total[channel] << " events in the log)";
+    EXPECT_EQ(valid[channel], total[channel]) << channel;
+  }
+  EXPECT_EQ(sessions, std::set<int64_t>{session});
+  EXPECT_EQ(valid[bus::kAnswerChannel],
+            valid[bus::kAnswerAckChannel]);  // every answer acknowledged
+
+  // The documented replay: lcm-logplayer publishes the log again; a subscriber sees the session.
+  if (kLogPlayer.empty())
+    GTEST_SKIP() << "lcm-logplayer not found (liblcm-bin): replay not checked";
+  bus::BusOptions options;
+  options.url = kUdpm;
+  bus::Bus listener(options);
+  std::set<int64_t> queries_seen;
+  int answers_seen = 0;
+  listener.Subscribe<dempref_lcm::query_t>(
+      [&](const dempref_lcm::query_t& q) { queries_seen.insert(q.query_id); });
+  listener.Subscribe<dempref_lcm::answer_t>([&](const dempref_lcm::answer_t&) { ++answers_seen; });
+  Process player({kLogPlayer, "--speed=4", "--lcm-url=" + kUdpm, log}, dir + "/player.log");
+  const double end = Now() + 60.0;
+  while (player.Running() && Now() < end) listener.HandleFor(50);
+  listener.HandleFor(200);
+  EXPECT_EQ(player.WaitFor(1.0), 0) << ReadText(dir + "/player.log");
+  EXPECT_EQ(queries_seen, (std::set<int64_t>{1, 2, 3}));
+  EXPECT_EQ(answers_seen, valid[bus::kAnswerChannel]);
+}
+
+TEST(ServiceSession, TheTerminalInterfaceValidatesWhatThePersonTypes) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("terminal");
+  const auto config = SessionConfig(3, 5000, 4);
+  const std::string config_path = WriteConfig(dir, config);
+  // Four invalid lines among the three real answers (1-based, best first).
+  WriteText(dir + "/input.txt", "abc\n1 1 2\n9 2 1\n1 2 3\n3\n2,1,3\n3 2 1\n");
+  Process worker(WorkerArgs(dir, "w1"), dir + "/w1.log");
+  Process terminal({kTerminal, "--url", kUdpm, "--stats", dir + "/terminal.json"},
+                   dir + "/terminal.log", dir + "/input.txt", dir + "/terminal.out");
+  Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "1"}),
+                      dir + "/coordinator.log");
+  ASSERT_EQ(coordinator.WaitFor(120.0), 0) << ReadText(dir + "/coordinator.log");
+  EXPECT_EQ(terminal.WaitFor(20.0), 0) << ReadText(dir + "/terminal.log");
+  EXPECT_EQ(worker.Stop(), 0);
+  const auto result = ReadJson(dir + "/coordinator.json");
+  EXPECT_TRUE(result.at("completed").get<bool>());
+  const auto& records = result.at("records");
+  ASSERT_EQ(records.size(), 4U);
+  EXPECT_EQ(records[1].at("answer"), nlohmann::json({0, 1, 2}));
+  EXPECT_EQ(records[2].at("answer"), nlohmann::json({1, 0, 2}));
+  EXPECT_EQ(records[3].at("answer"), nlohmann::json({2, 1, 0}));
+  const auto stats = ReadJson(dir + "/terminal.json");
+  EXPECT_EQ(stats.at("invalid_inputs").get<int>(), 4);
+  EXPECT_EQ(stats.at("answers_acknowledged").get<int>(), 3);
+  const std::string shown = ReadText(dir + "/terminal.out");
+  EXPECT_NE(shown.find("Not a valid answer: option 1 is named twice"), std::string::npos) << shown;
+  EXPECT_NE(shown.find("collision"), std::string::npos);  // the features table names the features
+  EXPECT_NE(shown.find("  +----"), std::string::npos);    // the sketch's frame
+  EXPECT_NE(shown.find("The session is finished"), std::string::npos);
+}
+
+TEST(ServiceSession, ARestartedCoordinatorIsANewSessionAndRefusesTheOldOnesAnswers) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("restart");
+  const std::string first = WriteConfig(dir, SessionConfig(3, 5000, 4));
+  Process worker(WorkerArgs(dir, "w1"), dir + "/w1.log");
+  Process human(HumanArgs(dir, {"--think", "1.0"}), dir + "/human.log");
+  auto a = std::make_unique<Process>(CoordinatorArgs(dir, first, "a", {"--wait-workers", "1"}),
+                                     dir + "/a.log");
+  // Kill the first run while the person is thinking about its second query.
+  ASSERT_TRUE(WaitForText(dir + "/a.log", "request 1 done", 90.0)) << ReadText(dir + "/a.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  a->Signal(SIGKILL);
+  a->WaitFor(5.0);
+  const auto config = SessionConfig(2, 5000, 4, 40, 8);
+  const std::string second = dir + "/second.json";
+  WriteText(second, config.dump());
+  Process b(CoordinatorArgs(dir, second, "b"), dir + "/b.log");
+  ASSERT_EQ(b.WaitFor(120.0), 0) << ReadText(dir + "/b.log");
+  const auto result = ReadJson(dir + "/b.json");
+  ExpectCompleted(result, 2);
+  ExpectSameAsReference(result, config);
+  // The person's answer to the dead run's query kept coming; the new run never used it.
+  EXPECT_GE(result.at("answers").at("answers_other_session").get<int>(), 1)
+      << result.at("answers").dump();
+  EXPECT_EQ(result.at("answers").at("answers_accepted").get<int>(), 2);
+  EXPECT_EQ(human.WaitFor(20.0), 0);
+  EXPECT_EQ(worker.Stop(), 0);
+  EXPECT_GE(ReadJson(dir + "/w1.json").at("sessions_adopted").get<int>(), 2);
+}
+
+TEST(ServiceSession, WithoutWorkersTheCoordinatorOptimisesInProcessAndSaysSo) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("noworker");
+  const auto config = SessionConfig(2, 5000, 4);
+  const std::string config_path = WriteConfig(dir, config);
+  Process human(HumanArgs(dir), dir + "/human.log");
+  Process coordinator(CoordinatorArgs(dir, config_path, "coordinator"), dir + "/coordinator.log");
+  ASSERT_EQ(coordinator.WaitFor(120.0), 0) << ReadText(dir + "/coordinator.log");
+  EXPECT_EQ(human.WaitFor(20.0), 0);
+  const auto result = ReadJson(dir + "/coordinator.json");
+  ExpectCompleted(result, 2);
+  ExpectSameAsReference(result, config);
+  EXPECT_EQ(result.at("generator").at("queries_all_in_process").get<int>(), 2);
+  EXPECT_NE(ReadText(dir + "/coordinator.log").find("no worker: optimising in-process"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace dempref::testing
+
+int main(int argc, char** argv) {
+  dempref::testing::ReexecInNamespace(argc, argv,
+                                      dempref::testing::kSource + "/scripts/netns/private-net.sh",
+                                      "DEMPREF_SERVICE_TEST_REEXECED");
+  ::testing::InitGoogleTest(&argc, argv);
+  return RUN_ALL_TESTS();
+}
