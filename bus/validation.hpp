@@ -42,8 +42,8 @@ bool IsValid(const dempref_lcm::answer_t& msg, std::string* why);
 bool IsValid(const dempref_lcm::answer_ack_t& msg, std::string* why);
 bool IsValid(const dempref_lcm::session_status_t& msg, std::string* why);
 
-// True for candidate_t statuses whose x and features can be used (converged, not converged,
-// deadline).
+// True for candidate_t statuses that must carry x and features (converged, not converged,
+// deadline). STATUS_FAILED may carry them too (the best point a failed solver evaluated).
 bool IsUsableStatus(int8_t status);
 
 }  // namespace dempref::bus

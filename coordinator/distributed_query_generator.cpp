@@ -280,7 +280,7 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   result.evaluations = static_cast<int>(std::min<int64_t>(msg.evaluations, INT32_MAX));
   result.seconds = msg.seconds;
   result.message = msg.message;
-  if (msg.status == C::STATUS_FAILED) {
+  if (msg.status == C::STATUS_FAILED && msg.x_dim == 0) {
     // Starts are deterministic: a start that failed on a worker fails here too.
     result.status = StartStatus::kFailed;
     Record(std::move(result), msg.worker_id);

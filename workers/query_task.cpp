@@ -243,14 +243,16 @@ dempref_lcm::candidate_t MakeCandidate(const StartResult& result, int64_t sessio
   m.posterior_version = posterior_version;
   m.worker_id = worker_id;
   m.start_index = result.start_index;
-  const bool usable = result.status != StartStatus::kFailed && result.x.size() > 0 &&
-                      std::isfinite(result.value) && result.x.allFinite() &&
-                      result.new_features.allFinite() && result.new_features.size() > 0;
-  m.status = usable ? CandidateStatus(result.status) : dempref_lcm::candidate_t::STATUS_FAILED;
+  // A start whose solver failed may still have evaluated points: the best of them travels with it
+  // (status FAILED, x present), as OptimizeQuery would also consider it.
+  const bool has_point = result.x.size() > 0 && std::isfinite(result.value) &&
+                         result.x.allFinite() && result.new_features.size() > 0 &&
+                         result.new_features.allFinite();
+  m.status = has_point ? CandidateStatus(result.status) : dempref_lcm::candidate_t::STATUS_FAILED;
   m.message = Clip(result.message, 4096);
   m.evaluations = result.evaluations;
   m.seconds = std::isfinite(result.seconds) && result.seconds >= 0.0 ? result.seconds : 0.0;
-  if (!usable) {
+  if (!has_point) {
     m.objective = 0.0;
     return m;
   }

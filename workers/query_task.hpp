@@ -91,8 +91,9 @@ class QueryTask {
 int8_t CandidateStatus(StartStatus status);
 StartStatus StartStatusOf(int8_t candidate_status);
 
-// The candidate_t reporting `result` of (session, request, version) from worker_id. Results without
-// a point (failed starts) travel as STATUS_FAILED with empty x and features.
+// The candidate_t reporting `result` of (session, request, version) from worker_id. A start without
+// a point travels as STATUS_FAILED with empty x and features; a failed start that has one (its
+// solver stopped with an error after evaluating) as STATUS_FAILED with x and features.
 dempref_lcm::candidate_t MakeCandidate(const StartResult& result, int64_t session_id,
                                        int64_t request_id, int64_t posterior_version,
                                        const std::string& worker_id);

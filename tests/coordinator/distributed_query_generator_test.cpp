@@ -249,6 +249,29 @@ TEST(DistributedQueryGenerator, HostileCandidatesAreDroppedAndCounted) {
   EXPECT_EQ(generator.reports().back().starts_by_worker.count("hostile"), 0U);
 }
 
+TEST(DistributedQueryGenerator, AFailedStartWithAPointCountsAsInProcess) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGenerator generator(&bus, kSession);
+  // A worker whose solver "fails" on every start but has evaluated points (Lander's L-BFGS does).
+  Ghost ghost(&bus, "failing", 4);
+  std::size_t answered = 0;
+  generator.set_poll_hook([&] {
+    ghost.Tick();
+    for (; answered < ghost.granted.size(); ++answered) {
+      StartResult r = RunStart(p.problem, p.options, ghost.granted[answered],
+                               std::numeric_limits<double>::infinity());
+      r.status = StartStatus::kFailed;
+      bus.Publish(MakeCandidate(r, kSession, *ghost.request_id, 0, "failing"));
+    }
+  });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ExpectSameAsInProcess(p, got);
+  EXPECT_EQ(generator.reports().back().starts_by_worker.at("failing"), 4);
+  EXPECT_EQ(got.best.status, StartStatus::kFailed);
+}
+
 TEST(DistributedQueryGenerator, AtTheDeadlineWithNothingReceivedOneStartRunsHere) {
   bus::Bus bus(Memq());
   DriverProblem p;

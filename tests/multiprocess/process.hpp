@@ -4,12 +4,14 @@
 // a log. Every process a test starts is killed by pid when its Process object goes away.
 
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -125,6 +127,23 @@ inline bool WaitForText(const std::string& path, const std::string& text, double
   }
   return true;
 }
+
+// Removes a test's folder when the test passed (a failed test keeps its logs for a look).
+class DirCleanup {
+ public:
+  explicit DirCleanup(std::string dir) : dir_(std::move(dir)) {}
+  ~DirCleanup() {
+    if (!::testing::Test::HasFailure()) {
+      std::error_code ignored;
+      std::filesystem::remove_all(dir_, ignored);
+    }
+  }
+  DirCleanup(const DirCleanup&) = delete;
+  DirCleanup& operator=(const DirCleanup&) = delete;
+
+ private:
+  std::string dir_;
+};
 
 // A fresh folder for one test's logs and stats.
 inline std::string TempDir(const std::string& name) {

@@ -47,6 +47,7 @@ int64_t WorkerStarts(const nlohmann::json& result, const std::string& id) {
 TEST(ServiceSession, LauncherRunsAFullSimulatedSessionOnTwoWorkers) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("launch");
+  const DirCleanup cleanup(dir);
   const auto config = SessionConfig(4, 5000, 4);
   const std::string config_path = WriteConfig(dir, config);
   Process launcher({kSource + "/scripts/launch.sh", "--build", kBuild, "--workers", "2", "--out",
@@ -75,6 +76,7 @@ TEST(ServiceSession, LauncherRunsAFullSimulatedSessionOnTwoWorkers) {
 TEST(ServiceSession, AKilledWorkerCostsOnlyItsStartsAndARestartedOneRejoins) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("kill");
+  const DirCleanup cleanup(dir);
   const auto config = SessionConfig(4, 5000, 6);
   const std::string config_path = WriteConfig(dir, config);
   // Slow starts (a delay before each) leave a wide window to kill a worker while it holds one.
@@ -106,6 +108,7 @@ TEST(ServiceSession, AKilledWorkerCostsOnlyItsStartsAndARestartedOneRejoins) {
 TEST(ServiceSession, AFastWorkerPullsMoreStartsThanASlowOne) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("pull");
+  const DirCleanup cleanup(dir);
   const auto config = SessionConfig(3, 5000, 8, 30);
   const std::string config_path = WriteConfig(dir, config);
   Process fast(WorkerArgs(dir, "fast"), dir + "/fast.log");
@@ -128,6 +131,7 @@ TEST(ServiceSession, AFastWorkerPullsMoreStartsThanASlowOne) {
 TEST(ServiceSession, ASessionOverTcpqThroughTheTcpServiceHub) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("tcpq");
+  const DirCleanup cleanup(dir);
   const std::string port = "7741";
   FILE* hub_out =
       popen((kSource + "/scripts/netns/tcp-hub.sh --log " + dir + "/hub.log " + port).c_str(), "r");
@@ -170,6 +174,7 @@ TEST(ServiceSession, ASessionOverTcpqThroughTheTcpServiceHub) {
 TEST(ServiceSession, GarbageOnEveryChannelIsDroppedCountedAndNothingCrashes) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("garbage");
+  const DirCleanup cleanup(dir);
   const auto config = SessionConfig(5, 5000, 4);
   const std::string config_path = WriteConfig(dir, config);
   Process w1(WorkerArgs(dir, "w1"), dir + "/w1.log");
@@ -252,6 +257,7 @@ bool ValidOnChannel(const std::string& channel, const lcm::LogEvent& e, int64_t*
 TEST(ServiceSession, LauncherRecordsEveryChannelOfTheSessionWithLcmLogger) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("record");
+  const DirCleanup cleanup(dir);
   const auto config = SessionConfig(3, 5000, 4);
   const std::string config_path = WriteConfig(dir, config);
   const std::string log = dir + "/session.lcm";
@@ -316,6 +322,7 @@ TEST(ServiceSession, LauncherRecordsEveryChannelOfTheSessionWithLcmLogger) {
 TEST(ServiceSession, TheTerminalInterfaceValidatesWhatThePersonTypes) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("terminal");
+  const DirCleanup cleanup(dir);
   const auto config = SessionConfig(3, 5000, 4);
   const std::string config_path = WriteConfig(dir, config);
   // Four invalid lines among the three real answers (1-based, best first).
@@ -348,6 +355,7 @@ TEST(ServiceSession, TheTerminalInterfaceValidatesWhatThePersonTypes) {
 TEST(ServiceSession, ARestartedCoordinatorIsANewSessionAndRefusesTheOldOnesAnswers) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("restart");
+  const DirCleanup cleanup(dir);
   const std::string first = WriteConfig(dir, SessionConfig(3, 5000, 4));
   Process worker(WorkerArgs(dir, "w1"), dir + "/w1.log");
   Process human(HumanArgs(dir, {"--think", "1.0"}), dir + "/human.log");
@@ -378,6 +386,7 @@ TEST(ServiceSession, ARestartedCoordinatorIsANewSessionAndRefusesTheOldOnesAnswe
 TEST(ServiceSession, WithoutWorkersTheCoordinatorOptimisesInProcessAndSaysSo) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("noworker");
+  const DirCleanup cleanup(dir);
   const auto config = SessionConfig(2, 5000, 4);
   const std::string config_path = WriteConfig(dir, config);
   Process human(HumanArgs(dir), dir + "/human.log");

@@ -24,6 +24,7 @@ TEST(ServiceThreeHosts, ASessionAcrossThreeHostsOnABridge) {
     GTEST_SKIP() << "not inside scripts/netns/three-hosts.sh (ip netns needs root)";
   }
   const std::string dir = TempDir("three-hosts");
+  const DirCleanup cleanup(dir);
   const auto config = SessionConfig(3, 5000, 4);
   const std::string config_path = WriteConfig(dir, config);
   Process w2(OnHost(2, {kWorker, "--id", "w-host2", "--host", "host2", "--threads", "1", "--url",

@@ -130,6 +130,15 @@ TEST(QueryTask, CandidatesOfUsableAndFailedStartsAreValidMessages) {
   EXPECT_EQ(f.x_dim, 0);
   EXPECT_EQ(StartStatusOf(CandidateStatus(StartStatus::kEvaluationLimit)),
             StartStatus::kEvaluationLimit);
+  // A solver that failed after evaluating still reports its best point, as OptimizeQuery uses it.
+  StartResult failed_with_point = r;
+  failed_with_point.status = StartStatus::kFailed;
+  auto p2 = MakeCandidate(failed_with_point, 5, 9, 3, "w1");
+  bus::SetLengths(&p2);
+  EXPECT_TRUE(bus::IsValid(p2, &why)) << why;
+  EXPECT_EQ(p2.status, dempref_lcm::candidate_t::STATUS_FAILED);
+  EXPECT_EQ(p2.x_dim, p.problem.NumVariables());
+  EXPECT_EQ(p2.objective, r.value);
 }
 
 }  // namespace
