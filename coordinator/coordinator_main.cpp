@@ -14,6 +14,7 @@
 #include "coordinator/distributed_query_generator.hpp"
 #include "coordinator/lcm_answer_source.hpp"
 #include "coordinator/session.hpp"
+#include "coordinator/session_flags.hpp"
 #include "coordinator/status_publisher.hpp"
 #include "domains/trajectory_io.hpp"
 #include "workers/service_common.hpp"
@@ -51,12 +52,9 @@ nlohmann::json RecordsJson(const Session& session) {
 int Main(int argc, char** argv) {
   CLI::App app{
       "DemPref coordinator: a learning session over LCM (workers optimise, an interface answers)"};
-  std::string config, result_path, log_level = "info", interface = "lcm";
-  std::string domain, answer_model, objective, human, csv, answers;
-  int queries = -1, demos = -1, num_options = -1, samples = -1, starts = -1, threads = -1,
-      evaluations = -1;
-  long long seed = -1;
-  bool no_ic = false, in_process = false, allow_network = false;
+  std::string result_path, log_level = "info", interface = "lcm";
+  SessionFlags flags;
+  bool in_process = false, allow_network = false;
   int wait_workers = 0;
   double wait_seconds = 10.0, linger_seconds = 1.0, deadline = 0.0;
   bus::BusOptions bus_options;
@@ -64,24 +62,8 @@ int Main(int argc, char** argv) {
   DistributedQueryGeneratorOptions generator_options;
   LcmAnswerSourceOptions answer_options;
 
-  app.add_option("-c,--config", config, "session JSON (the keys of `dempref simulate`)");
-  app.add_option("--domain", domain, "driver, lander or fetch");
-  app.add_option("--queries", queries, "number of queries");
-  app.add_option("--demos", demos, "number of demonstrations");
-  app.add_option("--options", num_options, "options per query");
-  app.add_option("--answer-model", answer_model, "ranking, pick_best or approx_pair");
-  app.add_option("--objective", objective, "information_gain or volume_removal");
-  app.add_option("--human", human, "optimal or noisy (only with --interface simulated)");
-  app.add_flag("--no-ic", no_ic, "turn iterated correction off");
-  app.add_option("--samples", samples, "posterior samples");
-  app.add_option("--starts", starts, "optimisation starts per query");
-  app.add_option("--evaluations", evaluations, "max objective evaluations per start");
-  app.add_option("--threads", threads,
-                 "threads of in-process optimisation (fallback, --in-process)");
-  app.add_option("--seed", seed, "session seed");
+  flags.AddTo(&app);  // --threads: in-process optimisation (fallback, --in-process)
   app.add_option("--deadline", deadline, "per-query optimisation deadline, seconds (0 = none)");
-  app.add_option("--csv", csv, "per-iteration CSV to write");
-  app.add_option("--answers", answers, "append every answer to this JSON-lines journal");
   app.add_option("--result", result_path,
                  "JSON result: records, generator and answer counters, bus counters");
   app.add_option("--interface", interface,
@@ -116,23 +98,7 @@ int Main(int argc, char** argv) {
   bus_options.enforce_network_policy = !allow_network;
   if (deadline > 0.0) generator_options.deadline_seconds = deadline;
 
-  nlohmann::json json = config.empty() ? nlohmann::json::object() : ReadJsonFile(config);
-  if (!domain.empty()) json["domain"] = domain;
-  if (queries >= 0) json["num_queries"] = queries;
-  if (demos >= 0) json["num_demonstrations"] = demos;
-  if (num_options >= 0) json["num_options"] = num_options;
-  if (!answer_model.empty()) json["answer_model"] = answer_model;
-  if (!objective.empty()) json["objective"] = objective;
-  if (!human.empty()) json["human"] = human;
-  if (no_ic) json["iterated_correction"] = false;
-  if (samples >= 0) json["sampler"]["num_samples"] = samples;
-  if (starts >= 0) json["optimizer"]["num_starts"] = starts;
-  if (evaluations >= 0) json["optimizer"]["max_evaluations_per_start"] = evaluations;
-  if (threads >= 0) json["optimizer"]["threads"] = threads;
-  if (seed >= 0) json["seed"] = seed;
-  if (!csv.empty()) json["csv_path"] = csv;
-  if (!answers.empty()) json["answers_path"] = answers;
-  const SessionOptions options = SessionOptions::FromJson(json);
+  const SessionOptions options = flags.Options();
 
   std::atomic<bool>& stop = InstallStopSignals();
   auto check_stop = [&stop]() {

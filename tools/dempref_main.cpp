@@ -8,6 +8,7 @@
 
 #include "coordinator/demonstration_quality.hpp"
 #include "coordinator/session.hpp"
+#include "coordinator/session_flags.hpp"
 #include "optimisation/random.hpp"
 #include "domains/trajectory_io.hpp"
 #include "learning/posterior_summary.hpp"
@@ -288,45 +289,24 @@ int Main(int argc, char** argv) {
   query->add_option("-o,--output", output, "JSON file to write; - for stdout");
 
   auto* simulate = app.add_subcommand("simulate", "Run a simulated learning session");
-  std::string config, csv, result, domain, answer_model, objective, human;
-  int queries = -1, demos = -1, num_options = -1, samples = -1, starts = -1, threads = -1;
-  long long seed = -1;
-  bool no_ic = false;
-  simulate->add_option("-c,--config", config, "session JSON (defaults: Driver, 1 demonstration, 10 queries)");
-  simulate->add_option("--domain", domain, "driver, lander or fetch");
-  simulate->add_option("--queries", queries, "number of queries");
-  simulate->add_option("--demos", demos, "number of demonstrations");
-  simulate->add_option("--options", num_options, "options per query");
-  simulate->add_option("--answer-model", answer_model, "ranking, pick_best or approx_pair");
-  simulate->add_option("--objective", objective, "volume_removal or information_gain");
-  simulate->add_option("--human", human, "optimal or noisy");
-  simulate->add_flag("--no-ic", no_ic, "turn iterated correction off");
-  simulate->add_option("--samples", samples, "posterior samples");
-  simulate->add_option("--starts", starts, "optimisation starts per query");
-  simulate->add_option("--threads", threads, "optimisation threads");
-  simulate->add_option("--seed", seed, "session seed");
-  simulate->add_option("--csv", csv, "per-iteration CSV to write");
+  SessionFlags flags;
+  std::string result;
+  flags.AddTo(simulate);
   simulate->add_option("--result", result, "JSON result to write");
 
   auto* experiment = app.add_subcommand("experiment", "Run the session for seeds 0..n-1 and average m");
   int seeds = 8;
-  std::string experiment_config, experiment_csv;
-  experiment->add_option("-c,--config", experiment_config, "session JSON");
+  std::string experiment_csv;
+  SessionFlags experiment_flags;
+  experiment_flags.AddTo(experiment);
   experiment->add_option("--seeds", seeds, "number of seeds")->check(CLI::PositiveNumber);
-  experiment->add_option("--csv", experiment_csv, "CSV of the mean m per iteration");
-  for (auto* sub : {experiment}) {
-    sub->add_option("--domain", domain, "driver, lander or fetch");
-    sub->add_option("--queries", queries, "number of queries");
-    sub->add_option("--objective", objective, "volume_removal or information_gain");
-    sub->add_option("--starts", starts, "optimisation starts per query");
-    sub->add_option("--threads", threads, "optimisation threads");
-    sub->add_option("--samples", samples, "posterior samples");
-    sub->add_flag("--no-ic", no_ic, "turn iterated correction off");
-  }
+  experiment->add_option("--mean-csv", experiment_csv, "CSV of the mean m per iteration");
 
   auto* demonstrate = app.add_subcommand("demonstrate", "Simulate demonstrations into a demonstrations file");
   std::vector<double> weight;
-  int demo_count = 1, demo_starts = 20;
+  std::string domain;
+  int demo_count = 1, demo_starts = 20, threads = 1;
+  long long seed = 0;
   std::string demo_output;
   demonstrate->add_option("--domain", domain, "driver, lander or fetch")->required();
   demonstrate->add_option("--weight", weight, "the demonstrator's weight (default: random in [-1,1]^F each)");
@@ -353,23 +333,8 @@ int Main(int argc, char** argv) {
   if (posterior->parsed()) return Posterior(input, output);
   if (query->parsed()) return Query(input, output);
 
-  if (experiment->parsed()) config = experiment_config;
-  nlohmann::json json = config.empty() ? nlohmann::json::object() : ReadJsonFile(config);
-  if (!domain.empty()) json["domain"] = domain;
-  if (queries >= 0) json["num_queries"] = queries;
-  if (demos >= 0) json["num_demonstrations"] = demos;
-  if (num_options >= 0) json["num_options"] = num_options;
-  if (!answer_model.empty()) json["answer_model"] = answer_model;
-  if (!objective.empty()) json["objective"] = objective;
-  if (!human.empty()) json["human"] = human;
-  if (no_ic) json["iterated_correction"] = false;
-  if (samples >= 0) json["sampler"]["num_samples"] = samples;
-  if (starts >= 0) json["optimizer"]["num_starts"] = starts;
-  if (threads >= 0) json["optimizer"]["threads"] = threads;
-  if (seed >= 0) json["seed"] = seed;
-  if (!csv.empty()) json["csv_path"] = csv;
-  if (experiment->parsed()) return Experiment(SessionOptions::FromJson(json), seeds, experiment_csv);
-  return Simulate(SessionOptions::FromJson(json), result);
+  if (experiment->parsed()) return Experiment(experiment_flags.Options(), seeds, experiment_csv);
+  return Simulate(flags.Options(), result);
 }
 
 }  // namespace
