@@ -190,7 +190,11 @@ TEST(DistributedQueryGenerator, HostileCandidatesAreDroppedAndCounted) {
   bus::Bus bus(Memq());
   DriverProblem p;
   DistributedQueryGenerator generator(&bus, kSession);
-  Worker worker(&bus, RealWorker(1));
+  // Each start waits a little before it runs, so the hostile candidates below always arrive while
+  // start 0 is still held (with an instant start its real candidate may come first on a loaded box).
+  WorkerOptions slow = RealWorker(1);
+  slow.start_delay_seconds = 0.2;
+  Worker worker(&bus, slow);
   std::optional<work_grant_t> grant;
   std::vector<candidate_t> real;
   bus.Subscribe<work_grant_t>([&](const work_grant_t& g) {
