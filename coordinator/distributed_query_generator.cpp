@@ -306,9 +306,27 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
                   fmt::format("x[{}] = {} outside [{}, {}]", i, x[i], r.lower[i], r.upper[i]));
     }
   }
+  // Every candidate is scored here on the full sample set. Its features are simulated here too
+  // when it could be the best so far (a rollout on Lander or Fetch costs milliseconds to tens of
+  // them; the objective on reported features costs microseconds): a candidate whose reported
+  // features flatter it is always simulated, so the query never rests on a worker's word.
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const Eigen::Map<const RowMajor> reported(msg.features.data(), problem.NumNew(), f);
   double value;
   try {
-    value = r.evaluator->Evaluate(x, nullptr);
+    value = r.evaluator->Score(reported);
+    if (value >= r.best_simulated) {
+      ++stats_.candidates_simulated;
+      value = r.evaluator->Evaluate(x, nullptr);
+      const Eigen::MatrixXd simulated = r.evaluator->options().bottomRows(problem.NumNew());
+      const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());
+      if ((simulated - reported).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
+        ++stats_.feature_mismatches;
+        spdlog::warn("coordinator: {} reported features for start {} that its controls do not give",
+                     msg.worker_id, msg.start_index);
+      }
+      if (std::isfinite(value)) r.best_simulated = std::max(r.best_simulated, value);
+    }
   } catch (const std::exception& e) {
     return drop("unscorable", std::string("re-scoring failed: ") + e.what());
   }
@@ -383,9 +401,11 @@ void DistributedQueryGenerator::RunInProcess(const std::vector<int>& starts,
   const int num_new = r.problem->NumNew();
   for (StartResult& result : results) {
     if (result.x.size() > 0) {
-      // One objective for every candidate: the same value pass the workers' candidates get.
-      result.value = r.evaluator->Evaluate(result.x, nullptr);
+      // One objective for every candidate: the score the workers' candidates get. These features
+      // were simulated here, so they are trusted.
+      result.value = r.evaluator->Score(result.new_features);
       result.new_features = r.evaluator->options().bottomRows(num_new);
+      if (std::isfinite(result.value)) r.best_simulated = std::max(r.best_simulated, result.value);
     }
     Record(std::move(result), "in-process");
   }
@@ -591,6 +611,8 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
           {"candidates_accepted", stats_.candidates_accepted},
           {"candidates_dropped", stats_.candidates_dropped},
           {"objective_mismatches", stats_.objective_mismatches},
+          {"feature_mismatches", stats_.feature_mismatches},
+          {"candidates_simulated", stats_.candidates_simulated},
           {"workers_seen", stats_.workers_seen},
           {"starts_by_worker", stats_.starts_by_worker},
           {"drops", stats_.drops},

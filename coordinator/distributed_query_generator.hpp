@@ -47,7 +47,8 @@ struct DistributedQueryGeneratorOptions {
   double republish_seconds = 0.25;  // query_request_t re-sent for late joiners
   // Per-query deadline; the smaller of this and QueryOptimizerOptions::deadline_seconds applies.
   double deadline_seconds = std::numeric_limits<double>::infinity();
-  // A worker's objective further than this (relative) from the re-score is counted and logged.
+  // A worker's objective further than this (relative) from the re-score is counted and logged;
+  // so are simulated features further than this from the worker's.
   double objective_tolerance = 1e-6;
   int in_process_threads =
       0;  // threads of the in-process fallback; 0 = QueryOptimizerOptions::threads
@@ -84,6 +85,8 @@ struct DistributedQueryGeneratorStats {
   int64_t candidates_accepted = 0;
   int64_t candidates_dropped = 0;
   int64_t objective_mismatches = 0;
+  int64_t feature_mismatches = 0;    // a simulated candidate's features differed from the worker's
+  int64_t candidates_simulated = 0;  // candidates the coordinator simulated to check them
   int64_t workers_seen = 0;
   std::map<std::string, int64_t> starts_by_worker;
   std::map<std::string, int64_t> regrant_reasons;
@@ -147,6 +150,9 @@ class DistributedQueryGenerator : public QueryGenerator {
     std::vector<char> ever_granted, done;
     std::vector<StartResult> results;           // by start index; x empty = not done or failed
     std::unique_ptr<QueryEvaluator> evaluator;  // the coordinator's own objective
+    // The best value among candidates whose features the coordinator simulated itself (or ran
+    // in-process). A worker's candidate that could reach it is simulated here before it counts.
+    double best_simulated = -std::numeric_limits<double>::infinity();
     Eigen::VectorXd lower, upper;
     double deadline = 0.0;
     double last_publish = 0.0;

@@ -207,6 +207,19 @@ double QueryEvaluator::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eige
   return value;
 }
 
+double QueryEvaluator::Score(const Eigen::Ref<const Eigen::MatrixXd>& new_features) {
+  const int k = static_cast<int>(problem_.fixed_options.rows());
+  if (new_features.rows() != problem_.NumNew() || new_features.cols() != options_.cols()) {
+    throw std::invalid_argument("QueryEvaluator::Score: features are " +
+                                std::to_string(new_features.rows()) + " x " +
+                                std::to_string(new_features.cols()) + ", need " +
+                                std::to_string(problem_.NumNew()) + " x " +
+                                std::to_string(options_.cols()));
+  }
+  options_.bottomRows(options_.rows() - k) = new_features;
+  return problem_.objective->Evaluate(options_, objective_workspace_, nullptr);
+}
+
 Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index, int candidate) {
   Eigen::VectorXd lower, upper;
   problem.Bounds(&lower, &upper);
@@ -244,6 +257,20 @@ class StartContext {
       return true;
     }
     return false;
+  }
+
+  // True when the next evaluation is the last one the budget allows: no solver step can follow it,
+  // so nothing would read its gradient.
+  bool NextIsLastEvaluation() const {
+    return evaluator_.evaluations() - screening_evaluations_ + 1 >= options_.max_evaluations_per_start;
+  }
+  // The budget's last evaluation, value only: the gradient handed back is zero, and the start
+  // counts as ended by its evaluation limit (a solver that takes the zero gradient for convergence
+  // must not make it look converged).
+  double LastValue(const Eigen::Ref<const Eigen::VectorXd>& x, double* grad) {
+    hit_evaluation_limit_ = true;
+    if (grad) std::fill(grad, grad + x.size(), 0.0);
+    return ValueAndGradient(x, nullptr);
   }
 
   // Objective at x and, when grad is not null, its analytic or finite-difference gradient.
@@ -332,7 +359,11 @@ class StartContext {
 double NloptObjective(unsigned n, const double* x, double* grad, void* data) {
   auto* ctx = static_cast<StartContext*>(data);
   if (ctx->ShouldStop()) throw nlopt::forced_stop();
-  return ctx->ValueAndGradient(Eigen::Map<const Eigen::VectorXd>(x, n), grad);
+  const Eigen::Map<const Eigen::VectorXd> point(x, n);
+  // A gradient costs a Jacobian per new option (dozens of rollouts on Lander and Fetch); the one at
+  // the budget's last point would only be thrown away, since the next call stops the solver.
+  if (grad && ctx->NextIsLastEvaluation()) return ctx->LastValue(point, grad);
+  return ctx->ValueAndGradient(point, grad);
 }
 
 nlopt::algorithm NloptAlgorithm(LocalOptimizer optimizer) {
@@ -429,10 +460,9 @@ StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& o
   search_problem.objective = &search;
   StartResult result = RunStartOn(search_problem, options, start_index, deadline, stop);
   if (result.x.size() > 0) {
-    // One consistent score: the full sample set.
+    // One consistent score: the full sample set, on the features the search already simulated.
     QueryEvaluator evaluator(problem);
-    result.value = evaluator.Evaluate(result.x, nullptr);
-    result.evaluations += 1;
+    result.value = evaluator.Score(result.new_features);
   }
   result.seconds = SteadyNow() - t0;
   return result;

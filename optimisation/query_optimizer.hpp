@@ -90,6 +90,9 @@ class QueryEvaluator {
   // Objective of x; fills `gradient` (size NumVariables) when not null. Also keeps the new options'
   // features of the last call in last_new_features().
   double Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd* gradient);
+  // Objective of the fixed options plus these new options' features (NumNew x F rows), without a
+  // rollout: the score of a point whose features are already known. options() shows them after.
+  double Score(const Eigen::Ref<const Eigen::MatrixXd>& new_features);
   const Eigen::MatrixXd& options() const { return options_; }
   int evaluations() const { return evaluations_; }
 

@@ -14,6 +14,7 @@ add_custom_command(
   VERBATIM)
 
 add_library(dempref_fetch
+  collision_prefilter.cpp
   fetch_domain.cpp
   fetch_simulator.cpp
   gym_fetch_model.cpp

@@ -1,5 +1,7 @@
 #include "domains/fetch/mujoco_support.hpp"
 
+#include "domains/fetch/collision_prefilter.hpp"
+
 #include <cstring>
 #include <fstream>
 #include <mutex>
@@ -70,6 +72,7 @@ MjModelPtr LoadMjcfFromMemory(const std::vector<MjcfFile>& files, const std::str
   {
     std::lock_guard<std::mutex> lock(LoadMutex());
     InstallMujocoHandlers();
+    InstallCollisionPrefilters();
     model = mj_loadXML(files[0].name.c_str(), vfs.get(), error, sizeof(error));
   }
   if (model == nullptr) throw std::invalid_argument(where + ": " + Trimmed(error));
@@ -86,6 +89,7 @@ MjModelPtr LoadMjcfFromFile(const std::string& path) {
   {
     std::lock_guard<std::mutex> lock(LoadMutex());
     InstallMujocoHandlers();
+    InstallCollisionPrefilters();
     model = mj_loadXML(path.c_str(), nullptr, error, sizeof(error));
   }
   if (model == nullptr)

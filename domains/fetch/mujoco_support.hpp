@@ -46,6 +46,8 @@ struct MjcfFile {
   std::string text;
 };
 
+// Both loaders install the handlers above and the collision early-outs of collision_prefilter.hpp.
+
 // Compiles MJCF from memory through a MuJoCo virtual file system (files[0] is the top-level file,
 // the others may be included by name). Throws std::invalid_argument with MuJoCo's message prefixed
 // by `where` on parse or compile errors.

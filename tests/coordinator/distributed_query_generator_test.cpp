@@ -253,6 +253,44 @@ TEST(DistributedQueryGenerator, HostileCandidatesAreDroppedAndCounted) {
   EXPECT_EQ(generator.reports().back().starts_by_worker.count("hostile"), 0U);
 }
 
+TEST(DistributedQueryGenerator, FlatteringFeaturesAreSimulatedAndNeverWin) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGenerator generator(&bus, kSession);
+  Ghost liar(&bus, "liar", 1);
+  Worker worker(&bus, RealWorker(1));
+  bool lied = false;
+  double flattering_value = 0.0;
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    liar.Tick();
+    worker.Poll(0);
+    if (!liar.granted.empty() && !lied) {
+      lied = true;
+      // The true controls of its start, with features that score far better than they are.
+      const int k = liar.granted.front();
+      StartResult honest = RunStart(p.problem, p.options, k, std::numeric_limits<double>::infinity());
+      StartResult flattering = honest;
+      flattering.new_features *= 10.0;
+      QueryEvaluator evaluator(p.problem);
+      flattering_value = evaluator.Score(flattering.new_features);
+      flattering.value = flattering_value;
+      bus.Publish(MakeCandidate(flattering, kSession, *liar.request_id, 0, "liar"));
+    }
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ASSERT_TRUE(lied) << "the liar never got a start; the scenario did not happen";
+  ASSERT_GT(flattering_value, OptimizeQuery(p.problem, p.options).best.value)
+      << "the made-up features do not flatter; the test proves nothing";
+  // Its candidate was simulated: the start counts with its true value and features.
+  ExpectSameAsInProcess(p, got);
+  EXPECT_EQ(generator.reports().back().starts_by_worker.at("liar"), 1);
+  EXPECT_EQ(generator.stats().feature_mismatches, 1);
+  EXPECT_GE(generator.stats().objective_mismatches, 1);
+  EXPECT_LE(generator.stats().candidates_simulated, p.options.num_starts);
+}
+
 TEST(DistributedQueryGenerator, AFailedStartWithAPointCountsAsInProcess) {
   bus::Bus bus(Memq());
   DriverProblem p;

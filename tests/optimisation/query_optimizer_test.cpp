@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <limits>
 #include <random>
 
 #include "domains/driver/driver_domain.hpp"
@@ -151,6 +153,62 @@ TEST(QueryOptimizer, ScreeningStartsFromTheBestOfTheirCandidates) {
   // Screening evaluations do not eat the solver's budget.
   EXPECT_GE(r.evaluations, 8);
   EXPECT_LE(r.evaluations, 8 + 2);
+}
+
+// The Driver domain, counting the Jacobians it is asked for.
+class JacobianCountingDomain : public Domain {
+ public:
+  std::string Name() const override { return inner_.Name(); }
+  int FeatureDim() const override { return inner_.FeatureDim(); }
+  std::vector<std::string> FeatureNames() const override { return inner_.FeatureNames(); }
+  int ScenarioDim() const override { return inner_.ScenarioDim(); }
+  int ControlDim() const override { return inner_.ControlDim(); }
+  int StateDim() const override { return inner_.StateDim(); }
+  void ScenarioBounds(VecRef lower, VecRef upper) const override { inner_.ScenarioBounds(lower, upper); }
+  void ControlBounds(VecRef lower, VecRef upper) const override { inner_.ControlBounds(lower, upper); }
+  Eigen::VectorXd DefaultScenario() const override { return inner_.DefaultScenario(); }
+  std::unique_ptr<DomainWorkspace> MakeWorkspace() const override { return inner_.MakeWorkspace(); }
+  void Features(DomainWorkspace& ws, const ConstVecRef& scenario, const ConstVecRef& controls,
+                VecRef features) const override {
+    inner_.Features(ws, scenario, controls, features);
+  }
+  void FeaturesAndJacobians(DomainWorkspace& ws, const ConstVecRef& scenario, const ConstVecRef& controls,
+                            VecRef features, MatRef d_scenario, MatRef d_controls) const override {
+    ++jacobians;
+    inner_.FeaturesAndJacobians(ws, scenario, controls, features, d_scenario, d_controls);
+  }
+  Trajectory Rollout(DomainWorkspace& ws, const ConstVecRef& scenario,
+                     const ConstVecRef& controls) const override {
+    return inner_.Rollout(ws, scenario, controls);
+  }
+  nlohmann::json ViewerJson(const Trajectory& t) const override { return inner_.ViewerJson(t); }
+  nlohmann::json Options() const override { return inner_.Options(); }
+
+  mutable int jacobians = 0;
+
+ private:
+  DriverDomain inner_{DriverOptions{}};
+};
+
+TEST(QueryOptimizer, TheBudgetsLastEvaluationComputesNoGradient) {
+  Fixture f;
+  JacobianCountingDomain counting;
+  f.problem.domain = &counting;
+  const int new_options = f.problem.NumNew();
+  for (int budget : {1, 2, 5}) {
+    QueryOptimizerOptions options;
+    options.num_starts = 1;
+    options.seed = 5;
+    options.max_evaluations_per_start = budget;
+    options.start_candidates = 4;
+    counting.jacobians = 0;
+    const StartResult r = RunStart(f.problem, options, 0, std::numeric_limits<double>::infinity());
+    ASSERT_EQ(r.evaluations, 4 + budget) << "budget " << budget;
+    // Every solver evaluation but the last needs a gradient: one Jacobian per new option.
+    EXPECT_EQ(counting.jacobians, (budget - 1) * new_options) << "budget " << budget;
+    EXPECT_EQ(r.status, StartStatus::kEvaluationLimit) << "budget " << budget;
+    EXPECT_TRUE(std::isfinite(r.value));
+  }
 }
 
 TEST(QueryOptimizer, FiniteDifferenceBaselineCountsItsEvaluations) {

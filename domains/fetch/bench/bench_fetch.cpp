@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "domains/fetch/collision_prefilter.hpp"
 #include "domains/fetch/fetch_domain.hpp"
 #include "domains/fetch/gym_fetch_model.hpp"
 
@@ -30,8 +31,10 @@ Eigen::VectorXd RandomControls(int n, unsigned seed) {
   return x;
 }
 
+// Argument "prefilter" 0 times MuJoCo's narrow phase without the early-outs, for the ratio.
 void BM_FetchRollout(benchmark::State& state) {
   FetchDomain domain(FetchOptions{});
+  SetCollisionPrefiltersEnabled(state.range(0) != 0);
   auto ws = domain.MakeWorkspace();
   const Eigen::VectorXd controls = RandomControls(domain.ControlDim(), 1);
   Eigen::VectorXd phi(3);
@@ -40,8 +43,9 @@ void BM_FetchRollout(benchmark::State& state) {
     benchmark::DoNotOptimize(phi.data());
   }
   state.counters["physics_steps"] = domain.options().steps * FetchSimulator::kSubsteps;
+  SetCollisionPrefiltersEnabled(true);
 }
-BENCHMARK(BM_FetchRollout)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_FetchRollout)->ArgName("prefilter")->Arg(1)->Arg(0)->Unit(benchmark::kMicrosecond);
 
 void BM_FetchJacobian(benchmark::State& state) {
   FetchOptions options;
@@ -49,6 +53,7 @@ void BM_FetchJacobian(benchmark::State& state) {
   options.fd_scheme =
       state.range(1) ? FetchOptions::FdScheme::kCentral : FetchOptions::FdScheme::kForward;
   FetchDomain domain(options);
+  SetCollisionPrefiltersEnabled(state.range(2) != 0);
   auto ws = domain.MakeWorkspace();
   const Eigen::VectorXd controls = RandomControls(domain.ControlDim(), 2);
   Eigen::VectorXd phi(3);
@@ -57,12 +62,14 @@ void BM_FetchJacobian(benchmark::State& state) {
     domain.FeaturesAndJacobians(*ws, Eigen::VectorXd(0), controls, phi, ds, dc);
     benchmark::DoNotOptimize(dc.data());
   }
+  SetCollisionPrefiltersEnabled(true);
 }
 BENCHMARK(BM_FetchJacobian)
-    ->ArgNames({"threads", "central"})
-    ->Args({1, 0})
-    ->Args({2, 0})
-    ->Args({1, 1})
+    ->ArgNames({"threads", "central", "prefilter"})
+    ->Args({1, 0, 1})
+    ->Args({1, 0, 0})
+    ->Args({2, 0, 1})
+    ->Args({1, 1, 1})
     ->Unit(benchmark::kMicrosecond);
 
 // The same mocap rollout for any Fetch model, whatever its joint names: both models pay exactly the
