@@ -18,6 +18,7 @@
 #include "coordinator/status_publisher.hpp"
 #include "domains/trajectory_io.hpp"
 #include "workers/service_common.hpp"
+#include "workers/service_flags.hpp"
 
 namespace dempref {
 namespace {
@@ -33,32 +34,15 @@ std::string AnswerText(const Answer& answer) {
   return s;
 }
 
-nlohmann::json RecordsJson(const Session& session) {
-  nlohmann::json records = nlohmann::json::array();
-  for (const auto& r : session.records()) {
-    records.push_back({{"iteration", r.iteration},
-                       {"m", r.m},
-                       {"mean", VectorToJson(r.mean)},
-                       {"variance", VectorToJson(r.variance)},
-                       {"query_seconds", r.query_seconds},
-                       {"objective", r.objective},
-                       {"evaluations", r.evaluations},
-                       {"starts_done", r.starts_done},
-                       {"answer", r.answer}});
-  }
-  return records;
-}
-
 int Main(int argc, char** argv) {
   CLI::App app{
       "DemPref coordinator: a learning session over LCM (workers optimise, an interface answers)"};
-  std::string result_path, log_level = "info", interface = "lcm";
+  std::string result_path, interface = "lcm";
   SessionFlags flags;
-  bool in_process = false, allow_network = false;
+  bool in_process = false;
   int wait_workers = 0;
   double wait_seconds = 10.0, linger_seconds = 1.0, deadline = 0.0;
-  bus::BusOptions bus_options;
-  bus_options.rethrow_handler_exceptions = false;
+  ServiceFlags service;
   DistributedQueryGeneratorOptions generator_options;
   LcmAnswerSourceOptions answer_options;
 
@@ -85,17 +69,9 @@ int Main(int argc, char** argv) {
                  "seconds to wait for an answer (0 = forever)");
   app.add_option("--linger", linger_seconds,
                  "seconds to keep acknowledging late answers at the end");
-  app.add_option("--url", bus_options.url,
-                 "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
-  app.add_option("--prefix", bus_options.channel_prefix,
-                 "channel prefix (one per session on a shared bus)");
-  app.add_flag(
-      "--allow-network", allow_network,
-      "allow LCM URLs outside this project's network rule (real multi-machine deployments)");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
-  ConfigureServiceLog("coordinator", log_level);
-  bus_options.enforce_network_policy = !allow_network;
+  const bus::BusOptions bus_options = service.Apply("coordinator");
   if (deadline > 0.0) generator_options.deadline_seconds = deadline;
 
   const SessionOptions options = flags.Options();
@@ -148,7 +124,7 @@ int Main(int argc, char** argv) {
       {"session_id", session_id}, {"options", options.ToJson()}, {"completed", false}};
   auto write_result = [&](const std::string& error) {
     if (result_path.empty()) return;
-    result["records"] = RecordsJson(session);
+    result["records"] = IterationRecordsJson(session.records());
     result["w_true"] = VectorToJson(session.w_true());
     if (distributed) result["generator"] = distributed->StatsJson();
     if (lcm_answers) result["answers"] = lcm_answers->StatsJson();
@@ -222,10 +198,5 @@ int Main(int argc, char** argv) {
 }  // namespace dempref
 
 int main(int argc, char** argv) {
-  try {
-    return dempref::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "dempref-coordinator: error: %s\n", e.what());
-    return 2;
-  }
+  return dempref::GuardedMain("dempref-coordinator", [&] { return dempref::Main(argc, argv); });
 }

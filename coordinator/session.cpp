@@ -345,4 +345,20 @@ void Session::JournalAnswer(const ShownQuery& query, const Answer& answer) const
   if (!out) throw std::runtime_error(options_.answers_path + ": write failed");
 }
 
+nlohmann::json IterationRecordsJson(const std::vector<IterationRecord>& records) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const IterationRecord& r : records) {
+    out.push_back({{"iteration", r.iteration},
+                   {"m", r.m},
+                   {"mean", VectorToJson(r.mean)},
+                   {"variance", VectorToJson(r.variance)},
+                   {"query_seconds", r.query_seconds},
+                   {"objective", r.objective},
+                   {"evaluations", r.evaluations},
+                   {"starts_done", r.starts_done},
+                   {"answer", r.answer}});
+  }
+  return out;
+}
+
 }  // namespace dempref

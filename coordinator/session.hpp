@@ -101,6 +101,10 @@ struct IterationRecord {
   Answer answer;
 };
 
+// [{"iteration", "m", "mean", "variance", "query_seconds", "objective", "evaluations",
+//   "starts_done", "answer"} per record]: the records of a session's result file.
+nlohmann::json IterationRecordsJson(const std::vector<IterationRecord>& records);
+
 class Session {
  public:
   // The generator and answer source must outlive the session.

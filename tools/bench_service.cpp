@@ -18,6 +18,7 @@
 #include "coordinator/status_publisher.hpp"
 #include "domains/trajectory_io.hpp"
 #include "workers/service_common.hpp"
+#include "workers/service_flags.hpp"
 
 namespace dempref {
 namespace {
@@ -59,8 +60,7 @@ struct Series {
 int Main(int argc, char** argv) {
   CLI::App app{
       "Latency of the distributed query service vs in-process and the paper-style baseline"};
-  std::string domain_name = "driver", objective_name = "information_gain", json_path,
-              log_level = "warn";
+  std::string domain_name = "driver", objective_name = "information_gain", json_path;
   const QueryOptimizerOptions defaults;
   int samples = 50000, repeats = 10, options = 3, workers = 0;
   int starts = defaults.num_starts, evaluations = defaults.max_evaluations_per_start;
@@ -68,9 +68,7 @@ int Main(int argc, char** argv) {
   int baseline_repeats = 3;
   std::vector<int> in_process_threads{1, 2};
   double wait_seconds = 30.0;
-  bus::BusOptions bus_options;
-  bus_options.rethrow_handler_exceptions = false;
-  bool allow_network = false;
+  ServiceFlags service("warn");
   std::string config;
   app.add_option(
       "-c,--config", config,
@@ -101,15 +99,10 @@ int Main(int argc, char** argv) {
                  "repetitions of the paper-style baseline (0 = none)")
       ->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
   app.add_option("--json", json_path, "write the figures as JSON");
-  app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL)");
-  app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
-  app.add_flag("--allow-network", allow_network,
-               "allow LCM URLs outside this project's network rule");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
-  ConfigureServiceLog("bench", log_level);
+  const bus::BusOptions bus_options = service.Apply("bench");
   if (no_in_process) in_process_threads.clear();
-  bus_options.enforce_network_policy = !allow_network;
 
   // Without a config: the flags' defaults. With one: the config, and only the flags given.
   const bool all = config.empty();
@@ -245,10 +238,5 @@ int Main(int argc, char** argv) {
 }  // namespace dempref
 
 int main(int argc, char** argv) {
-  try {
-    return dempref::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "bench_service: error: %s\n", e.what());
-    return 2;
-  }
+  return dempref::GuardedMain("bench_service", [&] { return dempref::Main(argc, argv); });
 }

@@ -154,19 +154,9 @@ int Simulate(SessionOptions options, const std::string& result_path) {
   std::printf("result: m = %.4f after %d queries; posterior mean %s; true weight %s\n", last.m, last.iteration,
               Format(last.mean).c_str(), Format(session.w_true()).c_str());
   if (!result_path.empty()) {
-    nlohmann::json records = nlohmann::json::array();
-    for (const auto& r : session.records()) {
-      records.push_back({{"iteration", r.iteration},
-                         {"m", r.m},
-                         {"mean", VectorToJson(r.mean)},
-                         {"variance", VectorToJson(r.variance)},
-                         {"query_seconds", r.query_seconds},
-                         {"objective", r.objective},
-                         {"answer", r.answer}});
-    }
     WriteJsonFile(result_path, {{"options", options.ToJson()},
                                 {"w_true", VectorToJson(session.w_true())},
-                                {"records", records}});
+                                {"records", IterationRecordsJson(session.records())}});
   }
   return 0;
 }

@@ -18,6 +18,7 @@
 #include "optimisation/random.hpp"
 #include "tools/interface_client.hpp"
 #include "workers/service_common.hpp"
+#include "workers/service_flags.hpp"
 
 namespace dempref {
 namespace {
@@ -41,13 +42,12 @@ Eigen::VectorXd ParseWeights(const std::string& text) {
 
 int Main(int argc, char** argv) {
   CLI::App app{"DemPref simulated person (LCM interface)"};
-  bus::BusOptions bus_options;
-  bus_options.rethrow_handler_exceptions = false;
+  ServiceFlags service;
   InterfaceClientOptions options;
-  std::string domain = "driver", w_text, kind = "optimal", stats_path, log_level = "info";
+  std::string domain = "driver", w_text, kind = "optimal", stats_path;
   double beta = 5.0, think_seconds = 0.0;
   std::uint64_t seed = 0;
-  bool stay = false, allow_network = false;
+  bool stay = false;
   app.add_option("--domain", domain,
                  "domain whose default true weight is used (and whose queries are answered)");
   app.add_option("--w-true", w_text, "true weight, e.g. 0.5,-0.2,0.2,-0.7 (default: the domain's)");
@@ -58,15 +58,9 @@ int Main(int argc, char** argv) {
   app.add_option("--id", options.interface_id, "interface id (default host:pid:random)");
   app.add_flag("--stay", stay, "keep running after the session is done");
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
-  app.add_option("--url", bus_options.url,
-                 "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
-  app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
-  app.add_flag("--allow-network", allow_network,
-               "allow LCM URLs outside this project's network rule");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
-  ConfigureServiceLog("human", log_level);
-  bus_options.enforce_network_policy = !allow_network;
+  const bus::BusOptions bus_options = service.Apply("human");
 
   const Eigen::VectorXd w_true = w_text.empty() ? DefaultTrueWeight(domain) : ParseWeights(w_text);
   std::unique_ptr<SimulatedHuman> person;
@@ -124,10 +118,5 @@ int Main(int argc, char** argv) {
 }  // namespace dempref
 
 int main(int argc, char** argv) {
-  try {
-    return dempref::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "dempref-human: error: %s\n", e.what());
-    return 2;
-  }
+  return dempref::GuardedMain("dempref-human", [&] { return dempref::Main(argc, argv); });
 }

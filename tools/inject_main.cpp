@@ -25,6 +25,7 @@
 #include "bus/ids.hpp"
 #include "bus/sample_set.hpp"
 #include "workers/service_common.hpp"
+#include "workers/service_flags.hpp"
 
 namespace dempref {
 namespace {
@@ -522,23 +523,20 @@ class Injector {
 
 int Main(int argc, char** argv) {
   CLI::App app{"DemPref garbage injector (robustness tests): hostile traffic on every channel"};
-  bus::BusOptions bus_options;
-  bus_options.validate = false;  // it publishes invalid messages on purpose
-  bus_options.rethrow_handler_exceptions = false;
+  ServiceFlags service("warn");
+  service.bus.validate = false;  // it publishes invalid messages on purpose
   double seconds = 0.0, rate = 200.0, wait_session = 10.0;
   uint64_t seed = 1;
-  std::string stats_path, log_level = "warn";
+  std::string stats_path;
   app.add_option("--seconds", seconds, "run this long (0 = until SIGINT/SIGTERM)");
   app.add_option("--rate", rate, "messages per second")->check(CLI::Range(1.0, 100000.0));
   app.add_option("--seed", seed, "random seed");
   app.add_option("--wait-session", wait_session,
                  "seconds to listen for the real session first (0 = none)");
   app.add_option("--stats", stats_path, "JSON counts of what was sent, per channel and kind");
-  app.add_option("--url", bus_options.url, "LCM URL (default $LCM_DEFAULT_URL)");
-  app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
-  ConfigureServiceLog("inject", log_level);
+  const bus::BusOptions bus_options = service.Apply("inject");
   std::atomic<bool>& stop = InstallStopSignals();
   bus::Bus bus(bus_options);
   Injector injector(&bus, seed);
@@ -575,10 +573,5 @@ int Main(int argc, char** argv) {
 }  // namespace dempref
 
 int main(int argc, char** argv) {
-  try {
-    return dempref::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "dempref-inject: error: %s\n", e.what());
-    return 2;
-  }
+  return dempref::GuardedMain("dempref-inject", [&] { return dempref::Main(argc, argv); });
 }

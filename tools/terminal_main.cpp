@@ -18,6 +18,7 @@
 #include "optimisation/query_optimizer.hpp"
 #include "tools/interface_client.hpp"
 #include "workers/service_common.hpp"
+#include "workers/service_flags.hpp"
 
 namespace dempref {
 namespace {
@@ -39,22 +40,14 @@ std::string Prompt(const ReceivedQuery& q) {
 
 int Main(int argc, char** argv) {
   CLI::App app{"DemPref terminal interface: answer queries as a person"};
-  bus::BusOptions bus_options;
-  bus_options.rethrow_handler_exceptions = false;
+  ServiceFlags service("warn");
   InterfaceClientOptions options;
-  std::string stats_path, log_level = "warn";
-  bool allow_network = false;
+  std::string stats_path;
   app.add_option("--id", options.interface_id, "interface id (default host:pid:random)");
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
-  app.add_option("--url", bus_options.url,
-                 "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
-  app.add_option("--prefix", bus_options.channel_prefix, "channel prefix");
-  app.add_flag("--allow-network", allow_network,
-               "allow LCM URLs outside this project's network rule");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
+  service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
-  ConfigureServiceLog("terminal", log_level);
-  bus_options.enforce_network_policy = !allow_network;
+  const bus::BusOptions bus_options = service.Apply("terminal");
   std::atomic<bool>& stop = InstallStopSignals();
   bus::Bus bus(bus_options);
   InterfaceClient client(&bus, options);
@@ -135,10 +128,5 @@ int Main(int argc, char** argv) {
 }  // namespace dempref
 
 int main(int argc, char** argv) {
-  try {
-    return dempref::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "dempref-terminal: error: %s\n", e.what());
-    return 2;
-  }
+  return dempref::GuardedMain("dempref-terminal", [&] { return dempref::Main(argc, argv); });
 }

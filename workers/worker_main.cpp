@@ -8,6 +8,7 @@
 
 #include "bus/bus.hpp"
 #include "workers/service_common.hpp"
+#include "workers/service_flags.hpp"
 #include "workers/worker.hpp"
 
 namespace dempref {
@@ -15,15 +16,10 @@ namespace {
 
 int Main(int argc, char** argv) {
   CLI::App app{"DemPref query-optimisation worker (LCM)"};
-  bus::BusOptions bus_options;
-  bus_options.rethrow_handler_exceptions = false;
+  ServiceFlags service;
   WorkerOptions options;
-  std::string stats_path, log_level = "info";
-  bool allow_network = false;
-  app.add_option("--url", bus_options.url,
-                 "LCM URL (default $LCM_DEFAULT_URL, else LCM's udpm default)");
-  app.add_option("--prefix", bus_options.channel_prefix,
-                 "channel prefix (one per session on a shared bus)");
+  std::string stats_path;
+  service.AddTo(app);
   app.add_option("--id", options.worker_id, "worker id (default host:pid:random)");
   app.add_option("--threads", options.threads, "optimisation threads (0 = one per core)");
   app.add_option("--heartbeat", options.heartbeat_seconds, "heartbeat period, seconds");
@@ -36,13 +32,8 @@ int Main(int argc, char** argv) {
                  "test knob: seconds to wait before each start, like a slow machine");
   app.add_option("--host", options.host, "host name shown in heartbeats");
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
-  app.add_option("--log-level", log_level, "trace, debug, info, warn, error");
-  app.add_flag(
-      "--allow-network", allow_network,
-      "allow LCM URLs outside this project's network rule (real multi-machine deployments)");
   CLI11_PARSE(app, argc, argv);
-  ConfigureServiceLog("worker", log_level);
-  bus_options.enforce_network_policy = !allow_network;
+  const bus::BusOptions bus_options = service.Apply("worker");
   std::atomic<bool>& stop = InstallStopSignals();
   bus::Bus bus(bus_options);
   Worker worker(&bus, options);
@@ -58,10 +49,5 @@ int Main(int argc, char** argv) {
 }  // namespace dempref
 
 int main(int argc, char** argv) {
-  try {
-    return dempref::Main(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "dempref-worker: error: %s\n", e.what());
-    return 2;
-  }
+  return dempref::GuardedMain("dempref-worker", [&] { return dempref::Main(argc, argv); });
 }
