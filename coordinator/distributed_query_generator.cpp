@@ -308,8 +308,8 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   }
   // Every candidate is scored here on the full sample set. Its features are simulated here too
   // when it could be the best so far (a rollout on Lander or Fetch costs milliseconds to tens of
-  // them; the objective on reported features costs microseconds): a candidate whose reported
-  // features flatter it is always simulated, so the query never rests on a worker's word.
+  // them, the objective on known features about 2 ms): a candidate whose reported features
+  // flatter it is always simulated, so the query never rests on a worker's word.
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   const Eigen::Map<const RowMajor> reported(msg.features.data(), problem.NumNew(), f);
   double value;
@@ -317,13 +317,15 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
     value = r.evaluator->Score(reported);
     if (value >= r.best_simulated) {
       ++stats_.candidates_simulated;
-      value = r.evaluator->Evaluate(x, nullptr);
-      const Eigen::MatrixXd simulated = r.evaluator->options().bottomRows(problem.NumNew());
-      const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());
-      if ((simulated - reported).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
-        ++stats_.feature_mismatches;
-        spdlog::warn("coordinator: {} reported features for start {} that its controls do not give",
-                     msg.worker_id, msg.start_index);
+      const Eigen::MatrixXd simulated = r.evaluator->NewFeatures(x);
+      if (simulated != reported) {  // another build or machine, or a lie: score what is true
+        const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());
+        if ((simulated - reported).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
+          ++stats_.feature_mismatches;
+          spdlog::warn("coordinator: {} reported features for start {} that its controls do not give",
+                       msg.worker_id, msg.start_index);
+        }
+        value = r.evaluator->Score(simulated);
       }
       if (std::isfinite(value)) r.best_simulated = std::max(r.best_simulated, value);
     }

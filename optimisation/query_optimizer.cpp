@@ -207,6 +207,18 @@ double QueryEvaluator::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eige
   return value;
 }
 
+Eigen::MatrixXd QueryEvaluator::NewFeatures(const Eigen::Ref<const Eigen::VectorXd>& x) {
+  const Domain& domain = *problem_.domain;
+  const int s = problem_.ScenarioVariables(), c = domain.ControlDim();
+  const Eigen::VectorXd scenario = s > 0 ? Eigen::VectorXd(x.head(s)) : scenario_;
+  Eigen::MatrixXd features(problem_.NumNew(), domain.FeatureDim());
+  for (int j = 0; j < problem_.NumNew(); ++j) {
+    domain.Features(*domain_workspace_, scenario, x.segment(s + j * c, c), features_);
+    features.row(j) = features_.transpose();
+  }
+  return features;
+}
+
 double QueryEvaluator::Score(const Eigen::Ref<const Eigen::MatrixXd>& new_features) {
   const int k = static_cast<int>(problem_.fixed_options.rows());
   if (new_features.rows() != problem_.NumNew() || new_features.cols() != options_.cols()) {

@@ -93,6 +93,8 @@ class QueryEvaluator {
   // Objective of the fixed options plus these new options' features (NumNew x F rows), without a
   // rollout: the score of a point whose features are already known. options() shows them after.
   double Score(const Eigen::Ref<const Eigen::MatrixXd>& new_features);
+  // The new options' features at x (NumNew x F), simulated, without evaluating the objective.
+  Eigen::MatrixXd NewFeatures(const Eigen::Ref<const Eigen::VectorXd>& x);
   const Eigen::MatrixXd& options() const { return options_; }
   int evaluations() const { return evaluations_; }
 
