@@ -55,7 +55,7 @@ void SetLengths(dempref_lcm::answer_t* msg) {
 }
 
 uint64_t ChunkChecksum(const dempref_lcm::sample_chunk_t& chunk) {
-  Fnv1a64 hash;
+  Checksum64 hash;
   hash.AddInt64(chunk.session_id);
   hash.AddInt64(chunk.posterior_version);
   hash.AddInt64(chunk.set_checksum);
