@@ -306,42 +306,42 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
                   fmt::format("x[{}] = {} outside [{}, {}]", i, x[i], r.lower[i], r.upper[i]));
     }
   }
-  // Every candidate is scored here on the full sample set. Its features are simulated here too
-  // when it could be the best so far (a rollout on Lander or Fetch costs milliseconds to tens of
-  // them, the objective on known features about 2 ms): a candidate whose reported features
-  // flatter it is always simulated, so the query never rests on a worker's word.
+  // A candidate that reports less than the best one checked here cannot win: it is recorded as its
+  // worker reports it (an honest worker's full-set score is bit for bit the one computed here; a
+  // worker that under-reports only loses its own start). Any other candidate is checked: its
+  // features are simulated and scored here on the full sample set, so the query never rests on a
+  // worker's word, and each check costs one rollout per option and one objective pass (about 2 ms
+  // on 50,000 samples) that would otherwise hold up the grants queued behind it.
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   const Eigen::Map<const RowMajor> reported(msg.features.data(), problem.NumNew(), f);
-  double value;
-  try {
-    value = r.evaluator->Score(reported);
-    if (value >= r.best_simulated) {
+  double value = msg.objective;
+  Eigen::MatrixXd features = reported;
+  if (!(msg.objective < r.best_simulated)) {
+    try {
       ++stats_.candidates_simulated;
-      const Eigen::MatrixXd simulated = r.evaluator->NewFeatures(x);
-      if (simulated != reported) {  // another build or machine, or a lie: score what is true
-        const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());
-        if ((simulated - reported).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
-          ++stats_.feature_mismatches;
-          spdlog::warn("coordinator: {} reported features for start {} that its controls do not give",
-                       msg.worker_id, msg.start_index);
-        }
-        value = r.evaluator->Score(simulated);
+      features = r.evaluator->NewFeatures(x);
+      const double scale = std::max(1.0, features.cwiseAbs().maxCoeff());
+      if ((features - reported).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
+        ++stats_.feature_mismatches;
+        spdlog::warn("coordinator: {} reported features for start {} that its controls do not give",
+                     msg.worker_id, msg.start_index);
       }
-      if (std::isfinite(value)) r.best_simulated = std::max(r.best_simulated, value);
+      value = r.evaluator->Score(features);
+    } catch (const std::exception& e) {
+      return drop("unscorable", std::string("re-scoring failed: ") + e.what());
     }
-  } catch (const std::exception& e) {
-    return drop("unscorable", std::string("re-scoring failed: ") + e.what());
-  }
-  if (!std::isfinite(value)) return drop("unscorable", "re-scored objective is not finite");
-  if (RelativeDifference(msg.objective, value) > options_.objective_tolerance) {
-    ++stats_.objective_mismatches;
-    spdlog::warn("coordinator: {} reported objective {:.12g} for start {}, the re-score is {:.12g}",
-                 msg.worker_id, msg.objective, msg.start_index, value);
+    if (!std::isfinite(value)) return drop("unscorable", "re-scored objective is not finite");
+    if (RelativeDifference(msg.objective, value) > options_.objective_tolerance) {
+      ++stats_.objective_mismatches;
+      spdlog::warn("coordinator: {} reported objective {:.12g} for start {}, the re-score is {:.12g}",
+                   msg.worker_id, msg.objective, msg.start_index, value);
+    }
+    r.best_simulated = std::max(r.best_simulated, value);
   }
   result.status = StartStatusOf(msg.status);
   result.value = value;
   result.x = x;
-  result.new_features = r.evaluator->options().bottomRows(problem.NumNew());
+  result.new_features = std::move(features);
   longest_start_seconds_ = std::max(longest_start_seconds_, msg.seconds);
   Record(std::move(result), msg.worker_id);
 }

@@ -162,8 +162,40 @@ void Worker::Poll(int timeout_ms) {
   now = SteadyNow();
   MaybeBuildTask();
   MaybeRequestSamples(now);
+  // The next pull goes out before the candidates that freed the threads: the coordinator scores
+  // a candidate (about 2 ms on 50,000 samples) before it reads what came after it, and a pull
+  // queued behind it would leave this thread idle that long.
   MaybePull(now);
+  PublishCandidates();
   if (now >= next_heartbeat_) PublishHeartbeat(now);
+}
+
+void Worker::PublishCandidates() {
+  std::deque<Outgoing> out;
+  {
+    std::lock_guard<std::mutex> lock(outbox_mutex_);
+    out.swap(outbox_);
+  }
+  for (Outgoing& o : out) {
+    bool published = false;
+    if (!o.stop->load()) {
+      try {
+        bus_->Publish(o.candidate);
+        published = true;
+      } catch (const std::exception& e) {
+        spdlog::error("worker {}: candidate of start {} not sent: {}", id_, o.candidate.start_index,
+                      e.what());
+      }
+    }
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    if (published) {
+      ++stats_.starts_done;
+      ++stats_.candidates_published;
+      ++starts_done_total_;
+    } else {
+      ++stats_.starts_cancelled;
+    }
+  }
 }
 
 void Worker::AdoptSession(int64_t session_id) {
@@ -474,7 +506,7 @@ void Worker::ThreadMain() {
       job = std::move(queue_.front());
       queue_.pop_front();
     }
-    bool published = false;
+    bool queued = false;
     if (!job.stop->load()) {
       spdlog::info("worker {}: request {} start {} begun", id_, job.request_id, job.start);
       for (const double until = SteadyNow() + options_.start_delay_seconds;
@@ -493,9 +525,11 @@ void Worker::ThreadMain() {
       }
       if (!job.stop->load()) {
         try {
-          bus_->Publish(
-              MakeCandidate(result, job.session_id, job.request_id, job.posterior_version, id_));
-          published = true;
+          std::lock_guard<std::mutex> lock(outbox_mutex_);
+          outbox_.push_back(
+              {MakeCandidate(result, job.session_id, job.request_id, job.posterior_version, id_),
+               job.stop});
+          queued = true;
         } catch (const std::exception& e) {
           spdlog::error("worker {}: candidate of start {} not sent: {}", id_, job.start, e.what());
         }
@@ -505,16 +539,10 @@ void Worker::ThreadMain() {
             result.evaluations, result.seconds);
       }
     }
-    {
+    if (!queued) {
       std::lock_guard<std::mutex> lock(stats_mutex_);
-      if (published) {
-        ++stats_.starts_done;
-        ++stats_.candidates_published;
-      } else {
-        ++stats_.starts_cancelled;
-      }
+      ++stats_.starts_cancelled;
     }
-    if (published) ++starts_done_total_;
     --held_;
     const uint64_t one = 1;
     if (write(event_fd_, &one, sizeof one) < 0) {

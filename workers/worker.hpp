@@ -118,6 +118,8 @@ class Worker {
   void MaybePull(double now);
   void MaybeRequestSamples(double now);
   void PublishHeartbeat(double now);
+  // Publishes the candidates the threads finished (the bus is used from the pump only).
+  void PublishCandidates();
   void ThreadMain();
   std::string StatusText() const;
 
@@ -142,6 +144,13 @@ class Worker {
   std::deque<Job> queue_;
   bool shutting_down_ = false;
   std::atomic<int> held_{0};
+  // Finished candidates, for the pump to publish after its next pull.
+  struct Outgoing {
+    dempref_lcm::candidate_t candidate;
+    std::shared_ptr<std::atomic<bool>> stop;
+  };
+  std::mutex outbox_mutex_;
+  std::deque<Outgoing> outbox_;
   std::vector<std::thread> pool_;
   int event_fd_ = -1;
 
