@@ -2,8 +2,11 @@
 // QueryGenerator over LCM: the coordinator side of the query-optimisation service. Generate()
 // publishes the posterior's sample set (once per posterior version), a query_request_t naming it,
 // hands start indices to the workers that pull them (work_request_t -> work_grant_t), collects one
-// candidate_t per start, re-scores every candidate's x on the full sample set with the
-// coordinator's own objective, and returns the best once every start is done or at the deadline.
+// candidate_t per start, and returns the best once every start is done or at the deadline. A
+// candidate that could be the best (its reported objective is not below the best checked so far)
+// is checked: its x is simulated here and scored on the full sample set with the coordinator's
+// own objective, so the answer never rests on a worker's word; the others keep the full-set score
+// their worker reported (an honest worker's is the same, bit for bit; a lie can only lose).
 //
 // Recovery: starts held by a worker whose heartbeats stop, that go overdue, or that the worker's
 // heartbeats show it does not hold (a lost grant or candidate) go back into the pool and are
