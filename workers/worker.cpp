@@ -134,6 +134,7 @@ nlohmann::json Worker::StatsJson() const {
 
 void Worker::Run(const std::atomic<bool>& stop) {
   while (!stop.load()) Poll(50);
+  PublishCandidates();  // what finished during the last poll still goes out
 }
 
 void Worker::Poll(int timeout_ms) {
