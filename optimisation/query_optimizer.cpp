@@ -183,14 +183,8 @@ double QueryEvaluator::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eige
   const Domain& domain = *problem_.domain;
   const int s = problem_.ScenarioVariables(), c = domain.ControlDim();
   const int k = static_cast<int>(problem_.fixed_options.rows());
+  if (!gradient) return Score(NewFeatures(x));
   if (s > 0) scenario_ = x.head(s);
-  if (!gradient) {
-    for (int j = 0; j < problem_.NumNew(); ++j) {
-      domain.Features(*domain_workspace_, scenario_, x.segment(s + j * c, c), features_);
-      options_.row(k + j) = features_.transpose();
-    }
-    return problem_.objective->Evaluate(options_, objective_workspace_, nullptr);
-  }
   gradient->setZero(x.size());
   // Jacobians first (one per new option), then the objective's gradient with respect to features.
   for (int j = 0; j < problem_.NumNew(); ++j) {
@@ -210,10 +204,10 @@ double QueryEvaluator::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eige
 Eigen::MatrixXd QueryEvaluator::NewFeatures(const Eigen::Ref<const Eigen::VectorXd>& x) {
   const Domain& domain = *problem_.domain;
   const int s = problem_.ScenarioVariables(), c = domain.ControlDim();
-  const Eigen::VectorXd scenario = s > 0 ? Eigen::VectorXd(x.head(s)) : scenario_;
+  if (s > 0) scenario_ = x.head(s);
   Eigen::MatrixXd features(problem_.NumNew(), domain.FeatureDim());
   for (int j = 0; j < problem_.NumNew(); ++j) {
-    domain.Features(*domain_workspace_, scenario, x.segment(s + j * c, c), features_);
+    domain.Features(*domain_workspace_, scenario_, x.segment(s + j * c, c), features_);
     features.row(j) = features_.transpose();
   }
   return features;
