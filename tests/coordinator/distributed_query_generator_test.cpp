@@ -22,11 +22,7 @@ using testing::DriverProblem;
 
 constexpr int64_t kSession = 0x7777;
 
-bus::BusOptions Memq() {
-  bus::BusOptions o;
-  o.url = "memq://";
-  return o;
-}
+using testing::Memq;
 
 WorkerOptions RealWorker(int threads = 1) {
   WorkerOptions o;

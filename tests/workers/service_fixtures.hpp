@@ -6,11 +6,20 @@
 #include <memory>
 #include <random>
 
+#include "bus/bus.hpp"
 #include "domains/domain.hpp"
 #include "learning/query_objective.hpp"
 #include "optimisation/query_optimizer.hpp"
 
 namespace dempref::testing {
+
+// An in-process bus (memq://) whose handler exceptions reach the test.
+inline bus::BusOptions Memq() {
+  bus::BusOptions o;
+  o.url = "memq://";
+  o.rethrow_handler_exceptions = true;
+  return o;
+}
 
 inline Eigen::MatrixXd UnitSamples(int rows, int dim, unsigned seed) {
   std::mt19937_64 rng(seed);

@@ -20,12 +20,7 @@ using testing::DriverProblem;
 
 constexpr int64_t kSession = 0x5151;
 
-bus::BusOptions Memq() {
-  bus::BusOptions o;
-  o.url = "memq://";
-  o.rethrow_handler_exceptions = true;
-  return o;
-}
+using testing::Memq;
 
 // The coordinator's side of the conversation, recorded.
 struct FakeCoordinator {

@@ -9,6 +9,8 @@
 #include <fstream>
 #include <string>
 
+#include "scoped_temp_file.hpp"
+
 namespace dempref {
 namespace {
 
@@ -16,27 +18,7 @@ const char* const kPendulum =
     "<mujoco><worldbody><body pos=\"0 0 1\"><joint type=\"hinge\" axis=\"0 1 0\"/>"
     "<geom type=\"capsule\" fromto=\"0 0 0 0 0 -0.5\" size=\"0.05\"/></body></worldbody></mujoco>";
 
-// A file in a fresh directory under /tmp, removed with its directory when the test ends.
-class ScopedTempFile {
- public:
-  ScopedTempFile(const std::string& name, const std::string& text) {
-    char dir[] = "/tmp/dempref_mujoco_support_XXXXXX";
-    if (mkdtemp(dir) == nullptr) throw std::runtime_error("mkdtemp failed");
-    dir_ = dir;
-    path_ = dir_ + "/" + name;
-    std::ofstream(path_) << text;
-  }
-  ~ScopedTempFile() {
-    std::remove(path_.c_str());
-    rmdir(dir_.c_str());
-  }
-  ScopedTempFile(const ScopedTempFile&) = delete;
-  ScopedTempFile& operator=(const ScopedTempFile&) = delete;
-  const std::string& path() const { return path_; }
-
- private:
-  std::string dir_, path_;
-};
+using testing::ScopedTempFile;
 
 TEST(MujocoSupport, LoadsModelsFromMemoryIncludingIncludedFiles) {
   const MjModelPtr model = LoadMjcfFromMemory(
