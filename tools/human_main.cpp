@@ -93,6 +93,10 @@ int Main(int argc, char** argv) {
   while (!stop.load() && !(client.session_done() && client.pending_answers() == 0 && !stay)) {
     client.Poll(50);
     for (const ReceivedQuery& q : waiting) {
+      // Once the session said it is done no query of it is open: whatever still comes (a late
+      // copy, or a forgery with the session's id) would only leave an answer nobody acknowledges,
+      // and the loop waits for acknowledgements before it ends.
+      if (client.session_done()) break;
       if (think_seconds > 0.0)
         std::this_thread::sleep_for(std::chrono::duration<double>(think_seconds));
       try {
