@@ -8,8 +8,8 @@
 #include <stdexcept>
 #include <thread>
 
-#include "bus/checksum.hpp"
 #include "bus/ids.hpp"
+#include "optimisation/query_optimizer.hpp"
 #include "workers/query_task.hpp"
 
 namespace dempref {
@@ -306,38 +306,46 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
                   fmt::format("x[{}] = {} outside [{}, {}]", i, x[i], r.lower[i], r.upper[i]));
     }
   }
-  // A candidate that reports less than the best one checked here cannot win: it is recorded as its
-  // worker reports it (an honest worker's full-set score is bit for bit the one computed here; a
-  // worker that under-reports only loses its own start). Any other candidate is checked: its
-  // features are simulated and scored here on the full sample set, so the query never rests on a
-  // worker's word, and each check costs one rollout per option and one objective pass (about 2 ms
-  // on 50,000 samples) that would otherwise hold up the grants queued behind it.
+  // Every candidate is scored here on the full sample set (the workers only hold the search
+  // set): its features as reported, then, when that score could beat the best checked so far, its
+  // x is simulated here too, so the query never rests on a worker's word (an honest worker's
+  // features are the coordinator's bit for bit; a worker that under-reports only loses its start).
   using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   const Eigen::Map<const RowMajor> reported(msg.features.data(), problem.NumNew(), f);
-  double value = msg.objective;
   Eigen::MatrixXd features = reported;
-  if (!(msg.objective < r.best_simulated)) {
-    try {
-      ++stats_.candidates_simulated;
-      features = r.evaluator->NewFeatures(x);
-      const double scale = std::max(1.0, features.cwiseAbs().maxCoeff());
-      if ((features - reported).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
-        ++stats_.feature_mismatches;
-        spdlog::warn("coordinator: {} reported features for start {} that its controls do not give",
-                     msg.worker_id, msg.start_index);
-      }
-      value = r.evaluator->Score(features);
-    } catch (const std::exception& e) {
-      return drop("unscorable", std::string("re-scoring failed: ") + e.what());
-    }
-    if (!std::isfinite(value)) return drop("unscorable", "re-scored objective is not finite");
-    if (RelativeDifference(msg.objective, value) > options_.objective_tolerance) {
+  double value;
+  try {
+    value = r.evaluator->Score(features);
+    // The worker's objective is its score on the search set: a different one means another
+    // objective or build (counted; it does not change what the candidate is worth).
+    const double search_value =
+        r.search_is_full ? value : r.search_evaluator->Score(features);
+    if (RelativeDifference(msg.objective, search_value) > options_.objective_tolerance) {
       ++stats_.objective_mismatches;
-      spdlog::warn("coordinator: {} reported objective {:.12g} for start {}, the re-score is {:.12g}",
-                   msg.worker_id, msg.objective, msg.start_index, value);
+      spdlog::warn(
+          "coordinator: {} reported objective {:.12g} for start {}, its features score {:.12g}",
+          msg.worker_id, msg.objective, msg.start_index, search_value);
     }
-    r.best_simulated = std::max(r.best_simulated, value);
+    if (!(value < r.best_simulated)) {
+      ++stats_.candidates_simulated;
+      const Eigen::MatrixXd simulated = r.evaluator->NewFeatures(x);
+      if (simulated != features) {
+        const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());
+        if ((simulated - features).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
+          ++stats_.feature_mismatches;
+          spdlog::warn(
+              "coordinator: {} reported features for start {} that its controls do not give",
+              msg.worker_id, msg.start_index);
+        }
+        features = simulated;
+        value = r.evaluator->Score(features);
+      }
+      if (std::isfinite(value)) r.best_simulated = std::max(r.best_simulated, value);
+    }
+  } catch (const std::exception& e) {
+    return drop("unscorable", std::string("scoring failed: ") + e.what());
   }
+  if (!std::isfinite(value)) return drop("unscorable", "the full-set score is not finite");
   result.status = StartStatusOf(msg.status);
   result.value = value;
   result.x = x;
@@ -361,18 +369,19 @@ void DistributedQueryGenerator::Record(StartResult result, const std::string& wh
   r.results[k] = std::move(result);
 }
 
-void DistributedQueryGenerator::PublishSamples(const Eigen::MatrixXd& samples, int64_t version) {
+void DistributedQueryGenerator::PublishSamples(const Eigen::MatrixXd& samples, int64_t version,
+                                               int search_samples) {
+  Eigen::MatrixXd search = ThinSamples(samples, search_samples);
   if (version != sent_version_) {
-    sender_.SetSamples(version, samples);
+    sent_samples_ = std::move(search);
+    sender_.SetSamples(version, sent_samples_);
     sent_version_ = version;
     ++stats_.sample_sets_published;
-  } else {
+  } else if (search.rows() != sent_samples_.rows() || search != sent_samples_) {
     // Same version again: it must be the same set, or workers would optimise another posterior.
-    const std::vector<double> values = bus::RowMajorValues(samples);
-    if (bus::HashDoubles(values.data(), values.size()) != sender_.checksum()) {
-      throw std::logic_error("distributed query generator: posterior version " +
-                             std::to_string(version) + " was sent with other samples");
-    }
+    throw std::logic_error("distributed query generator: posterior version " +
+                           std::to_string(version) +
+                           " was sent with other samples (or another search_samples)");
   }
   sender_.PublishAll();
 }
@@ -430,7 +439,7 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
   const double t0 = SteadyNow();
   // Heartbeats that queued while the caller was busy (sampling) count before anything is decided.
   bus_->HandleFor(0);
-  PublishSamples(samples, posterior_version);
+  PublishSamples(samples, posterior_version, options.search_samples);
 
   active_.emplace();
   Request& r = *active_;
@@ -445,6 +454,16 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
   r.done.assign(static_cast<std::size_t>(r.total_starts), 0);
   r.results.resize(static_cast<std::size_t>(r.total_starts));
   r.evaluator = std::make_unique<QueryEvaluator>(problem);
+  // The workers search on the set sent (the thinned one) and report their objective on it.
+  r.search_is_full = sent_samples_.rows() == samples.rows();
+  if (!r.search_is_full) {
+    const QueryObjective& full = *problem.objective;
+    r.search_objective = std::make_unique<QueryObjective>(full.kind(), full.model(), full.beta(),
+                                                          full.num_options(), &sent_samples_);
+    r.search_problem = problem;
+    r.search_problem.objective = r.search_objective.get();
+    r.search_evaluator = std::make_unique<QueryEvaluator>(r.search_problem);
+  }
   problem.Bounds(&r.lower, &r.upper);
   r.deadline =
       std::isfinite(r.options.deadline_seconds) ? t0 + r.options.deadline_seconds : kInfinity;
@@ -452,8 +471,12 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
       std::isfinite(r.deadline)
           ? bus::NowUtime() + static_cast<int64_t>(r.options.deadline_seconds * 1e6)
           : 0;
-  r.msg = MakeQueryRequest(problem, r.options, session_id_, r.request_id, posterior_version,
-                           sender_.checksum(), static_cast<int>(samples.rows()), deadline_utime);
+  // The set sent is already the search set: the workers search on all of it.
+  QueryOptimizerOptions wire_options = r.options;
+  wire_options.search_samples = 0;
+  r.msg = MakeQueryRequest(problem, wire_options, session_id_, r.request_id, posterior_version,
+                           sender_.checksum(), static_cast<int>(sent_samples_.rows()),
+                           deadline_utime);
   r.report.request_id = r.request_id;
   r.report.posterior_version = posterior_version;
   r.report.total_starts = r.total_starts;

@@ -1,12 +1,12 @@
 #pragma once
 // QueryGenerator over LCM: the coordinator side of the query-optimisation service. Generate()
-// publishes the posterior's sample set (once per posterior version), a query_request_t naming it,
-// hands start indices to the workers that pull them (work_request_t -> work_grant_t), collects one
-// candidate_t per start, and returns the best once every start is done or at the deadline. A
-// candidate that could be the best (its reported objective is not below the best checked so far)
-// is checked: its x is simulated here and scored on the full sample set with the coordinator's
-// own objective, so the answer never rests on a worker's word; the others keep the full-set score
-// their worker reported (an honest worker's is the same, bit for bit; a lie can only lose).
+// publishes the set the workers search on (the posterior's samples thinned to search_samples rows,
+// once per posterior version; 5,000 x F doubles instead of 50,000 x F), a query_request_t naming
+// it, hands start indices to the workers that pull them (work_request_t -> work_grant_t), collects
+// one candidate_t per start, and returns the best once every start is done or at the deadline.
+// Every candidate is scored here on the full sample set with the coordinator's own objective;
+// one whose score could be the best is also simulated here (its x), so the answer never rests on a
+// worker's word (an honest worker's features are the same bit for bit; a lie can only lose).
 //
 // Recovery: starts held by a worker whose heartbeats stop, that go overdue, or that the worker's
 // heartbeats show it does not hold (a lost grant or candidate) go back into the pool and are
@@ -152,7 +152,13 @@ class DistributedQueryGenerator : public QueryGenerator {
     std::map<int, Grant> outstanding;  // start -> current holder
     std::vector<char> ever_granted, done;
     std::vector<StartResult> results;           // by start index; x empty = not done or failed
-    std::unique_ptr<QueryEvaluator> evaluator;  // the coordinator's own objective
+    std::unique_ptr<QueryEvaluator> evaluator;  // the coordinator's own objective (full set)
+    // The workers' objective, on the search set sent (when that is not the full set): checks the
+    // objective a worker reports.
+    bool search_is_full = true;
+    std::unique_ptr<QueryObjective> search_objective;
+    QueryProblem search_problem;
+    std::unique_ptr<QueryEvaluator> search_evaluator;
     // The best value among candidates whose features the coordinator simulated itself (or ran
     // in-process). A worker's candidate that could reach it is simulated here before it counts.
     double best_simulated = -std::numeric_limits<double>::infinity();
@@ -173,7 +179,8 @@ class DistributedQueryGenerator : public QueryGenerator {
   void Reap(double now);
   double GrantTimeout() const;
   void PumpOnce(int timeout_ms);
-  void PublishSamples(const Eigen::MatrixXd& samples, int64_t version);
+  // Publishes ThinSamples(samples, search_samples), the set the workers search on.
+  void PublishSamples(const Eigen::MatrixXd& samples, int64_t version, int search_samples);
   // Runs the listed starts here (on threads), re-scores and records them.
   void RunInProcess(const std::vector<int>& starts, const std::string& reason);
   void Record(StartResult result, const std::string& who);
@@ -190,6 +197,7 @@ class DistributedQueryGenerator : public QueryGenerator {
   double last_available_heard_ = -1.0;
   int64_t next_request_id_ = 0;
   int64_t sent_version_ = -1;
+  Eigen::MatrixXd sent_samples_;  // the set of sent_version_ on the bus
   double longest_start_seconds_ = 0.0;
   bool said_in_process_ = false;
   std::optional<Request> active_;

@@ -9,6 +9,7 @@
 
 #include <limits>
 #include <optional>
+#include <set>
 
 #include "../workers/service_fixtures.hpp"
 #include "bus/ids.hpp"
@@ -107,11 +108,16 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   DriverProblem p;
   DistributedQueryGenerator generator(&bus, kSession);
   Worker worker(&bus, RealWorker(2));
+  std::set<int32_t> rows_sent;
+  bus.Subscribe<dempref_lcm::sample_chunk_t>(
+      [&](const dempref_lcm::sample_chunk_t& c) { rows_sent.insert(c.num_samples); });
   generator.set_samples(&p.samples);
   generator.set_poll_hook([&] { worker.Poll(0); });
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
   ExpectSameAsInProcess(p, got);
+  // The workers got the search set only; the scores are on all 2,000 samples.
+  EXPECT_EQ(rows_sent, std::set<int32_t>{p.options.search_samples});
   const QueryReport& report = generator.reports().back();
   EXPECT_EQ(report.starts_in_process, 0);
   EXPECT_EQ(report.starts_by_worker.at("real"), 4);

@@ -50,6 +50,7 @@ struct DriverProblem {
     problem.fixed_options = incumbent.features.transpose();
     options.num_starts = 4;
     options.max_evaluations_per_start = 25;
+    options.search_samples = 500;  // the workers get a thinned set; the coordinator scores on all
     options.seed = 11;
   }
 };

@@ -150,6 +150,7 @@ TEST(Worker, ANewerRequestCancelsTheStartsOfTheOlderOne) {
   DriverProblem p;
   p.options.max_evaluations_per_start = 400;
   p.options.relative_tolerance = 0.0;
+  p.options.search_samples = 0;  // long starts: all 2,000 samples
   coordinator.Status("generating");
   coordinator.sender.SetSamples(0, p.samples);
   coordinator.sender.PublishAll();
