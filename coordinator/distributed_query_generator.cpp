@@ -11,6 +11,7 @@
 #include "bus/ids.hpp"
 #include "optimisation/query_optimizer.hpp"
 #include "workers/query_task.hpp"
+#include "workers/service_common.hpp"
 
 namespace dempref {
 namespace {
@@ -48,7 +49,11 @@ bool DistributedQueryGeneratorOptions::IsValid(std::string* why) const {
 
 DistributedQueryGenerator::DistributedQueryGenerator(bus::Bus* bus, int64_t session_id,
                                                      DistributedQueryGeneratorOptions options)
-    : bus_(bus), session_id_(session_id), options_(std::move(options)), sender_(bus, session_id) {
+    : bus_(bus),
+      session_id_(session_id),
+      options_(std::move(options)),
+      host_(LocalHostName()),
+      sender_(bus, session_id) {
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument("distributed query generator: " + why);
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::worker_heartbeat_t>(
@@ -306,52 +311,92 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
                   fmt::format("x[{}] = {} outside [{}, {}]", i, x[i], r.lower[i], r.upper[i]));
     }
   }
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  result.status = StartStatusOf(msg.status);
+  result.value = std::numeric_limits<double>::quiet_NaN();  // scored by ScoreCandidate()
+  result.x = x;
+  result.new_features = Eigen::Map<const RowMajor>(msg.features.data(), problem.NumNew(), f);
+  longest_start_seconds_ = std::max(longest_start_seconds_, msg.seconds);
+  r.unscored.push_back({msg.start_index, msg.objective, msg.worker_id});
+  Record(std::move(result), msg.worker_id);
+  ScoreCandidates(/*wait_for_idle_core=*/true);
+}
+
+bool DistributedQueryGenerator::CoreIdleHere() const {
+  if (!options_.score_on_idle_cores || !active_) return true;
+  const unsigned cores = std::thread::hardware_concurrency();
+  if (cores == 0) return true;
+  unsigned busy = 0;
+  for (const auto& [start, grant] : active_->outstanding) {
+    const auto w = workers_.find(grant.worker);
+    if (w != workers_.end() && w->second.last.host == host_) ++busy;
+  }
+  return busy < cores;
+}
+
+void DistributedQueryGenerator::ScoreCandidates(bool wait_for_idle_core) {
+  Request& r = *active_;
+  while (!r.unscored.empty() && (!wait_for_idle_core || CoreIdleHere())) {
+    // Highest reported objective first: once the best is simulated, the others' full-set scores
+    // fall below it and need no rollout (a worker's word only sets this order).
+    const auto next = std::max_element(
+        r.unscored.begin(), r.unscored.end(), [](const Unscored& a, const Unscored& b) {
+          return a.reported_objective < b.reported_objective;
+        });
+    const Unscored c = *next;
+    r.unscored.erase(next);
+    ScoreCandidate(c);
+  }
+}
+
+void DistributedQueryGenerator::ScoreCandidate(const Unscored& c) {
+  Request& r = *active_;
+  StartResult& result = r.results[static_cast<std::size_t>(c.start)];
   // Every candidate is scored here on the full sample set (the workers only hold the search
   // set): its features as reported, then, when that score could beat the best checked so far, its
   // x is simulated here too, so the query never rests on a worker's word (an honest worker's
   // features are the coordinator's bit for bit; a worker that under-reports only loses its start).
-  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  const Eigen::Map<const RowMajor> reported(msg.features.data(), problem.NumNew(), f);
-  Eigen::MatrixXd features = reported;
-  double value;
+  Eigen::MatrixXd& features = result.new_features;
   try {
-    value = r.evaluator->Score(features);
+    double value = r.evaluator->Score(features);
     // The worker's objective is its score on the search set: a different one means another
     // objective or build (counted; it does not change what the candidate is worth).
-    const double search_value =
-        r.search_is_full ? value : r.search_evaluator->Score(features);
-    if (RelativeDifference(msg.objective, search_value) > options_.objective_tolerance) {
+    const double search_value = r.search_is_full ? value : r.search_evaluator->Score(features);
+    if (RelativeDifference(c.reported_objective, search_value) > options_.objective_tolerance) {
       ++stats_.objective_mismatches;
       spdlog::warn(
           "coordinator: {} reported objective {:.12g} for start {}, its features score {:.12g}",
-          msg.worker_id, msg.objective, msg.start_index, search_value);
+          c.worker, c.reported_objective, c.start, search_value);
     }
     if (!(value < r.best_simulated)) {
       ++stats_.candidates_simulated;
-      const Eigen::MatrixXd simulated = r.evaluator->NewFeatures(x);
+      const Eigen::MatrixXd simulated = r.evaluator->NewFeatures(result.x);
       if (simulated != features) {
         const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());
         if ((simulated - features).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
           ++stats_.feature_mismatches;
           spdlog::warn(
               "coordinator: {} reported features for start {} that its controls do not give",
-              msg.worker_id, msg.start_index);
+              c.worker, c.start);
         }
         features = simulated;
         value = r.evaluator->Score(features);
       }
       if (std::isfinite(value)) r.best_simulated = std::max(r.best_simulated, value);
     }
+    if (!std::isfinite(value)) throw std::runtime_error("the full-set score is not finite");
+    result.value = value;
   } catch (const std::exception& e) {
-    return drop("unscorable", std::string("scoring failed: ") + e.what());
+    // Starts are deterministic: another run of this one would not score either.
+    ++stats_.candidates_dropped;
+    Drop(bus::kCandidateChannel, "unscorable",
+         fmt::format("start {} from {}: {}", c.start, c.worker, e.what()));
+    result.status = StartStatus::kFailed;
+    result.message = std::string("unscorable: ") + e.what();
+    result.x.resize(0);
+    result.new_features.resize(0, 0);
+    result.value = -std::numeric_limits<double>::infinity();
   }
-  if (!std::isfinite(value)) return drop("unscorable", "the full-set score is not finite");
-  result.status = StartStatusOf(msg.status);
-  result.value = value;
-  result.x = x;
-  result.new_features = std::move(features);
-  longest_start_seconds_ = std::max(longest_start_seconds_, msg.seconds);
-  Record(std::move(result), msg.worker_id);
 }
 
 void DistributedQueryGenerator::Record(StartResult result, const std::string& who) {
@@ -539,7 +584,10 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
     }
     const double wait = std::min({r.deadline - now, options_.republish_seconds, 0.01});
     PumpOnce(static_cast<int>(std::ceil(std::max(0.0, wait) * 1000.0)));
+    ScoreCandidates(/*wait_for_idle_core=*/true);
   }
+  // What came in is scored now: nothing else is left to do.
+  ScoreCandidates(/*wait_for_idle_core=*/false);
   bool any = false;
   for (const auto& result : r.results) any = any || result.x.size() > 0;
   if (!any) {

@@ -53,6 +53,11 @@ struct DistributedQueryGeneratorOptions {
   // A worker's objective further than this (relative) from the re-score is counted and logged;
   // so are simulated features further than this from the worker's.
   double objective_tolerance = 1e-6;
+  // Score candidates only while this machine has a core that no local worker's start holds
+  // (workers on this host, by their heartbeats' host name, against hardware_concurrency), so the
+  // coordinator never takes a CPU from a worker beside it; what is left is scored once no start is
+  // out. Off: every candidate is scored as it arrives.
+  bool score_on_idle_cores = true;
   int in_process_threads =
       0;  // threads of the in-process fallback; 0 = QueryOptimizerOptions::threads
   std::size_t max_workers_tracked = 1024;  // the registry forgets the stalest beyond this
@@ -141,6 +146,12 @@ class DistributedQueryGenerator : public QueryGenerator {
     std::string worker;
     double when = 0.0;
   };
+  // A worker's candidate waiting for ScoreCandidate().
+  struct Unscored {
+    int start = -1;
+    double reported_objective = 0.0;
+    std::string worker;
+  };
   struct Request {
     int64_t request_id = -1;
     int64_t posterior_version = -1;
@@ -152,6 +163,7 @@ class DistributedQueryGenerator : public QueryGenerator {
     std::map<int, Grant> outstanding;  // start -> current holder
     std::vector<char> ever_granted, done;
     std::vector<StartResult> results;           // by start index; x empty = not done or failed
+    std::deque<Unscored> unscored;  // recorded with the worker's features, value not known yet
     std::unique_ptr<QueryEvaluator> evaluator;  // the coordinator's own objective (full set)
     // The workers' objective, on the search set sent (when that is not the full set): checks the
     // objective a worker reports.
@@ -184,12 +196,17 @@ class DistributedQueryGenerator : public QueryGenerator {
   // Runs the listed starts here (on threads), re-scores and records them.
   void RunInProcess(const std::vector<int>& starts, const std::string& reason);
   void Record(StartResult result, const std::string& who);
+  // Scores the unscored candidates (all, or while CoreIdleHere()).
+  void ScoreCandidates(bool wait_for_idle_core);
+  void ScoreCandidate(const Unscored& candidate);
+  bool CoreIdleHere() const;
   bool IsAvailable(const WorkerInfo& w, double now) const;
   QueryOptimizerSummary Finish(double t0);
 
   bus::Bus* bus_;
   const int64_t session_id_;
   const DistributedQueryGeneratorOptions options_;
+  const std::string host_;  // this machine, as workers' heartbeats name theirs
   bus::SampleSetSender sender_;
   const Eigen::MatrixXd* samples_ = nullptr;
   std::function<void()> poll_hook_;

@@ -3,6 +3,8 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <unistd.h>
+
 #include <csignal>
 #include <stdexcept>
 
@@ -16,6 +18,16 @@ std::atomic<bool> g_stop{false};
 extern "C" void OnStopSignal(int) { g_stop.store(true); }
 
 }  // namespace
+
+std::string LocalHostName() {
+  char host[256] = {0};
+  if (gethostname(host, sizeof host - 1) != 0) return "unknown";
+  std::string h(host);
+  for (char& c : h) {
+    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f) c = '_';
+  }
+  return h.substr(0, 255);
+}
 
 nlohmann::json BusCountersJson(const bus::Bus& bus) {
   nlohmann::json out = nlohmann::json::object();

@@ -22,6 +22,10 @@ int64_t TotalRejected(const bus::Bus& bus);
 // write their stats and leave cleanly. Idempotent.
 std::atomic<bool>& InstallStopSignals();
 
+// This machine's name as heartbeats carry it (gethostname, control characters replaced by '_',
+// at most 255 characters; "unknown" when it cannot be read).
+std::string LocalHostName();
+
 // Writes json to path atomically (a temporary file, then rename); empty path = nothing.
 void WriteStatsFile(const std::string& path, const nlohmann::json& json);
 

@@ -26,16 +26,6 @@ double SteadyDeadline(int64_t deadline_utime) {
   return SteadyNow() + static_cast<double>(deadline_utime - bus::NowUtime()) * 1e-6;
 }
 
-std::string Hostname() {
-  char host[256] = {0};
-  if (gethostname(host, sizeof host - 1) != 0) return "unknown";
-  std::string h(host);
-  for (char& c : h) {
-    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f) c = '_';
-  }
-  return h.substr(0, 255);
-}
-
 }  // namespace
 
 bool WorkerOptions::IsValid(std::string* why) const {
@@ -74,7 +64,7 @@ Worker::Worker(bus::Bus* bus, WorkerOptions options)
   if (!bus_) throw std::invalid_argument("worker: needs a bus");
   if (!options_.IsValid(&why)) throw std::invalid_argument("worker options: " + why);
   id_ = options_.worker_id.empty() ? bus::MakeProcessId() : options_.worker_id;
-  host_ = options_.host.empty() ? Hostname() : options_.host;
+  host_ = options_.host.empty() ? LocalHostName() : options_.host;
   num_threads_ = options_.threads > 0
                      ? options_.threads
                      : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
