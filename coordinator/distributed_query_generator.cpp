@@ -223,7 +223,19 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
   grant.request_id = r.request_id;
   grant.worker_id = msg.worker_id;
   grant.request_seq = msg.request_seq;
-  const int n = std::min<int>(msg.max_starts, static_cast<int>(r.pool.size()));
+  // Past max_workers, a worker not yet granted anything in this query gets nothing (and is told
+  // none are left for it, so it does not ask again at once).
+  bool shut_out = false;
+  if (max_workers_ > 0 && r.grantees.count(msg.worker_id) == 0) {
+    int holding = 0;
+    for (const std::string& id : r.grantees) {
+      const auto g = workers_.find(id);
+      holding += g != workers_.end() && IsAvailable(g->second, now) ? 1 : 0;
+    }
+    shut_out = holding >= max_workers_;
+  }
+  const int n = shut_out ? 0 : std::min<int>(msg.max_starts, static_cast<int>(r.pool.size()));
+  if (n > 0) r.grantees.insert(msg.worker_id);
   for (int i = 0; i < n; ++i) {
     const int start = r.pool.front();
     r.pool.pop_front();
@@ -232,7 +244,7 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
     r.ever_granted[static_cast<std::size_t>(start)] = 1;
   }
   grant.num_starts = static_cast<int32_t>(grant.start_indices.size());
-  grant.starts_remaining = static_cast<int32_t>(r.pool.size());
+  grant.starts_remaining = shut_out ? 0 : static_cast<int32_t>(r.pool.size());
   w.last_seq = msg.request_seq;
   w.last_grant = grant;
   bus_->Publish(grant);

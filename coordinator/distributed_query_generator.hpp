@@ -26,6 +26,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -114,6 +115,9 @@ class DistributedQueryGenerator : public QueryGenerator {
   // it Generate() sends the objective's own samples (QueryObjective::samples()); with it,
   // Generate() checks that they are the same matrix.
   void set_samples(const Eigen::MatrixXd* samples) { samples_ = samples; }
+  // Grants starts to at most n workers per query (the first that ask; a lost one frees its place);
+  // 0 = all. Lets a benchmark compare worker counts on one pool, query by query.
+  void set_max_workers(int n) { max_workers_ = std::max(0, n); }
   // Called on every pump step; throw from it to abort a Generate() (e.g. on SIGTERM).
   void set_poll_hook(std::function<void()> hook) { poll_hook_ = std::move(hook); }
 
@@ -161,6 +165,7 @@ class DistributedQueryGenerator : public QueryGenerator {
     int total_starts = 0;
     std::deque<int> pool;              // not granted (or given back), lowest first
     std::map<int, Grant> outstanding;  // start -> current holder
+    std::set<std::string> grantees;    // workers granted a start in this request
     std::vector<char> ever_granted, done;
     std::vector<StartResult> results;           // by start index; x empty = not done or failed
     std::deque<Unscored> unscored;  // recorded with the worker's features, value not known yet
@@ -217,6 +222,7 @@ class DistributedQueryGenerator : public QueryGenerator {
   Eigen::MatrixXd sent_samples_;  // the set of sent_version_ on the bus
   double longest_start_seconds_ = 0.0;
   bool said_in_process_ = false;
+  int max_workers_ = 0;
   std::optional<Request> active_;
   std::vector<bus::Bus::SubscriptionId> subscriptions_;
   DistributedQueryGeneratorStats stats_;

@@ -90,7 +90,10 @@ int Main(int argc, char** argv) {
   app.add_option("--repeats", repeats, "queries timed per configuration");
   app.add_option("--workers", workers, "workers to wait for (0 = no distributed runs)");
   app.add_option("--wait-seconds", wait_seconds, "how long to wait for them");
-  bool no_in_process = false;
+  bool no_in_process = false, interleave = false;
+  app.add_flag("--interleave", interleave,
+               "with N >= 2 workers: time every query on 1 of them, then on all N, back to back "
+               "(same starts; the ratio then shares the machine's moods)");
   app.add_option("--in-process-threads", in_process_threads,
                  "thread counts of the in-process runs");
   app.add_flag("--no-in-process", no_in_process, "skip the in-process runs");
@@ -174,13 +177,35 @@ int Main(int argc, char** argv) {
     warm.seed = 999999;
     generator->Generate(problem, warm, 0);  // workers build their domain and objective caches
     Series s{"distributed, " + std::to_string(workers) + " worker(s)", {}, {}, {}};
+    Series one{"distributed, 1 of " + std::to_string(workers) + " worker(s)", {}, {}, {}};
+    const bool both = interleave && workers >= 2;
+    std::vector<double> ratios;
     for (int r = 0; r < repeats; ++r) {
       QueryOptimizerOptions o = base;
       o.seed = static_cast<std::uint64_t>(r + 1);
+      if (both) {
+        generator->set_max_workers(1);
+        const QueryOptimizerSummary sum = generator->Generate(problem, o, r + 1);
+        one.seconds.push_back(sum.seconds);
+        one.objectives.push_back(sum.best.value);
+        one.best_x.push_back(sum.best.x);
+        generator->set_max_workers(0);
+      }
       const QueryOptimizerSummary sum = generator->Generate(problem, o, r + 1);
       s.seconds.push_back(sum.seconds);
       s.objectives.push_back(sum.best.value);
       s.best_x.push_back(sum.best.x);
+      if (both) ratios.push_back(one.seconds.back() / sum.seconds);
+    }
+    if (both) {
+      one.Print();
+      out["distributed_one_worker"] = one.Json();
+      const auto median = [](std::vector<double> v) { return Percentile(std::move(v), 0.5); };
+      const double speedup = median(one.seconds) / median(s.seconds);
+      std::printf("    %d workers vs 1 on the same starts: %.2fx (median of per-query ratios %.2fx)\n",
+                  workers, speedup, median(ratios));
+      out["speedup_vs_one_worker"] = speedup;
+      out["median_per_query_speedup"] = median(ratios);
     }
     s.Print();
     out["distributed"] = s.Json();

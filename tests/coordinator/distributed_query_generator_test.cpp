@@ -131,6 +131,30 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   EXPECT_GE(Drops(bus, bus::kWorkRequestChannel, "stale_request") + 0, 0);
 }
 
+TEST(DistributedQueryGenerator, MaxWorkersLeavesTheOthersIdle) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGenerator generator(&bus, kSession);
+  WorkerOptions a = RealWorker(1), b = RealWorker(1);
+  a.worker_id = "first";
+  b.worker_id = "second";
+  Worker first(&bus, a), second(&bus, b);
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    first.Poll(0);
+    second.Poll(0);
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  generator.set_max_workers(1);
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  const QueryReport& one = generator.reports().back();
+  ASSERT_EQ(one.starts_by_worker.size(), 1U);
+  EXPECT_EQ(one.starts_by_worker.begin()->second, p.options.num_starts);
+  generator.set_max_workers(0);
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 1));
+  EXPECT_EQ(generator.reports().back().starts_by_worker.size(), 2U);
+}
+
 TEST(DistributedQueryGenerator, WithoutWorkersOptimisesInProcess) {
   bus::Bus bus(Memq());
   DriverProblem p;
