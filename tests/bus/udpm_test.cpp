@@ -15,6 +15,7 @@
 #include "bus/bus.hpp"
 #include "bus/net_policy.hpp"
 #include "bus/sample_set.hpp"
+#include "../netns_reexec.hpp"
 #include "valid_messages.hpp"
 
 namespace dempref::bus {
@@ -128,29 +129,10 @@ TEST(BusUdpm, GarbageFromTheNetworkIsCounted) {
 }  // namespace dempref::bus
 
 int main(int argc, char** argv) {
-  bool listing = false;
-  for (int i = 1; i < argc; ++i)
-    listing = listing || std::strncmp(argv[i], "--gtest_list_tests", 18) == 0;
-  // Re-run inside a fresh namespace unless already there (or only listing tests for ctest).
-  if (!listing && !dempref::bus::InPrivateNetns() &&
-      std::getenv("DEMPREF_UDPM_TEST_REEXECED") == nullptr) {
-    const std::string script = std::string(DEMPREF_SOURCE_DIR) + "/scripts/netns/private-net.sh";
-    const std::string probe = "'" + script + "' true >/dev/null 2>&1";
-    char self[4096];
-    const ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
-    if (n > 0 && std::system(probe.c_str()) == 0) {
-      self[n] = '\0';
-      setenv("DEMPREF_UDPM_TEST_REEXECED", "1", 1);
-      std::vector<char*> args;
-      args.push_back(const_cast<char*>(script.c_str()));
-      args.push_back(self);
-      for (int i = 1; i < argc; ++i) args.push_back(argv[i]);
-      args.push_back(nullptr);
-      execv(script.c_str(), args.data());
-      std::perror("execv private-net.sh");
-    }
-    // Fall through: the tests skip themselves outside a private namespace.
-  }
+  // Re-run inside a fresh namespace unless already there; outside one the tests skip themselves.
+  dempref::testing::ReexecInNamespace(
+      argc, argv, std::string(DEMPREF_SOURCE_DIR) + "/scripts/netns/private-net.sh",
+      "DEMPREF_UDPM_TEST_REEXECED");
   ::testing::InitGoogleTest(&argc, argv);
   return RUN_ALL_TESTS();
 }

@@ -1,7 +1,7 @@
 #pragma once
 // Shared pieces of the multiprocess tests: paths of the built services, small session configs, the
-// in-process reference run a distributed session must reproduce, and the re-exec into a network
-// namespace made by scripts/netns/.
+// in-process reference run a distributed session must reproduce (the re-exec into a network
+// namespace is ../netns_reexec.hpp).
 
 #include <gtest/gtest.h>
 #include <unistd.h>
@@ -13,6 +13,7 @@
 
 #include "bus/net_policy.hpp"
 #include "coordinator/session.hpp"
+#include "../netns_reexec.hpp"
 #include "process.hpp"
 
 namespace dempref::testing {
@@ -77,28 +78,6 @@ inline void ExpectCompleted(const nlohmann::json& result, int queries) {
 
 inline std::vector<std::string> Args(std::initializer_list<std::string> list) { return list; }
 
-// Re-runs this test program under `script` (private-net.sh or three-hosts.sh) unless it already
-// runs in a namespace made by scripts/netns/, or only lists its tests for ctest.
-inline void ReexecInNamespace(int argc, char** argv, const std::string& script,
-                              const char* marker) {
-  bool listing = false;
-  for (int i = 1; i < argc; ++i)
-    listing = listing || std::strncmp(argv[i], "--gtest_list_tests", 18) == 0;
-  if (listing || bus::InPrivateNetns() || std::getenv(marker) != nullptr) return;
-  const std::string probe = "'" + script + "' true >/dev/null 2>&1";
-  char self[4096];
-  const ssize_t n = readlink("/proc/self/exe", self, sizeof self - 1);
-  if (n <= 0 || std::system(probe.c_str()) != 0) return;  // the tests skip themselves
-  self[n] = '\0';
-  setenv(marker, "1", 1);
-  std::vector<char*> args;
-  args.push_back(const_cast<char*>(script.c_str()));
-  args.push_back(self);
-  for (int i = 1; i < argc; ++i) args.push_back(argv[i]);
-  args.push_back(nullptr);
-  execv(script.c_str(), args.data());
-  std::perror("execv");
-}
 
 #define DEMPREF_REQUIRE_NETNS()                                                        \
   if (!::dempref::bus::InPrivateNetns())                                               \
