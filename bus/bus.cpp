@@ -111,7 +111,7 @@ void Bus::PublishRaw(std::string_view name, const void* data, int size) {
 void Bus::PublishEncoded(const std::string& channel, const uint8_t* data, int size) {
   int status;
   {
-    std::lock_guard<std::mutex> lock(publish_mutex_);
+    std::lock_guard<std::mutex> lock(write_mutex_);
     status = lcm_->publish(channel, data, static_cast<unsigned int>(size));
   }
   if (status != 0) {
@@ -125,8 +125,11 @@ void Bus::PublishEncoded(const std::string& channel, const uint8_t* data, int si
 
 Bus::SubscriptionId Bus::AddSubscription(std::unique_ptr<internal::SubscriptionBase> subscription) {
   internal::SubscriptionBase* raw = subscription.get();
-  lcm::Subscription* lcm_subscription =
-      lcm_->subscribe(raw->channel(), &internal::SubscriptionBase::OnMessage, raw);
+  lcm::Subscription* lcm_subscription;
+  {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    lcm_subscription = lcm_->subscribe(raw->channel(), &internal::SubscriptionBase::OnMessage, raw);
+  }
   if (lcm_subscription == nullptr) {
     throw std::runtime_error("Bus::Subscribe: LCM refused channel " + raw->channel());
   }
@@ -151,7 +154,10 @@ void Bus::Unsubscribe(SubscriptionId id) {
 void Bus::RemoveSubscription(SubscriptionId id) {
   auto it = lcm_subscriptions_.find(id);
   if (it == lcm_subscriptions_.end()) return;
-  lcm_->unsubscribe(it->second);
+  {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    lcm_->unsubscribe(it->second);
+  }
   lcm_subscriptions_.erase(it);
   subscriptions_.erase(id);
 }

@@ -246,7 +246,10 @@ class Bus {
   std::exception_ptr pending_exception_;
   mutable std::mutex counters_mutex_;
   std::map<std::string, ChannelCounters> counters_;
-  std::mutex publish_mutex_;
+  // Held around everything that writes to the transport: publish, and subscribe and unsubscribe,
+  // which tcpq sends to its hub on the same socket without a lock of its own (a subscription
+  // written into the middle of another thread's message corrupts the stream for good).
+  std::mutex write_mutex_;
   std::unique_ptr<lcm::LCM> lcm_;
 };
 

@@ -6,12 +6,17 @@
 //   recv     : receives both, checks them bit for bit against the set it computes itself, asks for
 //              missing chunks, heartbeats its state, exits 0 when done.
 //   selftest : both roles in one process on two LCM instances (e.g. through a TCP hub).
+//   race     : one thread publishes while another subscribes and unsubscribes on the same bus, as
+//              a coordinator's status thread does beside its pump; a second bus must then still
+//              get every message intact and reach a subscription made after it all.
 
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdio>
 #include <random>
+#include <atomic>
 #include <set>
+#include <thread>
 #include <string>
 #include <vector>
 
@@ -215,6 +220,66 @@ int RunSelftest(const std::string& url, int timeout_ms) {
   return 0;
 }
 
+int RunRace(const std::string& url, int timeout_ms) {
+  Bus busy(Options(url));
+  Bus peer(Options(url));
+  int heard = 0, last_heard = 0;
+  peer.Subscribe<dempref_lcm::worker_heartbeat_t>(
+      [&](const dempref_lcm::worker_heartbeat_t&) { ++heard; });
+  peer.HandleFor(200);  // the hub has the peer's subscription before the traffic starts
+  std::atomic<bool> stop{false};
+  std::atomic<int> sent{0};
+  std::thread publisher([&] {
+    dempref_lcm::worker_heartbeat_t h{};
+    h.session_id = kProbeSession;
+    h.worker_id = "race";
+    h.host = "probe";
+    h.pid = 1;
+    h.threads = 1;
+    h.posterior_version = -1;
+    h.request_id = -1;
+    h.status = std::string(200, 'x');
+    while (!stop.load()) {
+      h.utime = NowUtime();
+      busy.Publish(h);
+      ++sent;
+      std::this_thread::sleep_for(std::chrono::microseconds(100));
+    }
+  });
+  // Interleavings need both sides busy: at least 300 subscription changes and 500 messages.
+  for (int k = 0; k < 300 || sent.load() < 500; ++k) {
+    const auto id = busy.Subscribe<dempref_lcm::answer_t>("RACE_" + std::to_string(k % 7),
+                                                          [](const dempref_lcm::answer_t&) {});
+    busy.Unsubscribe(id);
+    peer.HandleFor(0);
+  }
+  stop.store(true);
+  publisher.join();
+  busy.Subscribe<dempref_lcm::worker_heartbeat_t>(
+      "RACE_LAST", [&](const dempref_lcm::worker_heartbeat_t&) { ++last_heard; });
+  busy.HandleFor(200);
+  dempref_lcm::worker_heartbeat_t h{};
+  h.utime = NowUtime();
+  h.worker_id = "peer";
+  h.host = "probe";
+  h.pid = 1;
+  h.threads = 1;
+  h.posterior_version = -1;
+  h.request_id = -1;
+  const auto start = Clock::now();
+  while ((heard < sent || last_heard == 0) && SecondsSince(start) * 1000 < timeout_ms) {
+    peer.Publish("RACE_LAST", h);
+    peer.HandleFor(50);
+    busy.HandleFor(50);
+  }
+  const auto garbled = peer.Counters(kWorkerHeartbeatChannel).decode_failures +
+                       peer.Counters(kWorkerHeartbeatChannel).invalid;
+  std::printf("race on %s: %d of %d messages arrived, %lld garbled, late subscription %s\n",
+              url.c_str(), heard, sent.load(), static_cast<long long>(garbled),
+              last_heard > 0 ? "reached" : "never reached");
+  return heard == sent && garbled == 0 && last_heard > 0 ? 0 : 1;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -235,10 +300,14 @@ int main(int argc, char** argv) {
   auto* self = app.add_subcommand("selftest", "both roles in one process");
   self->add_option("--url", url, "LCM URL")->required();
   self->add_option("--timeout-ms", timeout_ms, "give up after this long");
+  auto* race = app.add_subcommand("race", "publish on one thread while another subscribes");
+  race->add_option("--url", url, "LCM URL")->required();
+  race->add_option("--timeout-ms", timeout_ms, "give up after this long");
   CLI11_PARSE(app, argc, argv);
   try {
     if (*send) return RunSend(url, expect, timeout_ms);
     if (*recv) return RunRecv(url, id, timeout_ms);
+    if (*race) return RunRace(url, timeout_ms);
     return RunSelftest(url, timeout_ms);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "bus_probe: %s\n", e.what());

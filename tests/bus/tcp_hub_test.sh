@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # A sample set and a 1.6 MB message cross LCM's TCP hub (tcpq://127.0.0.1), with the hub confined to
-# a private network namespace. Usage: tcp_hub_test.sh BUS_PROBE
+# a private network namespace, and subscriptions made while another thread publishes stay intact.
+# Usage: tcp_hub_test.sh BUS_PROBE
 set -euo pipefail
 probe="$1"
 repo="$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")/../.." && pwd)"
@@ -23,3 +24,6 @@ pid="$("$repo/scripts/netns/tcp-hub.sh" "$port")"
 trap 'kill "$pid" 2>/dev/null || true' EXIT
 echo "hub pid $pid on port $port"
 "$probe" selftest --url "tcpq://127.0.0.1:$port" --timeout-ms 30000
+# tcpq's client writes subscriptions on the socket that publishes use, without a lock: the bus must
+# keep a subscription out of the middle of another thread's message.
+"$probe" race --url "tcpq://127.0.0.1:$port" --timeout-ms 10000
