@@ -6,6 +6,7 @@
 #include <atomic>
 #include <cmath>
 #include <stdexcept>
+#include <system_error>
 #include <thread>
 
 #include "bus/ids.hpp"
@@ -41,6 +42,8 @@ bool DistributedQueryGeneratorOptions::IsValid(std::string* why) const {
   if (!(republish_seconds > 0.0)) return fail("republish_seconds must be > 0");
   if (!(deadline_seconds > 0.0)) return fail("deadline_seconds must be > 0");
   if (!(objective_tolerance >= 0.0)) return fail("objective_tolerance must be >= 0");
+  if (scoring_cores < 0 || scoring_cores > 1024)
+    return fail("scoring_cores must be in [0, 1024] (0 = all)");
   if (in_process_threads < 0 || in_process_threads > 1024)
     return fail("in_process_threads must be in [0, 1024]");
   if (max_workers_tracked < 1) return fail("max_workers_tracked must be >= 1");
@@ -329,86 +332,146 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   result.x = x;
   result.new_features = Eigen::Map<const RowMajor>(msg.features.data(), problem.NumNew(), f);
   longest_start_seconds_ = std::max(longest_start_seconds_, msg.seconds);
+  // Scored by Generate()'s loop (ScoreCandidates), not in this handler: scoring pumps the bus.
   r.unscored.push_back({msg.start_index, msg.objective, msg.worker_id});
   Record(std::move(result), msg.worker_id);
-  ScoreCandidates(/*wait_for_idle_core=*/true);
 }
 
-bool DistributedQueryGenerator::CoreIdleHere() const {
-  if (!options_.score_on_idle_cores || !active_) return true;
-  const unsigned cores = std::thread::hardware_concurrency();
-  if (cores == 0) return true;
-  unsigned busy = 0;
+int DistributedQueryGenerator::ScoringCores() const {
+  if (options_.scoring_cores > 0) return options_.scoring_cores;
+  return static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+}
+
+int DistributedQueryGenerator::IdleCoresHere() const {
+  const int cores = ScoringCores();
+  if (!options_.score_on_idle_cores || !active_) return cores;
+  int busy = 0;
   for (const auto& [start, grant] : active_->outstanding) {
     const auto w = workers_.find(grant.worker);
     if (w != workers_.end() && w->second.last.host == host_) ++busy;
   }
-  return busy < cores;
+  return std::max(0, cores - busy);
+}
+
+DistributedQueryGenerator::Scorer DistributedQueryGenerator::MakeScorer() const {
+  const Request& r = *active_;
+  Scorer scorer;
+  scorer.full = std::make_unique<QueryEvaluator>(*r.problem);
+  if (!r.search_is_full) scorer.search = std::make_unique<QueryEvaluator>(r.search_problem);
+  return scorer;
 }
 
 void DistributedQueryGenerator::ScoreCandidates(bool wait_for_idle_core) {
   Request& r = *active_;
-  while (!r.unscored.empty() && (!wait_for_idle_core || CoreIdleHere())) {
+  while (!r.unscored.empty()) {
+    const int idle = wait_for_idle_core ? IdleCoresHere() : ScoringCores();
+    if (idle <= 0) return;
     // Highest reported objective first: once the best is simulated, the others' full-set scores
     // fall below it and need no rollout (a worker's word only sets this order).
-    const auto next = std::max_element(
-        r.unscored.begin(), r.unscored.end(), [](const Unscored& a, const Unscored& b) {
-          return a.reported_objective < b.reported_objective;
-        });
-    const Unscored c = *next;
-    r.unscored.erase(next);
-    ScoreCandidate(c);
+    std::stable_sort(r.unscored.begin(), r.unscored.end(), [](const Unscored& a, const Unscored& b) {
+      return a.reported_objective > b.reported_objective;
+    });
+    const auto n = std::min<std::size_t>(static_cast<std::size_t>(idle), r.unscored.size());
+    const std::vector<Unscored> round(r.unscored.begin(), r.unscored.begin() + n);
+    r.unscored.erase(r.unscored.begin(), r.unscored.begin() + n);
+    while (r.scorers.size() < n) r.scorers.push_back(MakeScorer());
+    std::vector<ScoreOutcome> outcomes(n);
+    std::atomic<std::size_t> next{0};
+    auto run = [&](Scorer& scorer) {
+      for (std::size_t i = next++; i < n; i = next++) outcomes[i] = ScoreOne(round[i], scorer);
+    };
+    std::vector<std::thread> threads;
+    for (std::size_t t = 1; t < n; ++t) {
+      try {
+        threads.emplace_back(run, std::ref(r.scorers[t]));
+      } catch (const std::system_error& e) {
+        spdlog::warn("coordinator: scoring on {} thread(s), not {}: {}", t, n, e.what());
+        break;  // the threads there are (this one at least) score the whole round
+      }
+    }
+    run(r.scorers[0]);
+    for (auto& t : threads) t.join();
+    for (std::size_t i = 0; i < n; ++i) ApplyScore(round[i], outcomes[i]);
+    stats_.largest_scoring_round =
+        std::max(stats_.largest_scoring_round, static_cast<int64_t>(n));
+    // What came meanwhile: grants go out without waiting for the rest, and a core that a worker
+    // has just freed joins the next round.
+    bus_->HandleFor(0);
   }
 }
 
-void DistributedQueryGenerator::ScoreCandidate(const Unscored& c) {
+DistributedQueryGenerator::ScoreOutcome DistributedQueryGenerator::ScoreOne(const Unscored& c,
+                                                                           Scorer& scorer) {
   Request& r = *active_;
   StartResult& result = r.results[static_cast<std::size_t>(c.start)];
   // Every candidate is scored here on the full sample set (the workers only hold the search
   // set): its features as reported, then, when that score could beat the best checked so far, its
   // x is simulated here too, so the query never rests on a worker's word (an honest worker's
   // features are the coordinator's bit for bit; a worker that under-reports only loses its start).
+  ScoreOutcome out;
   Eigen::MatrixXd& features = result.new_features;
   try {
-    double value = r.evaluator->Score(features);
-    // The worker's objective is its score on the search set: a different one means another
-    // objective or build (counted; it does not change what the candidate is worth).
-    const double search_value = r.search_is_full ? value : r.search_evaluator->Score(features);
-    if (RelativeDifference(c.reported_objective, search_value) > options_.objective_tolerance) {
-      ++stats_.objective_mismatches;
-      spdlog::warn(
-          "coordinator: {} reported objective {:.12g} for start {}, its features score {:.12g}",
-          c.worker, c.reported_objective, c.start, search_value);
+    out.value = scorer.full->Score(features);
+    // The worker's objective is its score on the search set.
+    out.search_value = scorer.search ? scorer.search->Score(features) : out.value;
+    bool could_win;
+    {
+      std::lock_guard<std::mutex> lock(r.best_mutex);
+      could_win = !(out.value < r.best_simulated);
     }
-    if (!(value < r.best_simulated)) {
-      ++stats_.candidates_simulated;
-      const Eigen::MatrixXd simulated = r.evaluator->NewFeatures(result.x);
+    if (could_win) {
+      out.simulated = true;
+      const Eigen::MatrixXd simulated = scorer.full->NewFeatures(result.x);
       if (simulated != features) {
         const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());
-        if ((simulated - features).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale) {
-          ++stats_.feature_mismatches;
-          spdlog::warn(
-              "coordinator: {} reported features for start {} that its controls do not give",
-              c.worker, c.start);
-        }
+        out.features_mismatch =
+            (simulated - features).cwiseAbs().maxCoeff() > options_.objective_tolerance * scale;
         features = simulated;
-        value = r.evaluator->Score(features);
+        out.value = scorer.full->Score(features);
       }
-      if (std::isfinite(value)) r.best_simulated = std::max(r.best_simulated, value);
+      if (std::isfinite(out.value)) {
+        std::lock_guard<std::mutex> lock(r.best_mutex);
+        r.best_simulated = std::max(r.best_simulated, out.value);
+      }
     }
-    if (!std::isfinite(value)) throw std::runtime_error("the full-set score is not finite");
-    result.value = value;
+    if (!std::isfinite(out.value)) throw std::runtime_error("the full-set score is not finite");
   } catch (const std::exception& e) {
-    // Starts are deterministic: another run of this one would not score either.
-    ++stats_.candidates_dropped;
-    Drop(bus::kCandidateChannel, "unscorable",
-         fmt::format("start {} from {}: {}", c.start, c.worker, e.what()));
-    result.status = StartStatus::kFailed;
-    result.message = std::string("unscorable: ") + e.what();
-    result.x.resize(0);
-    result.new_features.resize(0, 0);
-    result.value = -std::numeric_limits<double>::infinity();
+    out.error = e.what();
   }
+  return out;
+}
+
+void DistributedQueryGenerator::ApplyScore(const Unscored& c, const ScoreOutcome& out) {
+  Request& r = *active_;
+  StartResult& result = r.results[static_cast<std::size_t>(c.start)];
+  // A different objective from the worker's means another objective or build (counted; it does
+  // not change what the candidate is worth).
+  if (out.error.empty() &&
+      RelativeDifference(c.reported_objective, out.search_value) > options_.objective_tolerance) {
+    ++stats_.objective_mismatches;
+    spdlog::warn(
+        "coordinator: {} reported objective {:.12g} for start {}, its features score {:.12g}",
+        c.worker, c.reported_objective, c.start, out.search_value);
+  }
+  stats_.candidates_simulated += out.simulated ? 1 : 0;
+  if (out.features_mismatch) {
+    ++stats_.feature_mismatches;
+    spdlog::warn("coordinator: {} reported features for start {} that its controls do not give",
+                 c.worker, c.start);
+  }
+  if (out.error.empty()) {
+    result.value = out.value;
+    return;
+  }
+  // Starts are deterministic: another run of this one would not score either.
+  ++stats_.candidates_dropped;
+  Drop(bus::kCandidateChannel, "unscorable",
+       fmt::format("start {} from {}: {}", c.start, c.worker, out.error));
+  result.status = StartStatus::kFailed;
+  result.message = "unscorable: " + out.error;
+  result.x.resize(0);
+  result.new_features.resize(0, 0);
+  result.value = -std::numeric_limits<double>::infinity();
 }
 
 void DistributedQueryGenerator::Record(StartResult result, const std::string& who) {
@@ -471,8 +534,9 @@ void DistributedQueryGenerator::RunInProcess(const std::vector<int>& starts,
     if (result.x.size() > 0) {
       // One objective for every candidate: the score the workers' candidates get. These features
       // were simulated here, so they are trusted.
-      result.value = r.evaluator->Score(result.new_features);
-      result.new_features = r.evaluator->options().bottomRows(num_new);
+      QueryEvaluator& evaluator = *r.scorers.front().full;
+      result.value = evaluator.Score(result.new_features);
+      result.new_features = evaluator.options().bottomRows(num_new);
       if (std::isfinite(result.value)) r.best_simulated = std::max(r.best_simulated, result.value);
     }
     Record(std::move(result), "in-process");
@@ -510,7 +574,6 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
   r.ever_granted.assign(static_cast<std::size_t>(r.total_starts), 0);
   r.done.assign(static_cast<std::size_t>(r.total_starts), 0);
   r.results.resize(static_cast<std::size_t>(r.total_starts));
-  r.evaluator = std::make_unique<QueryEvaluator>(problem);
   // The workers search on the set sent (the thinned one) and report their objective on it.
   r.search_is_full = sent_samples_.rows() == samples.rows();
   if (!r.search_is_full) {
@@ -519,8 +582,8 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
                                                           full.num_options(), &sent_samples_);
     r.search_problem = problem;
     r.search_problem.objective = r.search_objective.get();
-    r.search_evaluator = std::make_unique<QueryEvaluator>(r.search_problem);
   }
+  r.scorers.push_back(MakeScorer());
   problem.Bounds(&r.lower, &r.upper);
   r.deadline =
       std::isfinite(r.options.deadline_seconds) ? t0 + r.options.deadline_seconds : kInfinity;
@@ -698,6 +761,7 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
           {"objective_mismatches", stats_.objective_mismatches},
           {"feature_mismatches", stats_.feature_mismatches},
           {"candidates_simulated", stats_.candidates_simulated},
+          {"largest_scoring_round", stats_.largest_scoring_round},
           {"workers_seen", stats_.workers_seen},
           {"starts_by_worker", stats_.starts_by_worker},
           {"drops", stats_.drops},

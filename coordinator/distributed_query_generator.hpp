@@ -14,8 +14,9 @@
 // process ("no worker: optimising in-process"). Start k depends only on (seed, k), so whoever
 // runs it gets the same candidate.
 //
-// Threads: single-threaded. Generate() and WaitForWorkers() pump the bus on the calling thread;
-// the handlers stay subscribed between calls (heartbeats are tracked whenever anyone pumps).
+// Threads: Generate() and WaitForWorkers() pump the bus on the calling thread; the handlers stay
+// subscribed between calls (heartbeats are tracked whenever anyone pumps). Candidates are scored on
+// as many threads as this machine has cores free of local workers' starts (ScoreCandidates).
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -24,6 +25,7 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
@@ -54,11 +56,13 @@ struct DistributedQueryGeneratorOptions {
   // A worker's objective further than this (relative) from the re-score is counted and logged;
   // so are simulated features further than this from the worker's.
   double objective_tolerance = 1e-6;
-  // Score candidates only while this machine has a core that no local worker's start holds
-  // (workers on this host, by their heartbeats' host name, against hardware_concurrency), so the
-  // coordinator never takes a CPU from a worker beside it; what is left is scored once no start is
-  // out. Off: every candidate is scored as it arrives.
+  // Score candidates only on cores of this machine that no local worker's start holds (workers on
+  // this host, by their heartbeats' host name, against hardware_concurrency), so the coordinator
+  // never takes a CPU from a worker beside it; what is left is scored once no start is out, on
+  // every core. Off: every candidate is scored as it arrives.
   bool score_on_idle_cores = true;
+  // Cores of this machine the coordinator may score on at once; 0 = hardware_concurrency.
+  int scoring_cores = 0;
   int in_process_threads =
       0;  // threads of the in-process fallback; 0 = QueryOptimizerOptions::threads
   std::size_t max_workers_tracked = 1024;  // the registry forgets the stalest beyond this
@@ -96,6 +100,7 @@ struct DistributedQueryGeneratorStats {
   int64_t objective_mismatches = 0;
   int64_t feature_mismatches = 0;    // a simulated candidate's features differed from the worker's
   int64_t candidates_simulated = 0;  // candidates the coordinator simulated to check them
+  int64_t largest_scoring_round = 0;  // most candidates scored at once (one per thread)
   int64_t workers_seen = 0;
   std::map<std::string, int64_t> starts_by_worker;
   std::map<std::string, int64_t> regrant_reasons;
@@ -150,11 +155,24 @@ class DistributedQueryGenerator : public QueryGenerator {
     std::string worker;
     double when = 0.0;
   };
-  // A worker's candidate waiting for ScoreCandidate().
+  // A worker's candidate waiting for ScoreCandidates().
   struct Unscored {
     int start = -1;
     double reported_objective = 0.0;
     std::string worker;
+  };
+  // One scoring thread's evaluators: the full set, and the search set when that is another one.
+  struct Scorer {
+    std::unique_ptr<QueryEvaluator> full;
+    std::unique_ptr<QueryEvaluator> search;
+  };
+  // What scoring one candidate found; computed on any thread, applied on the calling one.
+  struct ScoreOutcome {
+    double value = 0.0;         // full-set score (of the simulated features when simulated)
+    double search_value = 0.0;  // score of the reported features on the search set
+    bool simulated = false;
+    bool features_mismatch = false;  // simulated features beyond objective_tolerance
+    std::string error;               // not empty: unscorable
   };
   struct Request {
     int64_t request_id = -1;
@@ -169,16 +187,18 @@ class DistributedQueryGenerator : public QueryGenerator {
     std::vector<char> ever_granted, done;
     std::vector<StartResult> results;           // by start index; x empty = not done or failed
     std::deque<Unscored> unscored;  // recorded with the worker's features, value not known yet
-    std::unique_ptr<QueryEvaluator> evaluator;  // the coordinator's own objective (full set)
-    // The workers' objective, on the search set sent (when that is not the full set): checks the
-    // objective a worker reports.
+    // The coordinator's own objective (full set) and the workers' one (on the search set sent,
+    // when that is not the full set: it checks the objective a worker reports), one pair per
+    // scoring thread; scorers[0] always exists.
     bool search_is_full = true;
     std::unique_ptr<QueryObjective> search_objective;
     QueryProblem search_problem;
-    std::unique_ptr<QueryEvaluator> search_evaluator;
+    std::vector<Scorer> scorers;
     // The best value among candidates whose features the coordinator simulated itself (or ran
     // in-process). A worker's candidate that could reach it is simulated here before it counts.
+    // Scoring threads share it under best_mutex.
     double best_simulated = -std::numeric_limits<double>::infinity();
+    std::mutex best_mutex;
     Eigen::VectorXd lower, upper;
     double deadline = 0.0;
     double last_publish = 0.0;
@@ -201,10 +221,18 @@ class DistributedQueryGenerator : public QueryGenerator {
   // Runs the listed starts here (on threads), re-scores and records them.
   void RunInProcess(const std::vector<int>& starts, const std::string& reason);
   void Record(StartResult result, const std::string& who);
-  // Scores the unscored candidates (all, or while CoreIdleHere()).
+  // Scores the unscored candidates, highest reported objective first, in rounds of as many (one
+  // per thread) as IdleCoresHere() allows (all cores when !wait_for_idle_core), pumping the bus
+  // between rounds; stops when no core is idle. Never called from a bus handler.
   void ScoreCandidates(bool wait_for_idle_core);
-  void ScoreCandidate(const Unscored& candidate);
-  bool CoreIdleHere() const;
+  Scorer MakeScorer() const;
+  // Thread-safe: touches only the candidate's own result and best_simulated (under its mutex).
+  ScoreOutcome ScoreOne(const Unscored& candidate, Scorer& scorer);
+  void ApplyScore(const Unscored& candidate, const ScoreOutcome& outcome);
+  // Of ScoringCores(), those that no local worker's start holds (all when score_on_idle_cores is
+  // off).
+  int IdleCoresHere() const;
+  int ScoringCores() const;
   bool IsAvailable(const WorkerInfo& w, double now) const;
   QueryOptimizerSummary Finish(double t0);
 

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # bench.sh [--build DIR] [--domain NAME] [--workers "1 2"] [--out DIR] [-- BENCH_SERVICE ARGS...]
-#   (e.g. -- -c configs/fetch.json --repeats 5: a session config's domain, demonstrations and budget)
+#   (e.g. -- -c configs/fetch.json --repeats 5: a session config's domain, demonstrations and budget;
+#   without -c, configs/DOMAIN.json is used, DOMAIN driver by default)
 #
 # Query-latency benchmark of the distributed service, inside a private network namespace: for each
 # worker count N it starts N dempref-worker processes (one thread each), runs bench_service --workers
@@ -30,6 +31,13 @@ while [[ $# -gt 0 ]]; do
     *) dempref_die "unknown argument '$1' (see --help)" ;;
   esac
 done
+has_config=0
+for arg in "${extra[@]}"; do
+  [[ "$arg" == -c || "$arg" == --config || "$arg" == --config=* ]] && has_config=1
+done
+if [[ $has_config -eq 0 && -f "$repo/configs/${domain:-driver}.json" ]]; then
+  extra=(-c "$repo/configs/${domain:-driver}.json" "${extra[@]}")
+fi
 if ! dempref_in_private_netns; then
   exec "$here/netns/private-net.sh" "$(readlink -f "${BASH_SOURCE[0]}")" --build "$build" \
     ${domain:+--domain "$domain"} --workers "$worker_counts" ${out:+--out "$out"} -- "${extra[@]}"

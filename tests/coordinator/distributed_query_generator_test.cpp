@@ -317,6 +317,36 @@ TEST(DistributedQueryGenerator, FlatteringFeaturesAreSimulatedAndNeverWin) {
   EXPECT_LE(generator.stats().candidates_simulated, p.options.num_starts);
 }
 
+TEST(DistributedQueryGenerator, ABacklogIsScoredOnSeveralThreads) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGeneratorOptions options;
+  options.scoring_cores = 4;
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  // A worker on another host that takes every start and answers them all at once; its start 0
+  // flatters itself, so the parallel checks must still catch a lie.
+  Ghost batch(&bus, "batch", p.options.num_starts);
+  bool answered = false;
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    batch.Tick();
+    if (answered || static_cast<int>(batch.granted.size()) < p.options.num_starts) return;
+    answered = true;
+    for (int32_t k : batch.granted) {
+      StartResult r = RunStart(p.problem, p.options, k, std::numeric_limits<double>::infinity());
+      if (k == 0) r.new_features *= 10.0;
+      bus.Publish(MakeCandidate(r, kSession, *batch.request_id, 0, "batch"));
+    }
+  });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ASSERT_TRUE(answered);
+  EXPECT_EQ(generator.stats().largest_scoring_round, p.options.num_starts);
+  ExpectSameAsInProcess(p, got);
+  EXPECT_EQ(generator.stats().feature_mismatches, 1);
+  EXPECT_EQ(generator.reports().back().starts_by_worker.at("batch"), p.options.num_starts);
+}
+
 TEST(DistributedQueryGenerator, AFailedStartWithAPointCountsAsInProcess) {
   bus::Bus bus(Memq());
   DriverProblem p;
