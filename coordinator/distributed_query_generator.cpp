@@ -228,8 +228,8 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
   grant.request_seq = msg.request_seq;
   // Past max_workers, a worker not yet granted anything in this query gets nothing (and is told
   // none are left for it, so it does not ask again at once).
-  bool shut_out = false;
-  if (max_workers_ > 0 && r.grantees.count(msg.worker_id) == 0) {
+  bool shut_out = r.closed;  // a start granted now would only delay the worker's next query
+  if (!shut_out && max_workers_ > 0 && r.grantees.count(msg.worker_id) == 0) {
     int holding = 0;
     for (const std::string& id : r.grantees) {
       const auto g = workers_.find(id);
@@ -662,6 +662,7 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
     ScoreCandidates(/*wait_for_idle_core=*/true);
   }
   // What came in is scored now: nothing else is left to do.
+  r.closed = true;
   ScoreCandidates(/*wait_for_idle_core=*/false);
   bool any = false;
   for (const auto& result : r.results) any = any || result.x.size() > 0;

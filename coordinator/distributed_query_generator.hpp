@@ -205,6 +205,7 @@ class DistributedQueryGenerator : public QueryGenerator {
     double last_progress = 0.0;
     double no_worker_since = -1.0;
     int done_count = 0;
+    bool closed = false;  // past the wait for candidates: no more grants
     QueryReport report;
   };
 
