@@ -6,10 +6,10 @@
 #include <atomic>
 #include <cmath>
 #include <stdexcept>
-#include <system_error>
 #include <thread>
 
 #include "bus/ids.hpp"
+#include "optimisation/parallel_for.hpp"
 #include "optimisation/query_optimizer.hpp"
 #include "workers/query_task.hpp"
 #include "workers/service_common.hpp"
@@ -376,21 +376,10 @@ void DistributedQueryGenerator::ScoreCandidates(bool wait_for_idle_core) {
     r.unscored.erase(r.unscored.begin(), r.unscored.begin() + n);
     while (r.scorers.size() < n) r.scorers.push_back(MakeScorer());
     std::vector<ScoreOutcome> outcomes(n);
-    std::atomic<std::size_t> next{0};
-    auto run = [&](Scorer& scorer) {
-      for (std::size_t i = next++; i < n; i = next++) outcomes[i] = ScoreOne(round[i], scorer);
-    };
-    std::vector<std::thread> threads;
-    for (std::size_t t = 1; t < n; ++t) {
-      try {
-        threads.emplace_back(run, std::ref(r.scorers[t]));
-      } catch (const std::system_error& e) {
-        spdlog::warn("coordinator: scoring on {} thread(s), not {}: {}", t, n, e.what());
-        break;  // the threads there are (this one at least) score the whole round
-      }
-    }
-    run(r.scorers[0]);
-    for (auto& t : threads) t.join();
+    ParallelFor(static_cast<int>(n), static_cast<int>(n), [&](int i, int lane) {
+      outcomes[static_cast<std::size_t>(i)] =
+          ScoreOne(round[static_cast<std::size_t>(i)], r.scorers[static_cast<std::size_t>(lane)]);
+    });
     for (std::size_t i = 0; i < n; ++i) ApplyScore(round[i], outcomes[i]);
     stats_.largest_scoring_round =
         std::max(stats_.largest_scoring_round, static_cast<int64_t>(n));
@@ -515,20 +504,11 @@ void DistributedQueryGenerator::RunInProcess(const std::vector<int>& starts,
   QueryOptimizerOptions options = r.options;
   const double deadline =
       std::isfinite(options.deadline_seconds) ? SteadyNow() + options.deadline_seconds : kInfinity;
-  const int threads =
-      std::clamp(options_.in_process_threads > 0 ? options_.in_process_threads : options.threads, 1,
-                 static_cast<int>(starts.size()));
+  const int threads = options_.in_process_threads > 0 ? options_.in_process_threads : options.threads;
   std::vector<StartResult> results(starts.size());
-  std::atomic<std::size_t> next{0};
-  auto run = [&]() {
-    for (std::size_t i = next++; i < starts.size(); i = next++) {
-      results[i] = RunStart(*r.problem, options, starts[i], deadline);
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(run);
-  run();
-  for (auto& t : pool) t.join();
+  ParallelFor(threads, static_cast<int>(starts.size()), [&](int i, int) {
+    results[static_cast<std::size_t>(i)] = RunStart(*r.problem, options, starts[static_cast<std::size_t>(i)], deadline);
+  });
   const int num_new = r.problem->NumNew();
   for (StartResult& result : results) {
     if (result.x.size() > 0) {

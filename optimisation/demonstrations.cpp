@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "optimisation/parallel_for.hpp"
 #include "optimisation/random.hpp"
 
 namespace dempref {
@@ -164,21 +165,18 @@ Trajectory OptimizedDemonstration(const Domain& domain, const Eigen::VectorXd& w
   domain.ControlBounds(lo, hi);
   std::vector<double> values(static_cast<size_t>(options.num_starts), -std::numeric_limits<double>::infinity());
   std::vector<Eigen::VectorXd> solutions(static_cast<size_t>(options.num_starts));
-  std::atomic<int> next{0};
-  auto worker = [&]() {
-    auto ws = domain.MakeWorkspace();
-    for (int k = next++; k < options.num_starts; k = next++) {
-      SplitMix64 rng(MixSeed(options.seed, static_cast<std::uint64_t>(k)));
-      Eigen::VectorXd x0(n);
-      for (int i = 0; i < n; ++i) x0[i] = lo[i] + (hi[i] - lo[i]) * rng.Uniform();
-      RewardProblem problem(domain, *ws, scenario, w, 0.0, options.max_evaluations);
-      solutions[static_cast<size_t>(k)] = problem.Maximize(x0, &values[static_cast<size_t>(k)]);
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < std::min(options.threads, options.num_starts); ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
+  // One workspace per lane, made on first use by that lane.
+  std::vector<std::unique_ptr<DomainWorkspace>> workspaces(
+      static_cast<size_t>(std::clamp(options.threads, 1, options.num_starts)));
+  ParallelFor(options.threads, options.num_starts, [&](int k, int lane) {
+    auto& ws = workspaces[static_cast<size_t>(lane)];
+    if (!ws) ws = domain.MakeWorkspace();
+    SplitMix64 rng(MixSeed(options.seed, static_cast<std::uint64_t>(k)));
+    Eigen::VectorXd x0(n);
+    for (int i = 0; i < n; ++i) x0[i] = lo[i] + (hi[i] - lo[i]) * rng.Uniform();
+    RewardProblem problem(domain, *ws, scenario, w, 0.0, options.max_evaluations);
+    solutions[static_cast<size_t>(k)] = problem.Maximize(x0, &values[static_cast<size_t>(k)]);
+  });
   const auto best = std::max_element(values.begin(), values.end()) - values.begin();
   auto ws = domain.MakeWorkspace();
   return domain.Rollout(*ws, scenario, solutions[static_cast<size_t>(best)]);

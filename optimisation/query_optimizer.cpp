@@ -9,6 +9,7 @@
 
 #include "domains/json_option.hpp"
 #include "optimisation/ipopt_solver.hpp"
+#include "optimisation/parallel_for.hpp"
 #include "optimisation/random.hpp"
 
 namespace dempref {
@@ -484,19 +485,11 @@ QueryOptimizerSummary OptimizeQuery(const QueryProblem& problem, const QueryOpti
   summary.starts_requested = options.num_starts;
   std::vector<StartResult> results(static_cast<size_t>(options.num_starts));
   std::vector<char> done(results.size(), 0);
-  std::atomic<int> next{0};
-  auto worker = [&]() {
-    for (int k = next++; k < options.num_starts; k = next++) {
-      if (SteadyNow() > deadline) break;
-      results[static_cast<size_t>(k)] = RunStart(problem, options, k, deadline);
-      done[static_cast<size_t>(k)] = 1;
-    }
-  };
-  const int threads = std::min(options.threads, options.num_starts);
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& t : pool) t.join();
+  ParallelFor(options.threads, options.num_starts, [&](int k, int) {
+    if (SteadyNow() > deadline) return;
+    results[static_cast<size_t>(k)] = RunStart(problem, options, k, deadline);
+    done[static_cast<size_t>(k)] = 1;
+  });
 
   for (size_t k = 0; k < results.size(); ++k) {
     if (!done[k]) continue;
