@@ -55,6 +55,20 @@ BusOptions Options(const std::string& url) {
   return options;
 }
 
+// A heartbeat of probe process `id` (no sample set, no request); callers fill in the rest.
+dempref_lcm::worker_heartbeat_t ProbeHeartbeat(const std::string& id, int64_t session_id) {
+  dempref_lcm::worker_heartbeat_t h{};
+  h.utime = NowUtime();
+  h.session_id = session_id;
+  h.worker_id = id;
+  h.host = "probe";
+  h.pid = 1;
+  h.threads = 1;
+  h.posterior_version = -1;
+  h.request_id = -1;
+  return h;
+}
+
 dempref_lcm::query_request_t Request(uint64_t checksum) {
   dempref_lcm::query_request_t m{};
   m.utime = NowUtime();
@@ -128,19 +142,12 @@ class Receiver {
   }
   void Tick() {
     if (!receiver_.complete()) receiver_.RequestMissing(id_);
-    dempref_lcm::worker_heartbeat_t h{};
-    h.utime = NowUtime();
-    h.session_id = receiver_.session_id();
-    h.worker_id = id_;
-    h.host = "probe";
-    h.pid = 1;
-    h.threads = 1;
+    dempref_lcm::worker_heartbeat_t h = ProbeHeartbeat(id_, receiver_.session_id());
     h.posterior_version = receiver_.posterior_version();
     h.sample_set_checksum = static_cast<int64_t>(receiver_.checksum());
     h.samples_complete = done();
     h.chunks_received = receiver_.chunks_received();
     h.num_chunks = receiver_.num_chunks();
-    h.request_id = -1;
     h.status = big_ok_ ? kBigOk : "waiting";
     bus_->Publish(h);
   }
@@ -230,14 +237,7 @@ int RunRace(const std::string& url, int timeout_ms) {
   std::atomic<bool> stop{false};
   std::atomic<int> sent{0};
   std::thread publisher([&] {
-    dempref_lcm::worker_heartbeat_t h{};
-    h.session_id = kProbeSession;
-    h.worker_id = "race";
-    h.host = "probe";
-    h.pid = 1;
-    h.threads = 1;
-    h.posterior_version = -1;
-    h.request_id = -1;
+    dempref_lcm::worker_heartbeat_t h = ProbeHeartbeat("race", kProbeSession);
     h.status = std::string(200, 'x');
     while (!stop.load()) {
       h.utime = NowUtime();
@@ -258,14 +258,7 @@ int RunRace(const std::string& url, int timeout_ms) {
   busy.Subscribe<dempref_lcm::worker_heartbeat_t>(
       "RACE_LAST", [&](const dempref_lcm::worker_heartbeat_t&) { ++last_heard; });
   busy.HandleFor(200);
-  dempref_lcm::worker_heartbeat_t h{};
-  h.utime = NowUtime();
-  h.worker_id = "peer";
-  h.host = "probe";
-  h.pid = 1;
-  h.threads = 1;
-  h.posterior_version = -1;
-  h.request_id = -1;
+  const dempref_lcm::worker_heartbeat_t h = ProbeHeartbeat("peer", 0);
   const auto start = Clock::now();
   while ((heard < sent || last_heard == 0) && SecondsSince(start) * 1000 < timeout_ms) {
     peer.Publish("RACE_LAST", h);
