@@ -2,8 +2,10 @@ cmake_minimum_required(VERSION 3.25)
 project(dempref VERSION 0.1.0 LANGUAGES C CXX)
 
 # DemPref: learning reward functions from demonstrations and ranked queries.
-# Folders are libraries with one job; dependencies run one way:
-#   lcmtypes <- domains <- learning <- optimisation <- coordinator / workers <- tools
+# Folders are libraries with one job; dependencies run one way (see README, "Layout"):
+#   common <- domains <- learning <- optimisation <- session
+#   common <- lcmtypes <- bus
+#   session, bus <- service <- coordinator / workers / interface <- tools
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -35,13 +37,17 @@ find_program(LCM_GEN lcm-gen REQUIRED)
 # Resources (the Fetch model) are found next to the sources at build time and installed alongside.
 set(DEMPREF_SOURCE_DIR "${CMAKE_CURRENT_SOURCE_DIR}")
 
+add_subdirectory(common)
 add_subdirectory(lcmtypes)
 add_subdirectory(bus)
 add_subdirectory(domains)
 add_subdirectory(learning)
 add_subdirectory(optimisation)
+add_subdirectory(session)
+add_subdirectory(service)
 add_subdirectory(coordinator)
 add_subdirectory(workers)
+add_subdirectory(interface)
 add_subdirectory(tools)
 
 if(DEMPREF_BUILD_TESTS)

@@ -13,6 +13,12 @@ int64_t NowUtime() {
   return duration_cast<microseconds>(system_clock::now().time_since_epoch()).count();
 }
 
+std::string Hex(int64_t id) {
+  char text[17];
+  std::snprintf(text, sizeof text, "%016llx", static_cast<unsigned long long>(id));
+  return text;
+}
+
 int64_t NewSessionId() {
   std::random_device device;
   // Mix in the clock: random_device may be deterministic on some platforms.

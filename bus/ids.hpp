@@ -13,6 +13,9 @@ int64_t NowUtime();
 // of a previous run are recognised.
 int64_t NewSessionId();
 
+// An id (session ids above all) as every log line and error message writes it: 16 hex digits.
+std::string Hex(int64_t id);
+
 // "host:pid:xxxx" (xxxx random hex): unique per process, for worker_id / interface_id.
 std::string MakeProcessId();
 

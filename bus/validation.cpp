@@ -270,8 +270,8 @@ bool IsValid(const dempref_lcm::query_request_t& m, std::string* why) {
   if (!c.ok()) return false;
   c.Length("fixed_x", m.num_fixed_x_values, m.fixed_x, fixed * m.fixed_x_dim);
   c.Finite("fixed_x", m.fixed_x);
-  c.Name("optimiser", m.optimiser);
-  c.Json("optimiser_settings_json", m.optimiser_settings_json, kMaxSettingsJsonBytes);
+  c.Name("optimizer", m.optimizer);
+  c.Json("optimizer_settings_json", m.optimizer_settings_json, kMaxSettingsJsonBytes);
   c.Range("total_starts", m.total_starts, 1, kMaxTotalStarts);
   c.AtLeast("deadline_utime", m.deadline_utime, 0);
   return c.ok();

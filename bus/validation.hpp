@@ -14,9 +14,9 @@ namespace dempref::bus {
 // Limits shared by the checks (and by senders that want to stay inside them).
 inline constexpr int kMaxIdLength = 128;                    // worker_id, interface_id
 inline constexpr int kMaxHostLength = 255;                  // worker_heartbeat_t.host
-inline constexpr int kMaxNameLength = 64;                   // domain, optimiser, objective, state
+inline constexpr int kMaxNameLength = 64;                   // domain, optimizer, objective, state
 inline constexpr int kMaxTextLength = 4096;                 // status and message texts
-inline constexpr int kMaxSettingsJsonBytes = 1 << 20;       // domain / optimiser options JSON
+inline constexpr int kMaxSettingsJsonBytes = 1 << 20;       // domain / optimizer options JSON
 inline constexpr int kMaxTrajectoriesJsonBytes = 16 << 20;  // query_t.trajectories_json
 inline constexpr int kMaxFeatureDim = 1024;
 inline constexpr int kMinOptions = 2;

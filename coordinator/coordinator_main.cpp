@@ -13,12 +13,12 @@
 #include "bus/ids.hpp"
 #include "coordinator/distributed_query_generator.hpp"
 #include "coordinator/lcm_answer_source.hpp"
-#include "coordinator/session.hpp"
-#include "coordinator/session_flags.hpp"
+#include "session/session.hpp"
+#include "session/session_flags.hpp"
 #include "coordinator/status_publisher.hpp"
 #include "domains/trajectory_io.hpp"
-#include "workers/service_common.hpp"
-#include "workers/service_flags.hpp"
+#include "service/service_common.hpp"
+#include "service/service_flags.hpp"
 
 namespace dempref {
 namespace {
@@ -83,10 +83,10 @@ int Main(int argc, char** argv) {
   bus::Bus bus(bus_options);
   const int64_t session_id = bus::NewSessionId();
   spdlog::info(
-      "coordinator: session {:016x} on {} (prefix '{}'): {} on {}, {} queries of {} options, {} "
+      "coordinator: session {} on {} (prefix '{}'): {} on {}, {} queries of {} options, {} "
       "samples, "
       "{} starts",
-      static_cast<uint64_t>(session_id), bus.url(), bus_options.channel_prefix,
+      bus::Hex(session_id), bus.url(), bus_options.channel_prefix,
       ToString(options.objective), options.domain, options.num_queries, options.num_options,
       options.sampler.num_samples, options.optimizer.num_starts);
   StatusPublisher status(&bus, session_id, options.domain, options.num_queries);
@@ -167,8 +167,8 @@ int Main(int argc, char** argv) {
       status.SetProgress(r.iteration, r.iteration);
     }
     const IterationRecord& last = session.records().back();
-    std::printf("result: m = %.4f after %d queries (session %016llx)\n", last.m, last.iteration,
-                static_cast<unsigned long long>(session_id));
+    std::printf("result: m = %.4f after %d queries (session %s)\n", last.m, last.iteration,
+                bus::Hex(session_id).c_str());
     std::fflush(stdout);
     result["completed"] = true;
     status.SetState("done");

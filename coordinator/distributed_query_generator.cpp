@@ -9,17 +9,15 @@
 #include <thread>
 
 #include "bus/ids.hpp"
-#include "optimisation/parallel_for.hpp"
+#include "common/parallel_for.hpp"
 #include "optimisation/query_optimizer.hpp"
-#include "workers/query_task.hpp"
-#include "workers/service_common.hpp"
+#include "service/query_task.hpp"
+#include "service/service_common.hpp"
 
 namespace dempref {
 namespace {
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
-
-std::string Hex(int64_t id) { return fmt::format("{:016x}", static_cast<uint64_t>(id)); }
 
 // Relative difference, with an absolute floor of 1 (objectives are O(1)).
 double RelativeDifference(double a, double b) {
@@ -133,7 +131,7 @@ void DistributedQueryGenerator::OnHeartbeat(const dempref_lcm::worker_heartbeat_
                                                                             : spdlog::level::debug;
     spdlog::log(level, "coordinator: worker {} joined (host {}, pid {}, {} thread(s), session {})",
                 msg.worker_id, msg.host, msg.pid, msg.threads,
-                msg.session_id == 0 ? std::string("none") : Hex(msg.session_id));
+                msg.session_id == 0 ? std::string("none") : bus::Hex(msg.session_id));
   }
   WorkerInfo& w = it->second;
   w.last = msg;
@@ -190,7 +188,7 @@ void DistributedQueryGenerator::Reap(double now) {
 void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t& msg) {
   if (msg.session_id != session_id_) {
     Drop(bus::kWorkRequestChannel, "other_session",
-         "work request of session " + Hex(msg.session_id));
+         "work request of session " + bus::Hex(msg.session_id));
     return;
   }
   const double now = SteadyNow();
@@ -265,7 +263,7 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
     Drop(bus::kCandidateChannel, reason, detail);
   };
   if (msg.session_id != session_id_)
-    return drop("other_session", "candidate of session " + Hex(msg.session_id));
+    return drop("other_session", "candidate of session " + bus::Hex(msg.session_id));
   if (!active_ || msg.request_id != active_->request_id) {
     return drop("stale_request", "candidate for request " + std::to_string(msg.request_id) +
                                      " from " + msg.worker_id);

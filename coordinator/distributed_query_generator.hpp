@@ -34,7 +34,7 @@
 
 #include "bus/bus.hpp"
 #include "bus/sample_set.hpp"
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 
 namespace dempref {
 

@@ -91,8 +91,8 @@ void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
   if (msg.session_id != session_id_) {
     ++stats_.answers_other_session;
     bus_->CountDrop(bus::kAnswerChannel, "other_session",
-                    fmt::format("answer of session {:016x} from {}",
-                                static_cast<uint64_t>(msg.session_id), msg.interface_id));
+                    fmt::format("answer of session {} from {}",
+                                bus::Hex(msg.session_id), msg.interface_id));
     return;
   }
   if (answered_.count(msg.query_id) > 0) {

@@ -18,7 +18,7 @@
 #include <string>
 
 #include "bus/bus.hpp"
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 
 namespace dempref {
 

@@ -2,7 +2,7 @@
 add_library(dempref_domain_api trajectory_io.cpp)
 add_library(dempref::domain_api ALIAS dempref_domain_api)
 target_include_directories(dempref_domain_api PUBLIC ${DEMPREF_SOURCE_DIR})
-target_link_libraries(dempref_domain_api PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json)
+target_link_libraries(dempref_domain_api PUBLIC dempref::common Eigen3::Eigen nlohmann_json::nlohmann_json)
 
 add_subdirectory(driver)
 add_subdirectory(lander)

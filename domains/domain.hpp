@@ -93,4 +93,8 @@ std::unique_ptr<Domain> MakeDomain(const std::string& name, const nlohmann::json
 // Names MakeDomain accepts.
 std::vector<std::string> DomainNames();
 
+// The true weight each domain's simulated experiments use (reference facts §2-4), normalised.
+// Throws std::invalid_argument for a name MakeDomain does not know, listing the known ones.
+Eigen::VectorXd DefaultTrueWeight(const std::string& domain);
+
 }  // namespace dempref

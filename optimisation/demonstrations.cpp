@@ -8,7 +8,7 @@
 #include <stdexcept>
 #include <thread>
 
-#include "optimisation/parallel_for.hpp"
+#include "common/parallel_for.hpp"
 #include "optimisation/random.hpp"
 
 namespace dempref {

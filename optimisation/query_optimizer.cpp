@@ -7,9 +7,9 @@
 #include <stdexcept>
 #include <thread>
 
-#include "domains/json_option.hpp"
+#include "common/json_option.hpp"
 #include "optimisation/ipopt_solver.hpp"
-#include "optimisation/parallel_for.hpp"
+#include "common/parallel_for.hpp"
 #include "optimisation/random.hpp"
 
 namespace dempref {
@@ -116,7 +116,7 @@ QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json
 }
 
 int QueryProblem::ScenarioVariables() const {
-  return optimise_scenario ? domain->ScenarioDim() : 0;
+  return optimize_scenario ? domain->ScenarioDim() : 0;
 }
 
 int QueryProblem::NumVariables() const {
@@ -139,7 +139,7 @@ bool QueryProblem::IsValid(std::string* why) const {
   }
   if (NumNew() < 1) return fail("a query needs at least one new option");
   if (!fixed_options.allFinite()) return fail("fixed options contain a value that is not finite");
-  if (!optimise_scenario && scenario.size() != 0 && scenario.size() != domain->ScenarioDim()) {
+  if (!optimize_scenario && scenario.size() != 0 && scenario.size() != domain->ScenarioDim()) {
     return fail("scenario has " + std::to_string(scenario.size()) + " values, need " +
                 std::to_string(domain->ScenarioDim()));
   }

@@ -57,7 +57,7 @@ struct QueryProblem {
   const Domain* domain = nullptr;
   const QueryObjective* objective = nullptr;
   Eigen::MatrixXd fixed_options;     // k x F rows, shown first; may have zero rows
-  bool optimise_scenario = true;     // ignored where domain->ScenarioDim() == 0
+  bool optimize_scenario = true;     // ignored where domain->ScenarioDim() == 0
   Eigen::VectorXd scenario;          // used when the scenario is not optimised (defaults if empty)
 
   int NumNew() const { return objective->num_options() - static_cast<int>(fixed_options.rows()); }

@@ -66,8 +66,8 @@ fi
 
 coordinator="$build/coordinator/dempref-coordinator"
 worker="$build/workers/dempref-worker"
-human="$build/tools/dempref-human"
-terminal="$build/tools/dempref-terminal"
+human="$build/interface/dempref-human"
+terminal="$build/interface/dempref-terminal"
 for exe in "$coordinator" "$worker" "$human" "$terminal"; do
   [[ -x "$exe" ]] || dempref_die "$exe not found: build the project (scripts/build.sh) or pass --build DIR"
 done

@@ -17,8 +17,8 @@ function(dempref_add_test name)
     PROPERTIES TIMEOUT ${ARG_TIMEOUT} LABELS "${ARG_LABELS}")
 endfunction()
 
-foreach(dir domains/driver domains/lander domains/fetch domains learning optimisation coordinator
-            lcmtypes bus workers tools multiprocess)
+foreach(dir common domains/driver domains/lander domains/fetch domains learning optimisation session
+            lcmtypes bus service coordinator workers interface tools multiprocess)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

@@ -6,7 +6,7 @@
 #include <algorithm>
 #include <cstdio>
 
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 #include "learning/sampler.hpp"
 
 namespace dempref {

@@ -14,11 +14,11 @@
 #include "bus/bus.hpp"
 #include "bus/ids.hpp"
 #include "coordinator/distributed_query_generator.hpp"
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 #include "coordinator/status_publisher.hpp"
 #include "domains/trajectory_io.hpp"
-#include "workers/service_common.hpp"
-#include "workers/service_flags.hpp"
+#include "service/service_common.hpp"
+#include "service/service_flags.hpp"
 
 namespace dempref {
 namespace {

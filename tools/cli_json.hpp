@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 #include "learning/posterior.hpp"
 #include "learning/sampler.hpp"
 

@@ -6,9 +6,9 @@
 #include <fstream>
 #include <iostream>
 
-#include "coordinator/demonstration_quality.hpp"
-#include "coordinator/session.hpp"
-#include "coordinator/session_flags.hpp"
+#include "session/demonstration_quality.hpp"
+#include "session/session.hpp"
+#include "session/session_flags.hpp"
 #include "optimisation/random.hpp"
 #include "domains/trajectory_io.hpp"
 #include "learning/posterior_summary.hpp"

@@ -24,8 +24,8 @@
 #include "bus/bus.hpp"
 #include "bus/ids.hpp"
 #include "bus/sample_set.hpp"
-#include "workers/service_common.hpp"
-#include "workers/service_flags.hpp"
+#include "service/service_common.hpp"
+#include "service/service_flags.hpp"
 
 namespace dempref {
 namespace {
@@ -205,7 +205,7 @@ class Injector {
     m.num_options = 3;
     m.num_new_options = 3;
     m.feature_dim = 4;
-    m.optimiser = "lbfgs";
+    m.optimizer = "lbfgs";
     m.total_starts = 4;
     return m;
   }

@@ -13,7 +13,7 @@
 #include <stdexcept>
 
 #include "bus/ids.hpp"
-#include "workers/service_common.hpp"
+#include "service/service_common.hpp"
 
 namespace dempref {
 namespace {
@@ -196,7 +196,7 @@ void Worker::AdoptSession(int64_t session_id) {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.sessions_adopted;
   }
-  spdlog::info("worker {}: serving session {:016x}", id_, static_cast<uint64_t>(session_id));
+  spdlog::info("worker {}: serving session {}", id_, bus::Hex(session_id));
   next_heartbeat_ = 0.0;
 }
 
@@ -229,9 +229,9 @@ void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
   if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
     bus_->CountDrop(bus::kQueryRequestChannel, "other_session",
-                    fmt::format("request of session {:016x} while serving {:016x}",
-                                static_cast<uint64_t>(msg.session_id),
-                                static_cast<uint64_t>(tracker_.current())));
+                    fmt::format("request of session {} while serving {}",
+                                bus::Hex(msg.session_id),
+                                bus::Hex(tracker_.current())));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
@@ -277,7 +277,7 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
   if (msg.worker_id != id_) return;  // another worker's grant: normal traffic
   if (!tracker_.IsCurrent(msg.session_id)) {
     bus_->CountDrop(bus::kWorkGrantChannel, "other_session",
-                    fmt::format("grant of session {:016x}", static_cast<uint64_t>(msg.session_id)));
+                    fmt::format("grant of session {}", bus::Hex(msg.session_id)));
     return;
   }
   if (!active_ || msg.request_id != active_->msg.request_id) {
@@ -333,12 +333,12 @@ void Worker::OnStatus(const dempref_lcm::session_status_t& msg) {
   if (verdict == SessionTracker::Verdict::kOther) {
     bus_->CountDrop(
         bus::kSessionStatusChannel, "other_session",
-        fmt::format("status of session {:016x}", static_cast<uint64_t>(msg.session_id)));
+        fmt::format("status of session {}", bus::Hex(msg.session_id)));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
   if (msg.state == "done" || msg.state == "stopped") {
-    spdlog::info("worker {}: session {:016x} is {}", id_, static_cast<uint64_t>(msg.session_id),
+    spdlog::info("worker {}: session {} is {}", id_, bus::Hex(msg.session_id),
                  msg.state);
     CancelActive("session ended");
     tracker_.End(msg.session_id);
@@ -354,7 +354,7 @@ void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
   }
   if (!tracker_.IsCurrent(msg.session_id)) {
     bus_->CountDrop(bus::kSampleChunkChannel, "other_session",
-                    fmt::format("chunk of session {:016x}", static_cast<uint64_t>(msg.session_id)));
+                    fmt::format("chunk of session {}", bus::Hex(msg.session_id)));
     return;
   }
   const bus::ChunkResult result = receiver_.Accept(msg);

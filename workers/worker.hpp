@@ -25,8 +25,8 @@
 
 #include "bus/bus.hpp"
 #include "bus/sample_set.hpp"
-#include "workers/query_task.hpp"
-#include "workers/session_tracker.hpp"
+#include "service/query_task.hpp"
+#include "service/session_tracker.hpp"
 
 namespace dempref {
 

@@ -7,8 +7,8 @@
 #include <cstdio>
 
 #include "bus/bus.hpp"
-#include "workers/service_common.hpp"
-#include "workers/service_flags.hpp"
+#include "service/service_common.hpp"
+#include "service/service_flags.hpp"
 #include "workers/worker.hpp"
 
 namespace dempref {

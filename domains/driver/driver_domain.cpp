@@ -5,7 +5,7 @@
 #include <limits>
 #include <stdexcept>
 
-#include "domains/json_option.hpp"
+#include "common/json_option.hpp"
 #include "domains/trajectory_io.hpp"
 
 namespace dempref {

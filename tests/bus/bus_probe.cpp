@@ -85,7 +85,7 @@ dempref_lcm::query_request_t Request(uint64_t checksum) {
   m.num_options = 2;
   m.num_new_options = 2;
   m.feature_dim = 4;
-  m.optimiser = "none";
+  m.optimizer = "none";
   m.total_starts = 1;
   return m;
 }

@@ -65,8 +65,8 @@ inline dempref_lcm::query_request_t ValidQueryRequest() {
   m.fixed_x_dim = 2;
   m.fixed_x = {1.0, -1.0};
   m.num_fixed_x_values = 2;
-  m.optimiser = "lbfgs";
-  m.optimiser_settings_json = "";
+  m.optimizer = "lbfgs";
+  m.optimizer_settings_json = "";
   m.total_starts = 64;
   m.deadline_utime = 0;
   m.seed = 42;

@@ -153,10 +153,10 @@ TEST(Validation, QueryRequest) {
   ExpectRefused<T>(v, "sample_dim", [](T& m) { m.sample_dim = 3; });
   ExpectRefused<T>(v, "domain", [](T& m) { m.domain = "../etc"; });
   ExpectRefused<T>(v, "domain_options_json", [](T& m) { m.domain_options_json = "{horizon: 10"; });
-  ExpectRefused<T>(v, "optimiser_settings_json", [](T& m) { m.optimiser_settings_json = "[1,"; });
+  ExpectRefused<T>(v, "optimizer_settings_json", [](T& m) { m.optimizer_settings_json = "[1,"; });
   ExpectRefused<T>(v, "answer_model", [](T& m) { m.answer_model = "approve"; });
   ExpectRefused<T>(v, "objective_kind", [](T& m) { m.objective_kind = ""; });
-  ExpectRefused<T>(v, "optimiser", [](T& m) { m.optimiser = "L-BFGS-B"; });
+  ExpectRefused<T>(v, "optimizer", [](T& m) { m.optimizer = "L-BFGS-B"; });
   ExpectRefused<T>(v, "total_starts", [](T& m) { m.total_starts = 0; });
   ExpectRefused<T>(v, "deadline_utime", [](T& m) { m.deadline_utime = -5; });
   ExpectRefused<T>(v, "request_id", [](T& m) { m.request_id = -1; });

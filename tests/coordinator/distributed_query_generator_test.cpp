@@ -11,7 +11,7 @@
 #include <optional>
 #include <set>
 
-#include "../workers/service_fixtures.hpp"
+#include "../service/service_fixtures.hpp"
 #include "bus/ids.hpp"
 #include "workers/worker.hpp"
 

@@ -165,8 +165,8 @@ TEST(LcmTypes, QueryRequestRoundTrips) {
   m.fixed_x_dim = 20;
   m.fixed_x = f.Ds(20);
   m.num_fixed_x_values = 20;
-  m.optimiser = "lbfgsb";
-  m.optimiser_settings_json = R"({"max_iterations": 100})";
+  m.optimizer = "lbfgsb";
+  m.optimizer_settings_json = R"({"max_iterations": 100})";
   m.total_starts = f.I32();
   m.deadline_utime = f.I64();
   m.seed = f.I64();

@@ -31,5 +31,3 @@ endfunction()
 dempref_add_service_test(service_session_test)
 dempref_add_service_test(service_three_hosts_test)
 
-# The terminal interface's parsing and rendering (no processes).
-dempref_add_test(service_interface_test SOURCES service_interface_test.cpp LIBS dempref_interface LABELS unit)

@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "bus/net_policy.hpp"
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 #include "../netns_reexec.hpp"
 #include "process.hpp"
 

@@ -10,7 +10,7 @@
 #include <limits>
 
 #include "bus/ids.hpp"
-#include "service_fixtures.hpp"
+#include "../service/service_fixtures.hpp"
 
 namespace dempref {
 namespace {

@@ -1,7 +1,7 @@
 // The query request codec and the worker's task: a request built from a problem decodes back to the
 // same problem, and a start run on the decoded task gives bit for bit the in-process candidate.
 
-#include "workers/query_task.hpp"
+#include "service/query_task.hpp"
 
 #include <gtest/gtest.h>
 
@@ -38,7 +38,7 @@ TEST(QueryTask, RequestIsValidOnTheWireAndDecodesToTheSameProblem) {
   std::string why;
   EXPECT_TRUE(bus::IsValid(msg, &why)) << why;
   EXPECT_EQ(msg.answer_model, "ranking");
-  EXPECT_EQ(msg.optimiser, "lbfgs");
+  EXPECT_EQ(msg.optimizer, "lbfgs");
   EXPECT_EQ(msg.total_starts, 4);
   EXPECT_EQ(msg.num_new_options, 2);
   const QueryRequestSpec spec = ParseQueryRequest(msg);
@@ -78,16 +78,16 @@ TEST(QueryTask, UnknownNamesAndSettingsAreRefusedByName) {
   bad.objective_kind = "mystery";
   EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("objective_kind"), std::string::npos);
   bad = msg;
-  bad.optimiser = "lbfgsb";
-  EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("optimiser"), std::string::npos);
+  bad.optimizer = "lbfgsb";
+  EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("optimizer"), std::string::npos);
   bad = msg;
-  bad.optimiser = "slsqp";  // differs from the settings' optimizer
+  bad.optimizer = "slsqp";  // differs from the settings' optimizer
   EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("settings"), std::string::npos);
   bad = msg;
-  bad.optimiser_settings_json = R"({"options": {}, "colour": 3})";
+  bad.optimizer_settings_json = R"({"options": {}, "colour": 3})";
   EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("colour"), std::string::npos);
   bad = msg;
-  bad.optimiser_settings_json = R"({"options": {"num_starts": -2}})";
+  bad.optimizer_settings_json = R"({"options": {"num_starts": -2}})";
   EXPECT_NE(ErrorOf([&] { ParseQueryRequest(bad); }).find("num_starts"), std::string::npos);
   bad = msg;
   bad.domain_options_json = "[1, 2]";

@@ -1,4 +1,4 @@
-#include "tools/interface_client.hpp"
+#include "interface/interface_client.hpp"
 
 #include <fmt/format.h>
 #include <poll.h>
@@ -54,8 +54,8 @@ InterfaceClient::~InterfaceClient() {
 void InterfaceClient::Adopt() {
   seen_queries_.clear();
   pending_.clear();
-  spdlog::info("interface {}: serving session {:016x}", id_,
-               static_cast<uint64_t>(tracker_.current()));
+  spdlog::info("interface {}: serving session {}", id_,
+               bus::Hex(tracker_.current()));
 }
 
 void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
@@ -63,7 +63,7 @@ void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
   if (verdict == SessionTracker::Verdict::kEnded) return;
   if (verdict == SessionTracker::Verdict::kOther) {
     bus_->CountDrop(bus::kQueryChannel, "other_session",
-                    fmt::format("query of session {:016x}", static_cast<uint64_t>(msg.session_id)));
+                    fmt::format("query of session {}", bus::Hex(msg.session_id)));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) Adopt();
@@ -105,7 +105,7 @@ void InterfaceClient::OnAck(const dempref_lcm::answer_ack_t& msg) {
   if (msg.interface_id != id_) return;  // another interface's acknowledgement
   if (!tracker_.IsCurrent(msg.session_id)) {
     bus_->CountDrop(bus::kAnswerAckChannel, "other_session",
-                    fmt::format("ack of session {:016x}", static_cast<uint64_t>(msg.session_id)));
+                    fmt::format("ack of session {}", bus::Hex(msg.session_id)));
     return;
   }
   const auto it = pending_.find(msg.query_id);
@@ -130,14 +130,14 @@ void InterfaceClient::OnStatus(const dempref_lcm::session_status_t& msg) {
   if (verdict == SessionTracker::Verdict::kOther) {
     bus_->CountDrop(
         bus::kSessionStatusChannel, "other_session",
-        fmt::format("status of session {:016x}", static_cast<uint64_t>(msg.session_id)));
+        fmt::format("status of session {}", bus::Hex(msg.session_id)));
     return;
   }
   if (verdict == SessionTracker::Verdict::kAdopted) Adopt();
   if (msg.state == "done" || msg.state == "stopped") {
     if (!done_) {
-      spdlog::info("interface {}: session {:016x} is {}", id_,
-                   static_cast<uint64_t>(msg.session_id), msg.state);
+      spdlog::info("interface {}: session {} is {}", id_,
+                   bus::Hex(msg.session_id), msg.state);
     }
     // A finished session has every answer it used; what is still unacknowledged (answers to
     // queries it did not ask, say) will never be.

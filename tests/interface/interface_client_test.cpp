@@ -2,7 +2,7 @@
 
 #include <gtest/gtest.h>
 
-#include "tools/interface_client.hpp"
+#include "interface/interface_client.hpp"
 
 namespace dempref {
 namespace {

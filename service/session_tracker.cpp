@@ -1,4 +1,4 @@
-#include "workers/session_tracker.hpp"
+#include "service/session_tracker.hpp"
 
 #include <algorithm>
 

@@ -1,4 +1,4 @@
-#include "workers/query_task.hpp"
+#include "service/query_task.hpp"
 
 #include <cmath>
 #include <limits>
@@ -21,14 +21,14 @@ std::string Clip(const std::string& text, std::size_t max) {
 
 }  // namespace
 
-std::string OptimiserSettingsJson(const QueryProblem& problem,
+std::string OptimizerSettingsJson(const QueryProblem& problem,
                                   const QueryOptimizerOptions& options) {
   nlohmann::json options_json = options.ToJson();
   // Seed and deadline travel in their own fields; threads are the worker's business.
   options_json.erase("seed");
   options_json.erase("deadline_seconds");
   options_json.erase("threads");
-  nlohmann::json j = {{"options", options_json}, {"optimise_scenario", problem.optimise_scenario}};
+  nlohmann::json j = {{"options", options_json}, {"optimize_scenario", problem.optimize_scenario}};
   if (problem.scenario.size() > 0) j["scenario"] = VectorToJson(problem.scenario);
   return j.dump();
 }
@@ -68,8 +68,8 @@ dempref_lcm::query_request_t MakeQueryRequest(const QueryProblem& problem,
   m.num_fixed_feature_values = static_cast<int32_t>(m.fixed_features.size());
   m.fixed_x_dim = 0;
   m.num_fixed_x_values = 0;
-  m.optimiser = ToString(options.optimizer);
-  m.optimiser_settings_json = OptimiserSettingsJson(problem, options);
+  m.optimizer = ToString(options.optimizer);
+  m.optimizer_settings_json = OptimizerSettingsJson(problem, options);
   m.total_starts = options.num_starts;
   m.deadline_utime = deadline_utime;
   m.seed = static_cast<int64_t>(options.seed);
@@ -120,36 +120,36 @@ QueryRequestSpec ParseQueryRequest(const dempref_lcm::query_request_t& msg) {
         std::to_string(msg.fixed_x_dim) + ")");
   }
   const nlohmann::json settings =
-      parse_json(msg.optimiser_settings_json, "optimiser_settings_json");
+      parse_json(msg.optimizer_settings_json, "optimizer_settings_json");
   if (!settings.is_object()) {
-    throw std::invalid_argument("query_request_t.optimiser_settings_json: expected a JSON object");
+    throw std::invalid_argument("query_request_t.optimizer_settings_json: expected a JSON object");
   }
   for (const auto& [key, value] : settings.items()) {
-    const std::string where = "query_request_t.optimiser_settings_json.\"" + key + "\"";
+    const std::string where = "query_request_t.optimizer_settings_json.\"" + key + "\"";
     if (key == "options") {
       try {
         spec.optimizer = QueryOptimizerOptions::FromJson(value);
       } catch (const std::exception& e) {
         throw std::invalid_argument(where + ": " + e.what());
       }
-    } else if (key == "optimise_scenario") {
+    } else if (key == "optimize_scenario") {
       if (!value.is_boolean()) throw std::invalid_argument(where + " must be true or false");
-      spec.optimise_scenario = value.get<bool>();
+      spec.optimize_scenario = value.get<bool>();
     } else if (key == "scenario") {
       spec.scenario = VectorFromJson(value, where);
     } else {
-      throw std::invalid_argument("query_request_t.optimiser_settings_json: unknown key \"" +
+      throw std::invalid_argument("query_request_t.optimizer_settings_json: unknown key \"" +
                                   Clip(key, 64) + "\"");
     }
   }
   LocalOptimizer named;
   try {
-    named = LocalOptimizerFromString(msg.optimiser);
+    named = LocalOptimizerFromString(msg.optimizer);
   } catch (const std::exception& e) {
-    throw std::invalid_argument(std::string("query_request_t.optimiser: ") + e.what());
+    throw std::invalid_argument(std::string("query_request_t.optimizer: ") + e.what());
   }
   if (named != spec.optimizer.optimizer) {
-    throw std::invalid_argument("query_request_t.optimiser: \"" + msg.optimiser +
+    throw std::invalid_argument("query_request_t.optimizer: \"" + msg.optimizer +
                                 "\" but the settings say \"" + ToString(spec.optimizer.optimizer) +
                                 "\"");
   }
@@ -197,7 +197,7 @@ QueryTask::QueryTask(const QueryRequestSpec& spec, std::shared_ptr<const Domain>
   problem_.domain = domain_.get();
   problem_.objective = objective_.get();
   problem_.fixed_options = spec.fixed_options;
-  problem_.optimise_scenario = spec.optimise_scenario;
+  problem_.optimize_scenario = spec.optimize_scenario;
   problem_.scenario = spec.scenario;
   std::string why;
   if (!problem_.IsValid(&why)) throw std::invalid_argument("query task: " + why);

@@ -1,11 +1,11 @@
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 
 #include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <stdexcept>
 
-#include "domains/json_option.hpp"
+#include "common/json_option.hpp"
 #include "domains/trajectory_io.hpp"
 #include "learning/posterior_summary.hpp"
 #include "learning/simulated_human.hpp"
@@ -42,20 +42,6 @@ std::string Join(const Answer& a) {
 }
 
 }  // namespace
-
-Eigen::VectorXd DefaultTrueWeight(const std::string& domain) {
-  Eigen::VectorXd w;
-  if (domain == "driver") {
-    w = Eigen::Vector4d(0.5, -0.2, 0.2, -0.7);
-  } else if (domain == "lander") {
-    w = Eigen::Vector4d(-0.4, 0.4, -0.2, -0.7);
-  } else if (domain == "fetch") {
-    w = Eigen::Vector3d(-0.9, -0.3, 0.6);
-  } else {
-    throw std::invalid_argument("no default true weight for domain \"" + domain + "\"");
-  }
-  return w.normalized();
-}
 
 bool SessionOptions::IsValid(std::string* why) const {
   auto fail = [&](const std::string& m) {

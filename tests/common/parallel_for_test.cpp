@@ -1,6 +1,6 @@
 // ParallelFor: every item runs once, on a lane of its own range, and a body's exception reaches
 // the caller after every lane has stopped.
-#include "optimisation/parallel_for.hpp"
+#include "common/parallel_for.hpp"
 
 #include <gtest/gtest.h>
 

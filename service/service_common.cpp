@@ -1,4 +1,4 @@
-#include "workers/service_common.hpp"
+#include "service/service_common.hpp"
 
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>

@@ -1,6 +1,6 @@
 // Which session a worker or an interface follows.
 
-#include "workers/session_tracker.hpp"
+#include "service/session_tracker.hpp"
 
 #include <gtest/gtest.h>
 

@@ -27,7 +27,7 @@ struct QueryRequestSpec {
   double beta = 5.0;
   int num_options = 3;
   Eigen::MatrixXd fixed_options;  // (num_options - new options) x F
-  bool optimise_scenario = true;
+  bool optimize_scenario = true;
   Eigen::VectorXd scenario;         // used when the scenario is not optimised (empty = default)
   QueryOptimizerOptions optimizer;  // seed from the message; deadline_seconds left infinite
   int total_starts = 1;
@@ -35,8 +35,8 @@ struct QueryRequestSpec {
   int feature_dim = 0;
 };
 
-// The wire text of a query's settings (query_request_t.optimiser_settings_json).
-std::string OptimiserSettingsJson(const QueryProblem& problem,
+// The wire text of a query's settings (query_request_t.optimizer_settings_json).
+std::string OptimizerSettingsJson(const QueryProblem& problem,
                                   const QueryOptimizerOptions& options);
 
 // The request for `problem` optimised with `options` on the set (posterior_version, checksum,

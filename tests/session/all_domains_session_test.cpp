@@ -3,7 +3,7 @@
 
 #include <gtest/gtest.h>
 
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 
 namespace dempref {
 namespace {

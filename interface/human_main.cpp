@@ -13,12 +13,12 @@
 #include <thread>
 
 #include "bus/bus.hpp"
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 #include "learning/simulated_human.hpp"
 #include "optimisation/random.hpp"
-#include "tools/interface_client.hpp"
-#include "workers/service_common.hpp"
-#include "workers/service_flags.hpp"
+#include "interface/interface_client.hpp"
+#include "service/service_common.hpp"
+#include "service/service_flags.hpp"
 
 namespace dempref {
 namespace {

@@ -16,7 +16,7 @@
 
 #include "bus/bus.hpp"
 #include "learning/answer_model.hpp"
-#include "workers/session_tracker.hpp"
+#include "service/session_tracker.hpp"
 
 namespace dempref {
 

@@ -1,8 +1,8 @@
-#include "coordinator/demonstration_quality.hpp"
+#include "session/demonstration_quality.hpp"
 
 #include <gtest/gtest.h>
 
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 
 namespace dempref {
 namespace {

@@ -5,7 +5,7 @@
 #include <CLI/CLI.hpp>
 #include <string>
 
-#include "coordinator/session.hpp"
+#include "session/session.hpp"
 #include "domains/trajectory_io.hpp"
 
 namespace dempref {

@@ -10,7 +10,7 @@
 #include <utility>
 
 #include "bus/bus.hpp"
-#include "workers/service_common.hpp"
+#include "service/service_common.hpp"
 
 namespace dempref {
 

@@ -1,4 +1,4 @@
-#include "coordinator/demonstration_quality.hpp"
+#include "session/demonstration_quality.hpp"
 
 #include <algorithm>
 #include <stdexcept>

@@ -16,9 +16,9 @@
 
 #include "bus/bus.hpp"
 #include "optimisation/query_optimizer.hpp"
-#include "tools/interface_client.hpp"
-#include "workers/service_common.hpp"
-#include "workers/service_flags.hpp"
+#include "interface/interface_client.hpp"
+#include "service/service_common.hpp"
+#include "service/service_flags.hpp"
 
 namespace dempref {
 namespace {

@@ -50,9 +50,6 @@ struct SessionOptions {
   static SessionOptions FromJson(const nlohmann::json& json);
 };
 
-// The weight each domain's experiments use (reference facts §2–4), normalised.
-Eigen::VectorXd DefaultTrueWeight(const std::string& domain);
-
 // A query as shown to the person.
 struct ShownQuery {
   int query_index = 0;
