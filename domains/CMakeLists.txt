@@ -8,7 +8,4 @@ add_subdirectory(driver)
 add_subdirectory(lander)
 add_subdirectory(fetch)
 
-# MakeDomain(): the registry of every domain.
-add_library(dempref_domains domain_factory.cpp)
-add_library(dempref::domains ALIAS dempref_domains)
-target_link_libraries(dempref_domains PUBLIC dempref::domain_api dempref::driver dempref::lander dempref::fetch)
+add_subdirectory(registry)
