@@ -1,7 +1,7 @@
 # dempref::coordinator: the coordinator of the distributed service: the session's QueryGenerator
 # and AnswerSource over LCM, and the session status it publishes.
 add_library(dempref_coordinator
-  distributed_query_generator.cpp worker_registry.cpp start_scheduler.cpp
+  distributed_query_generator.cpp worker_registry.cpp start_scheduler.cpp candidate_scorer.cpp
   lcm_answer_source.cpp status_publisher.cpp)
 add_library(dempref::coordinator ALIAS dempref_coordinator)
 target_link_libraries(dempref_coordinator
