@@ -14,31 +14,41 @@
 // process ("no worker: optimising in-process"). Start k depends only on (seed, k), so whoever
 // runs it gets the same candidate.
 //
+// The pieces: WorkerRegistry (heartbeats), StartScheduler (the pool and its grants) and
+// CandidateScorer (the check of every candidate) are logic without a bus or a clock; this class
+// wires them to the bus and to its clock, runs the in-process fallback and keeps the figures.
+//
 // Threads: Generate() and WaitForWorkers() pump the bus on the calling thread; the handlers stay
 // subscribed between calls (heartbeats are tracked whenever anyone pumps). Candidates are scored on
 // as many threads as this machine has cores free of local workers' starts (ScoreCandidates).
 
 #include <Eigen/Core>
 #include <cstdint>
-#include <deque>
 #include <functional>
 #include <limits>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <set>
 #include <string>
 #include <vector>
 
 #include "bus/bus.hpp"
 #include "bus/sample_set.hpp"
+#include "coordinator/candidate_scorer.hpp"
+#include "coordinator/start_scheduler.hpp"
+#include "coordinator/worker_registry.hpp"
 #include "session/session.hpp"
 
 namespace dempref {
 
 struct DistributedQueryGeneratorOptions {
+  // What IsValid() accepts (more cores or threads than this is a typo, not a machine), and the
+  // registry's default size.
+  static constexpr int kMaxScoringCores = 1024;
+  static constexpr int kMaxInProcessThreads = 1024;
+  static constexpr std::size_t kDefaultMaxWorkersTracked = 1024;
+
   double heartbeat_timeout_seconds = 1.5;  // a worker unheard for this long is gone
   // No worker heard for this long: optimise in-process (at a query's start, or during it).
   double no_worker_seconds = 3.0;
@@ -61,11 +71,17 @@ struct DistributedQueryGeneratorOptions {
   // never takes a CPU from a worker beside it; what is left is scored once no start is out, on
   // every core. Off: every candidate is scored as it arrives.
   bool score_on_idle_cores = true;
-  // Cores of this machine the coordinator may score on at once; 0 = hardware_concurrency.
+  // Cores of this machine the coordinator may score on at once, in [0, kMaxScoringCores];
+  // 0 = hardware_concurrency.
   int scoring_cores = 0;
-  int in_process_threads =
-      0;  // threads of the in-process fallback; 0 = QueryOptimizerOptions::threads
-  std::size_t max_workers_tracked = 1024;  // the registry forgets the stalest beyond this
+  // Threads of the in-process fallback, in [0, kMaxInProcessThreads]; 0 =
+  // QueryOptimizerOptions::threads.
+  int in_process_threads = 0;
+  // The registry forgets the stalest worker beyond this (>= 1).
+  std::size_t max_workers_tracked = kDefaultMaxWorkersTracked;
+  // The steady clock (seconds) every timeout above is measured on; empty = SteadyNow(). Tests
+  // inject one they advance. The in-process fallback's starts keep SteadyNow() (RunStart's clock).
+  std::function<double()> clock;
 
   bool IsValid(std::string* why) const;
 };
@@ -109,7 +125,8 @@ struct DistributedQueryGeneratorStats {
 
 class DistributedQueryGenerator : public QueryGenerator {
  public:
-  // bus must outlive the generator; session_id != 0 (bus::NewSessionId()).
+  // bus must outlive the generator; session_id != 0 (bus::NewSessionId()). Throws
+  // std::invalid_argument for invalid options.
   DistributedQueryGenerator(bus::Bus* bus, int64_t session_id,
                             DistributedQueryGeneratorOptions options = {});
   ~DistributedQueryGenerator() override;
@@ -122,7 +139,7 @@ class DistributedQueryGenerator : public QueryGenerator {
   void set_samples(const Eigen::MatrixXd* samples) { samples_ = samples; }
   // Grants starts to at most n workers per query (the first that ask; a lost one frees its place);
   // 0 = all. Lets a benchmark compare worker counts on one pool, query by query.
-  void set_max_workers(int n) { max_workers_ = std::max(0, n); }
+  void set_max_workers(int n) { scheduler_.set_max_workers(n); }
   // Called on every pump step; throw from it to abort a Generate() (e.g. on SIGTERM).
   void set_poll_hook(std::function<void()> hook) { poll_hook_ = std::move(hook); }
 
@@ -144,68 +161,19 @@ class DistributedQueryGenerator : public QueryGenerator {
   nlohmann::json StatsJson() const;
 
  private:
-  struct WorkerInfo {
-    dempref_lcm::worker_heartbeat_t last;
-    double last_heard = -1.0;
-    double first_heard = -1.0;
-    int64_t last_seq = -1;
-    std::optional<dempref_lcm::work_grant_t> last_grant;
-  };
-  struct Grant {
-    std::string worker;
-    double when = 0.0;
-  };
-  // A worker's candidate waiting for ScoreCandidates().
-  struct Unscored {
-    int start = -1;
-    double reported_objective = 0.0;
-    std::string worker;
-  };
-  // One scoring thread's evaluators: the full set, and the search set when that is another one.
-  struct Scorer {
-    std::unique_ptr<QueryEvaluator> full;
-    std::unique_ptr<QueryEvaluator> search;
-  };
-  // What scoring one candidate found; computed on any thread, applied on the calling one.
-  struct ScoreOutcome {
-    double value = 0.0;         // full-set score (of the simulated features when simulated)
-    double search_value = 0.0;  // score of the reported features on the search set
-    bool simulated = false;
-    bool features_mismatch = false;  // simulated features beyond objective_tolerance
-    std::string error;               // not empty: unscorable
-  };
+  // The query request being served.
   struct Request {
     int64_t request_id = -1;
     int64_t posterior_version = -1;
     dempref_lcm::query_request_t msg;
     const QueryProblem* problem = nullptr;
-    QueryOptimizerOptions options;
-    int total_starts = 0;
-    std::deque<int> pool;              // not granted (or given back), lowest first
-    std::map<int, Grant> outstanding;  // start -> current holder
-    std::set<std::string> grantees;    // workers granted a start in this request
-    std::vector<char> ever_granted, done;
+    QueryOptimizerOptions options;              // deadline_seconds: the one that applies
     std::vector<StartResult> results;           // by start index; x empty = not done or failed
-    std::deque<Unscored> unscored;  // recorded with the worker's features, value not known yet
-    // The coordinator's own objective (full set) and the workers' one (on the search set sent,
-    // when that is not the full set: it checks the objective a worker reports), one pair per
-    // scoring thread; scorers[0] always exists.
-    bool search_is_full = true;
-    std::unique_ptr<QueryObjective> search_objective;
-    QueryProblem search_problem;
-    std::vector<Scorer> scorers;
-    // The best value among candidates whose features the coordinator simulated itself (or ran
-    // in-process). A worker's candidate that could reach it is simulated here before it counts.
-    // Scoring threads share it under best_mutex.
-    double best_simulated = -std::numeric_limits<double>::infinity();
-    std::mutex best_mutex;
-    Eigen::VectorXd lower, upper;
-    double deadline = 0.0;
+    std::unique_ptr<CandidateScorer> scorer;
+    Eigen::VectorXd lower, upper;               // the problem's bounds, for the candidates
+    double deadline = 0.0;                      // on clock_ (infinity = none)
     double last_publish = 0.0;
-    double last_progress = 0.0;
     double no_worker_since = -1.0;
-    int done_count = 0;
-    bool closed = false;  // past the wait for candidates: no more grants
     QueryReport report;
   };
 
@@ -213,45 +181,46 @@ class DistributedQueryGenerator : public QueryGenerator {
   void OnWorkRequest(const dempref_lcm::work_request_t& msg);
   void OnCandidate(const dempref_lcm::candidate_t& msg);
   void Drop(const char* channel, const std::string& reason, const std::string& detail);
-  void GiveBack(int start, const std::string& reason);
-  void Reap(double now);
-  double GrantTimeout() const;
+  // Logs and counts starts that went back to the pool.
+  void CountGiveBacks(const std::vector<StartScheduler::GivenBack>& back);
   void PumpOnce(int timeout_ms);
   // Publishes ThinSamples(samples, search_samples), the set the workers search on.
   void PublishSamples(const Eigen::MatrixXd& samples, int64_t version, int search_samples);
+  // Makes active_ for the problem and the published sample set; the start of its clock is t0.
+  void BeginRequest(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                    int posterior_version, double t0);
+  // Pumps the bus, grants, recovers and scores until every start is done, the deadline passes or
+  // the rest ran in-process (no worker, or a stall).
+  void WaitForCandidates();
+  // With no candidate at all by the end, one start runs here under a fresh deadline.
+  void RunOneStartIfNothingCame();
   // Runs the listed starts here (on threads), re-scores and records them.
   void RunInProcess(const std::vector<int>& starts, const std::string& reason);
   void Record(StartResult result, const std::string& who);
-  // Scores the unscored candidates, highest reported objective first, in rounds of as many (one
-  // per thread) as IdleCoresHere() allows (all cores when !wait_for_idle_core), pumping the bus
-  // between rounds; stops when no core is idle. Never called from a bus handler.
+  // Scores the queued candidates in rounds of as many (one per thread) as IdleCoresHere() allows
+  // (all cores when !wait_for_idle_core), pumping the bus between rounds; stops when no core is
+  // idle. Never called from a bus handler.
   void ScoreCandidates(bool wait_for_idle_core);
-  Scorer MakeScorer() const;
-  // Thread-safe: touches only the candidate's own result and best_simulated (under its mutex).
-  ScoreOutcome ScoreOne(const Unscored& candidate, Scorer& scorer);
-  void ApplyScore(const Unscored& candidate, const ScoreOutcome& outcome);
+  void CountScore(const CandidateScore& score);
   // Of ScoringCores(), those that no local worker's start holds (all when score_on_idle_cores is
   // off).
   int IdleCoresHere() const;
   int ScoringCores() const;
-  bool IsAvailable(const WorkerInfo& w, double now) const;
   QueryOptimizerSummary Finish(double t0);
 
   bus::Bus* bus_;
   const int64_t session_id_;
   const DistributedQueryGeneratorOptions options_;
-  const std::string host_;  // this machine, as workers' heartbeats name theirs
+  const std::function<double()> clock_;  // options_.clock, or SteadyNow
   bus::SampleSetSender sender_;
   const Eigen::MatrixXd* samples_ = nullptr;
   std::function<void()> poll_hook_;
-  std::map<std::string, WorkerInfo> workers_;
-  double last_available_heard_ = -1.0;
+  WorkerRegistry registry_;
+  StartScheduler scheduler_;
   int64_t next_request_id_ = 0;
   int64_t sent_version_ = -1;
   Eigen::MatrixXd sent_samples_;  // the set of sent_version_ on the bus
-  double longest_start_seconds_ = 0.0;
   bool said_in_process_ = false;
-  int max_workers_ = 0;
   std::optional<Request> active_;
   std::vector<bus::Bus::SubscriptionId> subscriptions_;
   DistributedQueryGeneratorStats stats_;
