@@ -1,15 +1,20 @@
-// DistributedQueryGenerator over memq://: a real Worker and scripted fake workers share the bus and
-// are pumped from the generator's poll hook, so every scenario runs in one thread,
-// deterministically. The distributed result must equal OptimizeQuery's start for start (starts
-// depend on (seed, k)).
+// DistributedQueryGenerator over memq://: real Workers and scripted fake workers share the bus and
+// are pumped from the generator's poll hook, so every scenario runs in one thread and its order is
+// decided by events. Timeouts (a lost worker, an overdue or unheld grant, a stall, no worker, the
+// deadline) pass on an injected clock the hook advances, not by waiting. The distributed result
+// must equal OptimizeQuery's start for start (starts depend on (seed, k)).
 
 #include "coordinator/distributed_query_generator.hpp"
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <limits>
+#include <map>
 #include <optional>
 #include <set>
+#include <string>
+#include <vector>
 
 #include "../service/service_fixtures.hpp"
 #include "bus/ids.hpp"
@@ -52,30 +57,75 @@ void ExpectSameAsInProcess(const DriverProblem& p, const QueryOptimizerSummary& 
   EXPECT_EQ(got.best.x, want.best.x);
 }
 
-// A worker that heartbeats and pulls like a real one but never returns a candidate.
-struct Ghost {
+// A steady clock the test moves. A scenario that needs a timeout advances it by kTick on every
+// pump step of the generator (its poll hook), so it takes as long as its work and no longer, and
+// the same number of steps on a loaded machine as on an idle one.
+constexpr double kTick = 0.05;
+struct FakeClock {
+  double now = 100.0;
+  std::function<double()> Function() {
+    return [this] { return now; };
+  }
+};
+
+// A scripted worker: heartbeats (every 0.1 s of its clock) and pulls like a real one, and does
+// only what its settings say: answers every start it is granted with RunStart's candidate (an
+// honest worker, which may also tamper with it), or keeps them (a dead, forgetful or hoarding
+// one). Everything it does happens in Tick(), on the test's thread, so a scenario's order is fixed.
+struct FakeWorker {
   bus::Bus* bus;
   std::string id;
   int max_starts;
+  std::function<double()> clock;
   bool heartbeat = true;
-  int starts_in_progress = 1;  // what its heartbeats claim
+  bool pulls = true;        // false: heartbeats only, never asks for a start
+  bool pulls_again = false;  // asks again once it holds nothing (false: asks once)
+  int claims_in_progress = 1;  // what its heartbeats say it runs while it holds starts
+  const DriverProblem* answers = nullptr;  // set: answers each start at the next Tick()
+  std::function<void(StartResult&)> tamper;  // applied to each answer before it goes out
   std::optional<int64_t> request_id;
-  bool asked = false;
+  int64_t posterior_version = -1;
   std::vector<int32_t> granted;
-  double last_beat = -1.0;
+  std::vector<candidate_t> sent;
+  std::size_t answered = 0;
+  int64_t seq = -1;
+  bool waiting = false;  // a work request out without its grant
+  bool last_grant_empty = false;  // then it asks again only every 0.1 s, as a real worker does
+  bool beaten = false;
+  double last_beat = 0.0, last_ask = 0.0;
 
-  Ghost(bus::Bus* b, std::string name, int starts)
-      : bus(b), id(std::move(name)), max_starts(starts) {
-    bus->Subscribe<query_request_t>(
-        [this](const query_request_t& m) { request_id = m.request_id; });
+  FakeWorker(bus::Bus* b, std::string name, int starts, std::function<double()> c = SteadyNow)
+      : bus(b), id(std::move(name)), max_starts(starts), clock(std::move(c)) {
+    // Its handlers hold `this`: it stays where it was made.
+    bus->Subscribe<query_request_t>([this](const query_request_t& m) {
+      if (request_id != m.request_id) {
+        granted.clear();
+        answered = 0;
+        waiting = false;
+      }
+      request_id = m.request_id;
+      posterior_version = m.posterior_version;
+    });
     bus->Subscribe<work_grant_t>([this](const work_grant_t& m) {
-      if (m.worker_id == id)
-        granted.insert(granted.end(), m.start_indices.begin(), m.start_indices.end());
+      if (m.worker_id != id || m.request_id != request_id) return;
+      granted.insert(granted.end(), m.start_indices.begin(), m.start_indices.end());
+      waiting = false;
+      last_grant_empty = m.start_indices.empty();
     });
   }
+  FakeWorker(const FakeWorker&) = delete;
+  FakeWorker& operator=(const FakeWorker&) = delete;
+
+  // An honest worker that pulls starts for as long as the query lasts.
+  void AnswerEverything(const DriverProblem& p) {
+    answers = &p;
+    pulls_again = true;
+  }
+  bool Holds() const { return answers ? answered < granted.size() : !granted.empty(); }
   void Tick() {
-    const double now = SteadyNow();
-    if (heartbeat && now - last_beat > 0.1) {
+    const double now = clock();
+    for (; answers && answered < granted.size(); ++answered) Answer(granted[answered]);
+    if (heartbeat && (!beaten || now - last_beat >= 0.1)) {
       worker_heartbeat_t h{};
       h.utime = bus::NowUtime();
       h.session_id = request_id ? kSession : 0;
@@ -85,21 +135,32 @@ struct Ghost {
       h.threads = max_starts;
       h.posterior_version = -1;
       h.request_id = request_id.value_or(-1);
-      h.starts_in_progress = granted.empty() ? 0 : starts_in_progress;
+      h.starts_in_progress = Holds() ? claims_in_progress : 0;
       bus->Publish(h);
+      beaten = true;
       last_beat = now;
     }
-    if (request_id && !asked && last_beat >= 0.0) {
+    const bool may_ask =
+        seq < 0 || (pulls_again && (!last_grant_empty || now - last_ask >= 0.1));
+    if (pulls && request_id && beaten && !waiting && !Holds() && may_ask) {
       work_request_t r{};
       r.utime = bus::NowUtime();
       r.session_id = kSession;
       r.request_id = *request_id;
       r.worker_id = id;
-      r.request_seq = 0;
+      r.request_seq = ++seq;
       r.max_starts = max_starts;
       bus->Publish(r);
-      asked = true;
+      waiting = true;
+      last_ask = now;
     }
+  }
+  void Answer(int start) {
+    StartResult r = RunStart(answers->problem, answers->options, start,
+                             std::numeric_limits<double>::infinity());
+    if (tamper) tamper(r);
+    sent.push_back(MakeCandidate(r, kSession, *request_id, posterior_version, id));
+    bus->Publish(sent.back());
   }
 };
 
@@ -111,6 +172,8 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   std::set<int32_t> rows_sent;
   bus.Subscribe<dempref_lcm::sample_chunk_t>(
       [&](const dempref_lcm::sample_chunk_t& c) { rows_sent.insert(c.num_samples); });
+  std::vector<candidate_t> candidates;
+  bus.Subscribe<candidate_t>([&](const candidate_t& c) { candidates.push_back(c); });
   generator.set_samples(&p.samples);
   generator.set_poll_hook([&] { worker.Poll(0); });
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
@@ -127,8 +190,30 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   const QueryOptimizerSummary again = generator.Generate(p.problem, p.options, 1);
   ExpectSameAsInProcess(p, again);
   EXPECT_EQ(generator.stats().sample_sets_published, 2);
-  // Late messages of a finished request are stale.
-  EXPECT_GE(Drops(bus, bus::kWorkRequestChannel, "stale_request") + 0, 0);
+
+  // Late messages of a finished request are stale: a work request for the first request (from a
+  // worker the coordinator hears) and a replay of one of its candidates are dropped and counted,
+  // and nothing is granted. The real worker stays quiet meanwhile: only these three arrive.
+  ASSERT_FALSE(candidates.empty());
+  const int64_t finished = generator.reports().front().request_id;
+  ASSERT_EQ(candidates.front().request_id, finished);
+  generator.set_poll_hook({});
+  int late_grants = 0;
+  bus.Subscribe<work_grant_t>([&](const work_grant_t& g) {
+    if (g.worker_id == "late") ++late_grants;
+  });
+  const int64_t work_before = Drops(bus, bus::kWorkRequestChannel, "stale_request");
+  const int64_t candidates_before = Drops(bus, bus::kCandidateChannel, "stale_request");
+  const int64_t accepted_before = generator.stats().candidates_accepted;
+  FakeWorker late(&bus, "late", 1);
+  late.request_id = finished;
+  late.Tick();  // its heartbeat, then its work request for the finished request
+  bus.Publish(candidates.front());
+  generator.Pump(0.0);
+  EXPECT_EQ(Drops(bus, bus::kWorkRequestChannel, "stale_request"), work_before + 1);
+  EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "stale_request"), candidates_before + 1);
+  EXPECT_EQ(late_grants, 0);
+  EXPECT_EQ(generator.stats().candidates_accepted, accepted_before);
 }
 
 TEST(DistributedQueryGenerator, MaxWorkersLeavesTheOthersIdle) {
@@ -167,79 +252,215 @@ TEST(DistributedQueryGenerator, WithoutWorkersOptimisesInProcess) {
   EXPECT_EQ(generator.stats().queries_all_in_process, 1);
 }
 
+// The scenarios below run on a FakeClock: each one's timeout passes after a known number of pump
+// steps, with scripted workers only (a real worker's heartbeats follow the real clock).
+
+TEST(DistributedQueryGenerator, AWorkerHeardTooLongAgoIsNoWorker) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker gone(&bus, "gone", 1, clock.Function());
+  int requests = 0;
+  bus.Subscribe<query_request_t>([&](const query_request_t&) { ++requests; });
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    gone.Tick();
+  });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  gone.heartbeat = false;
+  clock.now += options.no_worker_seconds + kTick;
+  EXPECT_EQ(generator.AvailableWorkers(), 0);
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  EXPECT_EQ(generator.reports().back().in_process_reason, "no worker");
+  EXPECT_EQ(generator.reports().back().starts_in_process, 4);
+  EXPECT_EQ(requests, 0);  // nobody to ask
+}
+
 TEST(DistributedQueryGenerator, StartsOfALostWorkerAreGrantedAgain) {
   bus::Bus bus(Memq());
   DriverProblem p;
+  FakeClock clock;
   DistributedQueryGeneratorOptions options;
-  options.heartbeat_timeout_seconds = 0.4;
+  options.clock = clock.Function();
   DistributedQueryGenerator generator(&bus, kSession, options);
-  Ghost ghost(&bus, "ghost", 2);
-  Worker worker(&bus, RealWorker(1));
+  FakeWorker ghost(&bus, "ghost", 2, clock.Function());
+  FakeWorker honest(&bus, "honest", 1, clock.Function());
+  honest.AnswerEverything(p);
   generator.set_samples(&p.samples);
   generator.set_poll_hook([&] {
+    clock.now += kTick;
     ghost.heartbeat = ghost.granted.empty();  // it "dies" once it holds starts
     ghost.Tick();
-    worker.Poll(0);
+    honest.Tick();
   });
   ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
-  ASSERT_FALSE(ghost.granted.empty()) << "the ghost never got a start; the scenario did not happen";
+  ASSERT_EQ(ghost.granted.size(), 2U) << "the ghost did not pull first; the scenario did not happen";
   ExpectSameAsInProcess(p, got);
   const QueryReport& report = generator.reports().back();
-  EXPECT_GE(report.regrant_reasons.at("worker_lost"), static_cast<int>(ghost.granted.size()));
-  EXPECT_EQ(report.starts_by_worker.at("real"), 4);
-  EXPECT_EQ(report.starts_by_worker.count("ghost"), 0U);
+  EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"worker_lost", 2}}));
+  EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
+  // Not before its heartbeats had been silent for the timeout.
+  EXPECT_GT(clock.now - ghost.last_beat, options.heartbeat_timeout_seconds);
 }
 
 TEST(DistributedQueryGenerator, GrantsAWorkerDoesNotHoldAreGrantedAgain) {
   bus::Bus bus(Memq());
   DriverProblem p;
+  FakeClock clock;
   DistributedQueryGeneratorOptions options;
-  options.not_held_seconds = 0.3;
+  options.clock = clock.Function();
   DistributedQueryGenerator generator(&bus, kSession, options);
-  Ghost ghost(&bus, "forgetful", 2);
-  ghost.starts_in_progress = 0;  // as if the grant (or its candidates) got lost
-  Worker worker(&bus, RealWorker(1));
+  FakeWorker forgetful(&bus, "forgetful", 2, clock.Function());
+  forgetful.claims_in_progress = 0;  // as if the grant (or its candidates) got lost
+  FakeWorker honest(&bus, "honest", 1, clock.Function());
+  honest.AnswerEverything(p);
   generator.set_samples(&p.samples);
   generator.set_poll_hook([&] {
-    ghost.Tick();
-    worker.Poll(0);
+    clock.now += kTick;
+    forgetful.Tick();
+    honest.Tick();
   });
   ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  const double t0 = clock.now;
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
-  ASSERT_FALSE(ghost.granted.empty());
+  ASSERT_EQ(forgetful.granted.size(), 2U);
   ExpectSameAsInProcess(p, got);
-  EXPECT_GE(generator.reports().back().regrant_reasons.at("not_held"), 1);
+  const QueryReport& report = generator.reports().back();
+  EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"not_held", 2}}));
+  EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
+  EXPECT_GT(clock.now - t0, options.not_held_seconds);
+}
+
+TEST(DistributedQueryGenerator, AnOverdueGrantIsGrantedAgain) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();  // grant timeout automatic: 5 s, as Driver starts are short
+  // Starts given back with nothing done for stall_seconds count as a stall at once (the rest runs
+  // in-process): here the honest worker is to take them.
+  options.stall_seconds = 60.0;
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker hoarder(&bus, "hoarder", 2, clock.Function());  // says it runs them, never answers
+  FakeWorker honest(&bus, "honest", 1, clock.Function());
+  honest.AnswerEverything(p);
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    hoarder.Tick();
+    honest.Tick();
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  const double t0 = clock.now;
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ASSERT_EQ(hoarder.granted.size(), 2U);
+  ExpectSameAsInProcess(p, got);
+  const QueryReport& report = generator.reports().back();
+  EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"overdue", 2}}));
+  EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
+  EXPECT_GT(clock.now - t0, StartScheduler::kMinAutomaticGrantTimeout);
+}
+
+TEST(DistributedQueryGenerator, WhenNobodyTakesAStartTheRestRunsInProcess) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker idle(&bus, "idle", 1, clock.Function());
+  idle.pulls = false;  // heartbeats, never asks
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    idle.Tick();
+  });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const double t0 = clock.now;
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  const QueryReport& report = generator.reports().back();
+  EXPECT_EQ(report.in_process_reason, "stalled");
+  EXPECT_EQ(report.starts_in_process, 4);
+  EXPECT_GT(clock.now - t0, options.stall_seconds);
+}
+
+TEST(DistributedQueryGenerator, WhenEveryWorkerIsGoneTheRestRunsInProcess) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  options.stall_seconds = 60.0;  // so that it is the missing worker that counts
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker quitter(&bus, "quitter", 1, clock.Function());
+  quitter.pulls = false;
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    quitter.heartbeat = !quitter.request_id;  // silent from the request on
+    quitter.Tick();
+  });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const double t0 = clock.now;
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  const QueryReport& report = generator.reports().back();
+  EXPECT_EQ(report.in_process_reason, "no worker");
+  EXPECT_EQ(report.starts_in_process, 4);
+  EXPECT_EQ(generator.stats().queries_all_in_process, 1);
+  EXPECT_GT(clock.now - t0, options.heartbeat_timeout_seconds + options.no_worker_seconds);
+  EXPECT_LT(clock.now - t0, options.stall_seconds);
+}
+
+TEST(DistributedQueryGenerator, AtTheDeadlineWithNothingReceivedOneStartRunsHere) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  options.deadline_seconds = 0.5;
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  // Takes every start, keeps heartbeating, never answers.
+  FakeWorker hoarder(&bus, "hoarder", 4, clock.Function());
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    hoarder.Tick();
+  });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const double t0 = clock.now;
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  EXPECT_EQ(hoarder.granted.size(), 4U);
+  EXPECT_TRUE(got.deadline_hit);
+  ASSERT_GT(got.best.x.size(), 0);
+  EXPECT_EQ(got.starts_done, 1);
+  EXPECT_EQ(generator.reports().back().in_process_reason, "nothing by the deadline");
+  // At the deadline, not at a later timeout.
+  EXPECT_GE(clock.now - t0, options.deadline_seconds);
+  EXPECT_LE(clock.now - t0, options.deadline_seconds + 2 * kTick);
 }
 
 TEST(DistributedQueryGenerator, HostileCandidatesAreDroppedAndCounted) {
   bus::Bus bus(Memq());
   DriverProblem p;
   DistributedQueryGenerator generator(&bus, kSession);
-  // Each start waits a little before it runs, so the hostile candidates below always arrive while
-  // start 0 is still held (with an instant start its real candidate may come first on a loaded box).
-  WorkerOptions slow = RealWorker(1);
-  slow.start_delay_seconds = 0.2;
-  Worker worker(&bus, slow);
-  std::optional<work_grant_t> grant;
-  std::vector<candidate_t> real;
-  bus.Subscribe<work_grant_t>([&](const work_grant_t& g) {
-    if (!grant && !g.start_indices.empty()) grant = g;
-  });
-  bus.Subscribe<candidate_t>([&](const candidate_t& c) {
-    if (c.worker_id == "real") real.push_back(c);
-  });
+  FakeWorker honest(&bus, "honest", 1);
+  honest.AnswerEverything(p);
   bool sent = false, replayed = false;
-  // Made beforehand, so they go out the moment start 0 is granted, before its real candidate.
+  // Made beforehand, so they go out the moment start 0 is granted, before its real candidate
+  // (the honest worker answers at its next Tick, after them).
   const StartResult start0 =
       RunStart(p.problem, p.options, 0, std::numeric_limits<double>::infinity());
   generator.set_samples(&p.samples);
   generator.set_poll_hook([&] {
-    worker.Poll(0);
-    if (grant && !sent) {
+    if (!honest.granted.empty() && !sent) {
       sent = true;
-      ASSERT_EQ(grant->start_indices[0], 0);
-      candidate_t c = MakeCandidate(start0, kSession, grant->request_id, 0, "hostile");
+      ASSERT_EQ(honest.granted.front(), 0);
+      candidate_t c = MakeCandidate(start0, kSession, *honest.request_id, 0, "hostile");
       candidate_t out_of_bounds = c;
       out_of_bounds.x[0] = 1e6;
       out_of_bounds.objective = 1e9;
@@ -251,18 +472,19 @@ TEST(DistributedQueryGenerator, HostileCandidatesAreDroppedAndCounted) {
       other.session_id = kSession + 1;
       bus.Publish(other);
       candidate_t stale = c;
-      stale.request_id = grant->request_id + 5;
+      stale.request_id = c.request_id + 5;
       bus.Publish(stale);
       candidate_t version = c;
       version.posterior_version = 3;
       bus.Publish(version);
       candidate_t never = c;
-      never.start_index = 3;  // not granted to anyone yet (one thread pulls one start)
+      never.start_index = 3;  // not granted to anyone yet (one start at a time)
       bus.Publish(never);
     }
-    if (!real.empty() && !replayed) {
+    honest.Tick();
+    if (!honest.sent.empty() && !replayed) {
       replayed = true;
-      bus.Publish(real.front());  // a duplicate
+      bus.Publish(honest.sent.front());  // a duplicate
     }
   });
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
@@ -275,38 +497,33 @@ TEST(DistributedQueryGenerator, HostileCandidatesAreDroppedAndCounted) {
   EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "stale_request"), 1);
   EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "stale_version"), 1);
   EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "not_granted"), 1);
-  EXPECT_GE(Drops(bus, bus::kCandidateChannel, "duplicate_start"), 1);
-  EXPECT_EQ(generator.reports().back().starts_by_worker.count("hostile"), 0U);
+  EXPECT_EQ(Drops(bus, bus::kCandidateChannel, "duplicate_start"), 1);
+  EXPECT_EQ(generator.reports().back().starts_by_worker,
+            (std::map<std::string, int>{{"honest", 4}}));
 }
 
 TEST(DistributedQueryGenerator, FlatteringFeaturesAreSimulatedAndNeverWin) {
   bus::Bus bus(Memq());
   DriverProblem p;
   DistributedQueryGenerator generator(&bus, kSession);
-  Ghost liar(&bus, "liar", 1);
-  Worker worker(&bus, RealWorker(1));
-  bool lied = false;
+  // The true controls of its start, with features that score far better than they are.
+  FakeWorker liar(&bus, "liar", 1);
+  liar.answers = &p;
   double flattering_value = 0.0;
+  liar.tamper = [&](StartResult& r) {
+    r.new_features *= 10.0;
+    QueryEvaluator evaluator(p.problem);
+    flattering_value = r.value = evaluator.Score(r.new_features);
+  };
+  Worker worker(&bus, RealWorker(1));
   generator.set_samples(&p.samples);
   generator.set_poll_hook([&] {
     liar.Tick();
     worker.Poll(0);
-    if (!liar.granted.empty() && !lied) {
-      lied = true;
-      // The true controls of its start, with features that score far better than they are.
-      const int k = liar.granted.front();
-      StartResult honest = RunStart(p.problem, p.options, k, std::numeric_limits<double>::infinity());
-      StartResult flattering = honest;
-      flattering.new_features *= 10.0;
-      QueryEvaluator evaluator(p.problem);
-      flattering_value = evaluator.Score(flattering.new_features);
-      flattering.value = flattering_value;
-      bus.Publish(MakeCandidate(flattering, kSession, *liar.request_id, 0, "liar"));
-    }
   });
   ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
-  ASSERT_TRUE(lied) << "the liar never got a start; the scenario did not happen";
+  ASSERT_EQ(liar.sent.size(), 1U) << "the liar never got a start; the scenario did not happen";
   ASSERT_GT(flattering_value, OptimizeQuery(p.problem, p.options).best.value)
       << "the made-up features do not flatter; the test proves nothing";
   // Its candidate was simulated: the start counts with its true value and features.
@@ -325,22 +542,16 @@ TEST(DistributedQueryGenerator, ABacklogIsScoredOnSeveralThreads) {
   DistributedQueryGenerator generator(&bus, kSession, options);
   // A worker on another host that takes every start and answers them all at once; its start 0
   // flatters itself, so the parallel checks must still catch a lie.
-  Ghost batch(&bus, "batch", p.options.num_starts);
-  bool answered = false;
+  FakeWorker batch(&bus, "batch", p.options.num_starts);
+  batch.answers = &p;
+  batch.tamper = [](StartResult& r) {
+    if (r.start_index == 0) r.new_features *= 10.0;
+  };
   generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] {
-    batch.Tick();
-    if (answered || static_cast<int>(batch.granted.size()) < p.options.num_starts) return;
-    answered = true;
-    for (int32_t k : batch.granted) {
-      StartResult r = RunStart(p.problem, p.options, k, std::numeric_limits<double>::infinity());
-      if (k == 0) r.new_features *= 10.0;
-      bus.Publish(MakeCandidate(r, kSession, *batch.request_id, 0, "batch"));
-    }
-  });
+  generator.set_poll_hook([&] { batch.Tick(); });
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
-  ASSERT_TRUE(answered);
+  ASSERT_EQ(batch.sent.size(), static_cast<std::size_t>(p.options.num_starts));
   EXPECT_EQ(generator.stats().largest_scoring_round, p.options.num_starts);
   ExpectSameAsInProcess(p, got);
   EXPECT_EQ(generator.stats().feature_mismatches, 1);
@@ -352,17 +563,10 @@ TEST(DistributedQueryGenerator, AFailedStartWithAPointCountsAsInProcess) {
   DriverProblem p;
   DistributedQueryGenerator generator(&bus, kSession);
   // A worker whose solver "fails" on every start but has evaluated points (Lander's L-BFGS does).
-  Ghost ghost(&bus, "failing", 4);
-  std::size_t answered = 0;
-  generator.set_poll_hook([&] {
-    ghost.Tick();
-    for (; answered < ghost.granted.size(); ++answered) {
-      StartResult r = RunStart(p.problem, p.options, ghost.granted[answered],
-                               std::numeric_limits<double>::infinity());
-      r.status = StartStatus::kFailed;
-      bus.Publish(MakeCandidate(r, kSession, *ghost.request_id, 0, "failing"));
-    }
-  });
+  FakeWorker failing(&bus, "failing", 4);
+  failing.answers = &p;
+  failing.tamper = [](StartResult& r) { r.status = StartStatus::kFailed; };
+  generator.set_poll_hook([&] { failing.Tick(); });
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
   ExpectSameAsInProcess(p, got);
@@ -370,31 +574,16 @@ TEST(DistributedQueryGenerator, AFailedStartWithAPointCountsAsInProcess) {
   EXPECT_EQ(got.best.status, StartStatus::kFailed);
 }
 
-TEST(DistributedQueryGenerator, AtTheDeadlineWithNothingReceivedOneStartRunsHere) {
-  bus::Bus bus(Memq());
-  DriverProblem p;
-  DistributedQueryGeneratorOptions options;
-  options.deadline_seconds = 0.5;
-  DistributedQueryGenerator generator(&bus, kSession, options);
-  Ghost ghost(&bus, "hoarder", 4);  // takes every start, keeps heartbeating, never answers
-  generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] { ghost.Tick(); });
-  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
-  const double t0 = SteadyNow();
-  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
-  EXPECT_LT(SteadyNow() - t0, 5.0);
-  EXPECT_EQ(ghost.granted.size(), 4U);
-  EXPECT_TRUE(got.deadline_hit);
-  ASSERT_GT(got.best.x.size(), 0);
-  EXPECT_EQ(got.starts_done, 1);
-  EXPECT_EQ(generator.reports().back().in_process_reason, "nothing by the deadline");
-}
-
 TEST(DistributedQueryGenerator, RefusesBadOptionsAndSamplesTheObjectiveDoesNotUse) {
   bus::Bus bus(Memq());
   DistributedQueryGeneratorOptions bad;
   bad.heartbeat_timeout_seconds = 0.0;
   EXPECT_THROW(DistributedQueryGenerator(&bus, kSession, bad), std::invalid_argument);
+  DistributedQueryGeneratorOptions many;
+  many.scoring_cores = DistributedQueryGeneratorOptions::kMaxScoringCores + 1;
+  std::string why;
+  EXPECT_FALSE(many.IsValid(&why));
+  EXPECT_NE(why.find("scoring_cores"), std::string::npos) << why;
   DriverProblem p;
   DistributedQueryGenerator generator(&bus, kSession);
   const Eigen::MatrixXd copy = p.samples;  // equal values, but not the objective's matrix
