@@ -14,7 +14,7 @@ PACKAGES=(
   # command line, JSON, logging
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   # tests and benchmarks
-  libgtest-dev libgmock-dev libbenchmark-dev
+  libgtest-dev libgmock-dev libbenchmark-dev clang-format
   # private network namespaces for the multiprocess tests and the launcher
   iproute2 util-linux procps
 )
