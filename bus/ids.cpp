@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <random>
 
+#include "bus/validation.hpp"
+
 namespace dempref::bus {
 
 int64_t NowUtime() {
@@ -41,13 +43,9 @@ std::string MakeProcessId() {
   std::random_device device;
   char suffix[16];
   std::snprintf(suffix, sizeof suffix, "%04x", device() & 0xffffU);
-  std::string id = std::string(host) + ":" + std::to_string(getpid()) + ":" + suffix;
-  // worker_id must be printable ASCII without spaces (validation.hpp).
-  for (char& c : id) {
-    if (static_cast<unsigned char>(c) <= ' ' || static_cast<unsigned char>(c) >= 0x7f) c = '_';
-  }
-  if (id.size() > 128) id.resize(128);
-  return id;
+  // worker_id and interface_id must pass validation (printable ASCII without spaces).
+  return SanitizeText(std::string(host) + ":" + std::to_string(getpid()) + ":" + suffix,
+                      kMaxIdLength, TextRule::kId);
 }
 
 }  // namespace dempref::bus

@@ -77,29 +77,18 @@ class Checker {
     return true;
   }
 
-  // Printable text without NUL (LCM strings end at the first NUL, so encode would cut it).
+  // Text without NUL (LCM strings end at the first NUL, so encode would cut it) or other bytes
+  // the rule forbids.
   bool Text(const char* field, const std::string& text, std::size_t min_length,
-            std::size_t max_length, bool allow_newlines) {
+            std::size_t max_length, TextRule rule) {
     if (!ok_) return false;
-    if (text.size() < min_length || text.size() > max_length) {
-      return Fail(field, "length {} is outside [{}, {}]", text.size(), min_length, max_length);
-    }
-    for (std::size_t i = 0; i < text.size(); ++i) {
-      const auto c = static_cast<unsigned char>(text[i]);
-      const bool newline = c == '\n' || c == '\r' || c == '\t';
-      if (c == 0x7f || (c < 0x20 && !(allow_newlines && newline))) {
-        return Fail(field, "control character 0x{:02x} at byte {}", static_cast<unsigned>(c), i);
-      }
-    }
+    std::string problem;
+    if (!IsValidText(text, min_length, max_length, rule, &problem)) return Fail(field, "{}", problem);
     return true;
   }
 
   bool Id(const char* field, const std::string& id) {
-    if (!Text(field, id, 1, kMaxIdLength, false)) return false;
-    for (unsigned char c : id) {
-      if (c == ' ' || c >= 0x80) return Fail(field, "\"{}\" holds a space or a non-ASCII byte", id);
-    }
-    return true;
+    return Text(field, id, 1, kMaxIdLength, TextRule::kId);
   }
 
   // Lower-case identifier [a-z0-9_], 1..kMaxNameLength.
@@ -110,7 +99,7 @@ class Checker {
     }
     for (char c : name) {
       if (!((c >= 'a' && c <= 'z') || (c >= '0' && c <= '9') || c == '_')) {
-        return Fail(field, "\"{}\" is not a lower-case name [a-z0-9_]", Printable(name));
+        return Fail(field, "\"{}\" is not a lower-case name [a-z0-9_]", Excerpt(name));
       }
     }
     return true;
@@ -130,7 +119,7 @@ class Checker {
     if (!ok_) return false;
     if (model != kAnswerModelPickBest && model != kAnswerModelRanking &&
         model != kAnswerModelApproxPair) {
-      return Fail(field, "\"{}\" is not \"{}\", \"{}\" or \"{}\"", Printable(model),
+      return Fail(field, "\"{}\" is not \"{}\", \"{}\" or \"{}\"", Excerpt(model),
                   kAnswerModelRanking, kAnswerModelPickBest, kAnswerModelApproxPair);
     }
     return true;
@@ -157,14 +146,8 @@ class Checker {
 
  private:
   // Hostile text goes into logs: keep it short and printable.
-  static std::string Printable(const std::string& text) {
-    std::string out;
-    for (std::size_t i = 0; i < text.size() && i < 64; ++i) {
-      const auto c = static_cast<unsigned char>(text[i]);
-      out += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
-    }
-    if (text.size() > 64) out += "...";
-    return out;
+  static std::string Excerpt(const std::string& text) {
+    return SanitizeText(text, kMaxExcerptLength, TextRule::kDisplay);
   }
 
   const char* type_;
@@ -173,6 +156,55 @@ class Checker {
 };
 
 }  // namespace
+
+bool IsAllowedByte(unsigned char c, TextRule rule) {
+  const bool control = c < 0x20 || c == 0x7f;
+  switch (rule) {
+    case TextRule::kId:
+      return c > 0x20 && c < 0x7f;
+    case TextRule::kLine:
+      return !control;
+    case TextRule::kMultiline:
+      return !control || c == '\n' || c == '\r' || c == '\t';
+    case TextRule::kDisplay:
+      return c >= 0x20 && c < 0x7f;
+  }
+  return false;
+}
+
+std::string SanitizeText(std::string_view text, std::size_t max_bytes, TextRule rule) {
+  constexpr std::string_view kCut = "...";
+  const bool cut = text.size() > max_bytes;
+  const std::size_t kept =
+      cut ? (max_bytes >= kCut.size() ? max_bytes - kCut.size() : max_bytes) : text.size();
+  const char replacement = rule == TextRule::kId ? '_' : '?';
+  std::string out(text.substr(0, kept));
+  for (char& c : out) {
+    if (!IsAllowedByte(static_cast<unsigned char>(c), rule)) c = replacement;
+  }
+  if (cut && max_bytes >= kCut.size()) out += kCut;
+  return out;
+}
+
+bool IsValidText(std::string_view text, std::size_t min_bytes, std::size_t max_bytes,
+                 TextRule rule, std::string* why) {
+  auto fail = [&](std::string problem) {
+    if (why != nullptr) *why = std::move(problem);
+    return false;
+  };
+  if (text.size() < min_bytes || text.size() > max_bytes) {
+    return fail(fmt::format("length {} is outside [{}, {}]", text.size(), min_bytes, max_bytes));
+  }
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    const auto c = static_cast<unsigned char>(text[i]);
+    if (IsAllowedByte(c, rule)) continue;
+    const char* what = c < 0x20 || c == 0x7f ? "control character"
+                       : c == ' '            ? "space"
+                                             : "non-ASCII byte";
+    return fail(fmt::format("{} 0x{:02x} at byte {}", what, static_cast<unsigned>(c), i));
+  }
+  return true;
+}
 
 bool IsUsableStatus(int8_t status) {
   return status == candidate_t::STATUS_CONVERGED || status == candidate_t::STATUS_NOT_CONVERGED ||
@@ -183,7 +215,7 @@ bool IsValid(const dempref_lcm::worker_heartbeat_t& m, std::string* why) {
   Checker c("worker_heartbeat_t", why);
   c.Utime(m.utime);
   c.Id("worker_id", m.worker_id);
-  c.Text("host", m.host, 0, kMaxHostLength, false);
+  c.Text("host", m.host, 0, kMaxHostLength, TextRule::kLine);
   c.Range("pid", m.pid, 1, INT32_MAX);
   c.Range("threads", m.threads, 1, kMaxThreads);
   c.Range("num_domains", m.num_domains, 0, kMaxDomains);
@@ -195,7 +227,7 @@ bool IsValid(const dempref_lcm::worker_heartbeat_t& m, std::string* why) {
   c.AtLeast("request_id", m.request_id, -1);
   c.AtLeast("starts_in_progress", m.starts_in_progress, 0);
   c.AtLeast("starts_done_total", m.starts_done_total, 0);
-  c.Text("status", m.status, 0, kMaxTextLength, true);
+  c.Text("status", m.status, 0, kMaxTextLength, TextRule::kMultiline);
   return c.ok();
 }
 
@@ -312,7 +344,7 @@ bool IsValid(const dempref_lcm::candidate_t& m, std::string* why) {
   c.Id("worker_id", m.worker_id);
   c.Range("start_index", m.start_index, 0, kMaxTotalStarts - 1);
   c.Range("status", m.status, candidate_t::STATUS_CONVERGED, candidate_t::STATUS_REJECTED);
-  c.Text("message", m.message, 0, kMaxTextLength, true);
+  c.Text("message", m.message, 0, kMaxTextLength, TextRule::kMultiline);
   c.Finite("objective", m.objective);
   const int64_t min_dim = IsUsableStatus(m.status) ? 1 : 0;
   c.Range("x_dim", m.x_dim, min_dim, kMaxDecisionDim);
@@ -375,7 +407,7 @@ bool IsValid(const dempref_lcm::answer_ack_t& m, std::string* why) {
   c.Session(m.session_id);
   c.AtLeast("query_id", m.query_id, 0);
   c.Id("interface_id", m.interface_id);
-  c.Text("message", m.message, 0, kMaxTextLength, true);
+  c.Text("message", m.message, 0, kMaxTextLength, TextRule::kMultiline);
   return c.ok();
 }
 
@@ -384,7 +416,7 @@ bool IsValid(const dempref_lcm::session_status_t& m, std::string* why) {
   c.Utime(m.utime);
   c.Session(m.session_id);
   c.Name("domain", m.domain);
-  c.Text("state", m.state, 1, kMaxNameLength, false);
+  c.Text("state", m.state, 1, kMaxNameLength, TextRule::kLine);
   c.AtLeast("query_index", m.query_index, 0);
   c.AtLeast("num_queries", m.num_queries, -1);
   c.AtLeast("posterior_version", m.posterior_version, -1);
@@ -392,7 +424,7 @@ bool IsValid(const dempref_lcm::session_status_t& m, std::string* why) {
   c.Finite("m", m.m);
   // A little slack: m is a cosine computed in floating point.
   if (c.ok() && std::abs(m.m) > 1.0 + 1e-9) c.Fail("m", "{} is outside [-1, 1]", m.m);
-  c.Text("message", m.message, 0, kMaxTextLength, true);
+  c.Text("message", m.message, 0, kMaxTextLength, TextRule::kMultiline);
   return c.ok();
 }
 

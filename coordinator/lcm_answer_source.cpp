@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "bus/ids.hpp"
+#include "bus/validation.hpp"
 #include "domains/trajectory_io.hpp"
 #include "optimisation/query_optimizer.hpp"
 
@@ -79,7 +80,7 @@ void LcmAnswerSource::Ack(const dempref_lcm::answer_t& msg, bool accepted,
   ack.query_id = msg.query_id;
   ack.interface_id = msg.interface_id;
   ack.accepted = accepted;
-  ack.message = message.substr(0, 4096);
+  ack.message = bus::SanitizeText(message, bus::kMaxTextLength, bus::TextRule::kMultiline);
   try {
     bus_->Publish(ack);
   } catch (const std::exception& e) {

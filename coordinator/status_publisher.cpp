@@ -8,6 +8,7 @@
 #include <stdexcept>
 
 #include "bus/ids.hpp"
+#include "bus/validation.hpp"
 
 namespace dempref {
 
@@ -40,8 +41,8 @@ StatusPublisher::~StatusPublisher() {
 
 void StatusPublisher::SetState(const std::string& state, const std::string& message) {
   std::lock_guard<std::mutex> lock(mutex_);
-  status_.state = state.substr(0, 64);
-  status_.message = message.substr(0, 4096);
+  status_.state = bus::SanitizeText(state, bus::kMaxNameLength, bus::TextRule::kLine);
+  status_.message = bus::SanitizeText(message, bus::kMaxTextLength, bus::TextRule::kMultiline);
   dirty_ = true;
   cv_.notify_all();
 }

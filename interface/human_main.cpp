@@ -86,7 +86,8 @@ int Main(int argc, char** argv) {
   });
   client.set_on_ack([&](int64_t query_id, bool accepted, const std::string& message) {
     spdlog::info("human {}: query {} {}: {}", client.id(), query_id,
-                 accepted ? "acknowledged" : "refused", message);
+                 accepted ? "acknowledged" : "refused",
+                 bus::SanitizeText(message, bus::kMaxTextLength, bus::TextRule::kDisplay));
   });
   spdlog::info("human {} ({}) on {} with w_true of {} values", client.id(), kind, bus.url(),
                w_true.size());

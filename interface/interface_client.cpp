@@ -13,6 +13,12 @@
 #include "optimisation/query_optimizer.hpp"
 
 namespace dempref {
+namespace {
+
+// Width of the feature-name column of the terminal's table.
+constexpr std::size_t kNameWidth = 22;
+
+}  // namespace
 
 bool InterfaceClientOptions::IsValid(std::string* why) const {
   auto fail = [&](const std::string& m) {
@@ -23,13 +29,11 @@ bool InterfaceClientOptions::IsValid(std::string* why) const {
     return fail("resend_seconds, give_up_seconds and session_timeout_seconds must be > 0");
   }
   if (max_pending < 1) return fail("max_pending must be >= 1");
-  for (char c : interface_id) {
-    if (static_cast<unsigned char>(c) <= ' ' || static_cast<unsigned char>(c) >= 0x7f) {
-      return fail("interface_id \"" + interface_id +
-                  "\" holds a space or a non-printable character");
-    }
+  std::string problem;
+  if (!interface_id.empty() &&
+      !bus::IsValidText(interface_id, 1, bus::kMaxIdLength, bus::TextRule::kId, &problem)) {
+    return fail("interface_id: " + problem);
   }
-  if (interface_id.size() > 128) return fail("interface_id is longer than 128 characters");
   return true;
 }
 
@@ -119,7 +123,8 @@ void InterfaceClient::OnAck(const dempref_lcm::answer_ack_t& msg) {
     ++stats_.answers_acknowledged;
   } else {
     ++stats_.answers_refused;
-    spdlog::warn("interface {}: answer to query {} refused: {}", id_, msg.query_id, msg.message);
+    spdlog::warn("interface {}: answer to query {} refused: {}", id_, msg.query_id,
+                 bus::SanitizeText(msg.message, bus::kMaxTextLength, bus::TextRule::kDisplay));
   }
   if (on_ack_) on_ack_(msg.query_id, msg.accepted, msg.message);
 }
@@ -345,12 +350,16 @@ std::string FormatQuery(const ReceivedQuery& query) {
   }
   std::string out = fmt::format("Query {} ({}, posterior version {}): {} options\n", query.query_id,
                                 query.domain, query.posterior_version, query.features.rows());
-  out += fmt::format("  {:<22}", "feature");
+  out += fmt::format("  {:<{}}", "feature", kNameWidth);
   for (Eigen::Index r = 0; r < query.features.rows(); ++r)
     out += fmt::format("{:>12}", "option " + std::to_string(r + 1));
   out += "\n";
   for (Eigen::Index c = 0; c < query.features.cols(); ++c) {
-    out += fmt::format("  {:<22}", names[static_cast<std::size_t>(c)].substr(0, 22));
+    // Names come off the wire: one printable line that fits the column.
+    out += fmt::format("  {:<{}}",
+                       bus::SanitizeText(names[static_cast<std::size_t>(c)], kNameWidth,
+                                         bus::TextRule::kDisplay),
+                       kNameWidth);
     for (Eigen::Index r = 0; r < query.features.rows(); ++r)
       out += fmt::format("{:>12.4g}", query.features(r, c));
     out += "\n";

@@ -56,7 +56,9 @@ int Main(int argc, char** argv) {
   client.set_on_query([&](const ReceivedQuery& q) { queries.push_back(q); });
   client.set_on_ack([&](int64_t query_id, bool accepted, const std::string& message) {
     Say(accepted ? "(answer to query " + std::to_string(query_id) + " stored)\n"
-                 : "(answer to query " + std::to_string(query_id) + " refused: " + message + ")\n");
+                 : "(answer to query " + std::to_string(query_id) + " refused: " +
+                       bus::SanitizeText(message, bus::kMaxTextLength, bus::TextRule::kDisplay) +
+                       ")\n");
   });
   Say("Waiting for queries (session on " + bus.url() + ")...\n");
   std::string input;

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "bus/ids.hpp"
+#include "bus/validation.hpp"
 #include "domains/trajectory_io.hpp"
 
 namespace dempref {
@@ -249,7 +250,7 @@ dempref_lcm::candidate_t MakeCandidate(const StartResult& result, int64_t sessio
                          result.x.allFinite() && result.new_features.size() > 0 &&
                          result.new_features.allFinite();
   m.status = has_point ? CandidateStatus(result.status) : dempref_lcm::candidate_t::STATUS_FAILED;
-  m.message = Clip(result.message, 4096);
+  m.message = bus::SanitizeText(result.message, bus::kMaxTextLength, bus::TextRule::kMultiline);
   m.evaluations = result.evaluations;
   m.seconds = std::isfinite(result.seconds) && result.seconds >= 0.0 ? result.seconds : 0.0;
   if (!has_point) {

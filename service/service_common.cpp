@@ -22,11 +22,7 @@ extern "C" void OnStopSignal(int) { g_stop.store(true); }
 std::string LocalHostName() {
   char host[256] = {0};
   if (gethostname(host, sizeof host - 1) != 0) return "unknown";
-  std::string h(host);
-  for (char& c : h) {
-    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) >= 0x7f) c = '_';
-  }
-  return h.substr(0, 255);
+  return bus::SanitizeText(host, bus::kMaxHostLength, bus::TextRule::kLine);
 }
 
 nlohmann::json BusCountersJson(const bus::Bus& bus) {

@@ -22,8 +22,8 @@ int64_t TotalRejected(const bus::Bus& bus);
 // write their stats and leave cleanly. Idempotent.
 std::atomic<bool>& InstallStopSignals();
 
-// This machine's name as heartbeats carry it (gethostname, control characters replaced by '_',
-// at most 255 characters; "unknown" when it cannot be read).
+// This machine's name as heartbeats carry it (gethostname through bus::SanitizeText with the host
+// field's rule and limit; "unknown" when it cannot be read).
 std::string LocalHostName();
 
 // Writes json to path atomically (a temporary file, then rename); empty path = nothing.

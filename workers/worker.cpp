@@ -33,7 +33,9 @@ bool WorkerOptions::IsValid(std::string* why) const {
     if (why) *why = m;
     return false;
   };
-  if (threads < 0 || threads > 4096) return fail("threads must be in [0, 4096] (0 = one per core)");
+  if (threads < 0 || threads > bus::kMaxThreads) {
+    return fail(fmt::format("threads must be in [0, {}] (0 = one per core)", bus::kMaxThreads));
+  }
   if (!(heartbeat_seconds > 0.0)) return fail("heartbeat_seconds must be > 0");
   if (!(session_timeout_seconds > 0.0)) return fail("session_timeout_seconds must be > 0");
   if (!(work_retry_seconds > 0.0) || !(idle_poll_seconds > 0.0) || !(resend_seconds > 0.0)) {
@@ -43,13 +45,10 @@ bool WorkerOptions::IsValid(std::string* why) const {
   if (!(start_delay_seconds >= 0.0 && start_delay_seconds <= 3600.0)) {
     return fail("start_delay_seconds must be in [0, 3600]");
   }
-  if (!worker_id.empty()) {
-    if (worker_id.size() > 128) return fail("worker_id is longer than 128 characters");
-    for (char c : worker_id) {
-      if (static_cast<unsigned char>(c) <= ' ' || static_cast<unsigned char>(c) >= 0x7f) {
-        return fail("worker_id \"" + worker_id + "\" holds a space or a non-printable character");
-      }
-    }
+  std::string problem;
+  if (!worker_id.empty() &&
+      !bus::IsValidText(worker_id, 1, bus::kMaxIdLength, bus::TextRule::kId, &problem)) {
+    return fail("worker_id: " + problem);
   }
   return true;
 }
@@ -474,12 +473,7 @@ void Worker::PublishHeartbeat(double now) {
   m.request_id = active_ ? active_->msg.request_id : -1;
   m.starts_in_progress = std::max(0, held_.load());
   m.starts_done_total = starts_done_total_.load();
-  std::string status = StatusText();
-  if (status.size() > 1024) status.resize(1024);
-  for (char& c : status) {
-    if (static_cast<unsigned char>(c) < 0x20 && c != '\n' && c != '\t') c = ' ';
-  }
-  m.status = status;
+  m.status = bus::SanitizeText(StatusText(), bus::kMaxTextLength, bus::TextRule::kMultiline);
   try {
     bus_->Publish(m);
   } catch (const std::exception& e) {

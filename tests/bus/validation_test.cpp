@@ -8,6 +8,7 @@
 #include <cmath>
 #include <functional>
 #include <limits>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -87,6 +88,58 @@ TEST(Validation, Heartbeat) {
   ExpectRefused<T>(v, "posterior_version", [](T& m) { m.posterior_version = -2; });
   ExpectRefused<T>(v, "status", [](T& m) { m.status = std::string("a\0b", 3); });
   ExpectRefused<T>(v, "utime", [](T& m) { m.utime = -1; });
+}
+
+TEST(Validation, SanitizeTextReplacesWhatTheRuleForbidsAndCutsVisibly) {
+  const std::string hostile = std::string("ok \x1b[31m\t\n\r\x7f\xc3\xa9", 14) + std::string(1, '\0');
+  EXPECT_EQ(SanitizeText(hostile, 100, TextRule::kMultiline), "ok ?[31m\t\n\r?\xc3\xa9?");
+  EXPECT_EQ(SanitizeText(hostile, 100, TextRule::kLine), "ok ?[31m????\xc3\xa9?");
+  EXPECT_EQ(SanitizeText(hostile, 100, TextRule::kDisplay), "ok ?[31m???????");
+  EXPECT_EQ(SanitizeText("host name:12", 100, TextRule::kId), "host_name:12");
+  // A cut text says so, within the limit.
+  EXPECT_EQ(SanitizeText("abcdefghij", 8, TextRule::kLine), "abcde...");
+  EXPECT_EQ(SanitizeText("abcdefgh", 8, TextRule::kLine), "abcdefgh");
+  EXPECT_EQ(SanitizeText("abcdefgh", 2, TextRule::kLine), "ab");
+  EXPECT_EQ(SanitizeText("", 8, TextRule::kId), "");
+}
+
+TEST(Validation, ASanitisedTextAlwaysPassesItsFieldsCheck) {
+  std::mt19937 rng(5);
+  const TextRule rules[] = {TextRule::kId, TextRule::kLine, TextRule::kMultiline,
+                            TextRule::kDisplay};
+  for (int trial = 0; trial < 400; ++trial) {
+    std::string text(static_cast<std::size_t>(rng() % 300), '\0');
+    for (char& c : text) c = static_cast<char>(rng() % 256);
+    for (TextRule rule : rules) {
+      const std::string clean = SanitizeText(text, kMaxIdLength, rule);
+      std::string why;
+      EXPECT_TRUE(IsValidText(clean, 0, kMaxIdLength, rule, &why)) << why;
+      EXPECT_LE(clean.size(), static_cast<std::size_t>(kMaxIdLength));
+    }
+  }
+  // And through the message checks themselves.
+  auto beat = ValidHeartbeat();
+  const std::string garbage(5000, '\x1b');
+  beat.worker_id = SanitizeText(garbage, kMaxIdLength, TextRule::kId);
+  beat.host = SanitizeText(garbage, kMaxHostLength, TextRule::kLine);
+  beat.status = SanitizeText(garbage, kMaxTextLength, TextRule::kMultiline);
+  std::string why;
+  EXPECT_TRUE(IsValid(beat, &why)) << why;
+}
+
+TEST(Validation, IsValidTextSaysWhichByteIsWrongAndWhere) {
+  std::string why;
+  EXPECT_FALSE(IsValidText("ab\x1b", 0, 10, TextRule::kMultiline, &why));
+  EXPECT_EQ(why, "control character 0x1b at byte 2");
+  EXPECT_FALSE(IsValidText("a b", 0, 10, TextRule::kId, &why));
+  EXPECT_EQ(why, "space 0x20 at byte 1");
+  EXPECT_FALSE(IsValidText("\xff", 0, 10, TextRule::kId, &why));
+  EXPECT_EQ(why, "non-ASCII byte 0xff at byte 0");
+  EXPECT_FALSE(IsValidText("", 1, 10, TextRule::kLine, &why));
+  EXPECT_EQ(why, "length 0 is outside [1, 10]");
+  EXPECT_TRUE(IsValidText("\xff line", 0, 10, TextRule::kLine, nullptr));
+  EXPECT_FALSE(IsValidText("a\nb", 0, 10, TextRule::kLine, nullptr));
+  EXPECT_TRUE(IsValidText("a\nb", 0, 10, TextRule::kMultiline, nullptr));
 }
 
 TEST(Validation, SampleChunk) {

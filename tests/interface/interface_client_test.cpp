@@ -71,5 +71,21 @@ TEST(ServiceInterface, FormatQueryShowsTheFeatureTable) {
   EXPECT_NE(text.find("speed"), std::string::npos);
 }
 
+TEST(ServiceInterface, FormatQueryShowsHostileFeatureNamesAsOnePrintableCell) {
+  ReceivedQuery q;
+  q.query_id = 5;
+  q.domain = "driver";
+  q.features = Eigen::MatrixXd::Identity(2, 2);
+  // An escape sequence and a forged line from the wire must not reach the terminal.
+  q.display = {{"feature_names", {"lane\x1b[2J\nQuery 99", std::string(40, 'n')}},
+               {"options", nlohmann::json::array()}};
+  const std::string text = FormatQuery(q);
+  EXPECT_EQ(text.find('\x1b'), std::string::npos) << text;
+  EXPECT_EQ(text.find("\nQuery 99"), std::string::npos) << text;
+  EXPECT_NE(text.find("lane?[2J?Query 99"), std::string::npos) << text;
+  EXPECT_NE(text.find(std::string(19, 'n') + "..."), std::string::npos) << text;
+  EXPECT_EQ(text.find(std::string(20, 'n')), std::string::npos) << text;
+}
+
 }  // namespace
 }  // namespace dempref
