@@ -38,11 +38,17 @@ bool InterfaceClientOptions::IsValid(std::string* why) const {
 }
 
 InterfaceClient::InterfaceClient(bus::Bus* bus, InterfaceClientOptions options)
-    : bus_(bus), options_(std::move(options)), tracker_(options_.session_timeout_seconds) {
+    : bus_(bus),
+      options_(std::move(options)),
+      id_(options_.interface_id.empty() ? bus::MakeProcessId() : options_.interface_id),
+      follower_("interface " + id_, options_.session_timeout_seconds,
+                {[this](int64_t) { OnAdopt(); }, [this](int64_t, const std::string&) { OnEnd(); },
+                 [this](std::string_view channel, const std::string& detail) {
+                   bus_->CountDrop(channel, "other_session", detail);
+                 }}) {
   std::string why;
   if (!bus_) throw std::invalid_argument("interface: needs a bus");
   if (!options_.IsValid(&why)) throw std::invalid_argument("interface options: " + why);
-  id_ = options_.interface_id.empty() ? bus::MakeProcessId() : options_.interface_id;
   subscriptions_.push_back(
       bus_->Subscribe<dempref_lcm::query_t>([this](const dempref_lcm::query_t& m) { OnQuery(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::answer_ack_t>(
@@ -55,22 +61,20 @@ InterfaceClient::~InterfaceClient() {
   for (auto id : subscriptions_) bus_->Unsubscribe(id);
 }
 
-void InterfaceClient::Adopt() {
+void InterfaceClient::OnAdopt() {
   seen_queries_.clear();
   pending_.clear();
-  spdlog::info("interface {}: serving session {}", id_,
-               bus::Hex(tracker_.current()));
+}
+
+void InterfaceClient::OnEnd() {
+  // A finished session has every answer it used; what is still unacknowledged (answers to
+  // queries it did not ask, say) will never be.
+  stats_.answers_given_up += static_cast<int64_t>(pending_.size());
+  pending_.clear();
 }
 
 void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
-  const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
-  if (verdict == SessionTracker::Verdict::kEnded) return;
-  if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(bus::kQueryChannel, "other_session",
-                    fmt::format("query of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
-  if (verdict == SessionTracker::Verdict::kAdopted) Adopt();
+  if (!follower_.Offer(msg.session_id, SteadyNow(), bus::kQueryChannel, "query")) return;
   if (seen_queries_.count(msg.query_id) > 0) return;  // the coordinator re-publishes until answered
   ReceivedQuery q;
   q.session_id = msg.session_id;
@@ -107,11 +111,7 @@ void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
 
 void InterfaceClient::OnAck(const dempref_lcm::answer_ack_t& msg) {
   if (msg.interface_id != id_) return;  // another interface's acknowledgement
-  if (!tracker_.IsCurrent(msg.session_id)) {
-    bus_->CountDrop(bus::kAnswerAckChannel, "other_session",
-                    fmt::format("ack of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
+  if (!follower_.Accept(msg.session_id, bus::kAnswerAckChannel, "ack")) return;
   const auto it = pending_.find(msg.query_id);
   if (it == pending_.end()) {
     bus_->CountDrop(bus::kAnswerAckChannel, "not_pending",
@@ -130,27 +130,7 @@ void InterfaceClient::OnAck(const dempref_lcm::answer_ack_t& msg) {
 }
 
 void InterfaceClient::OnStatus(const dempref_lcm::session_status_t& msg) {
-  const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
-  if (verdict == SessionTracker::Verdict::kEnded) return;
-  if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(
-        bus::kSessionStatusChannel, "other_session",
-        fmt::format("status of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
-  if (verdict == SessionTracker::Verdict::kAdopted) Adopt();
-  if (msg.state == "done" || msg.state == "stopped") {
-    if (!done_) {
-      spdlog::info("interface {}: session {} is {}", id_,
-                   bus::Hex(msg.session_id), msg.state);
-    }
-    // A finished session has every answer it used; what is still unacknowledged (answers to
-    // queries it did not ask, say) will never be.
-    stats_.answers_given_up += static_cast<int64_t>(pending_.size());
-    pending_.clear();
-    done_ = true;
-    tracker_.End(msg.session_id);
-  }
+  follower_.OfferStatus(msg, SteadyNow());
 }
 
 void InterfaceClient::SendAnswer(const ReceivedQuery& query, const Answer& answer) {
@@ -220,7 +200,7 @@ nlohmann::json InterfaceClient::StatsJson() const {
           {"answers_acknowledged", stats_.answers_acknowledged},
           {"answers_refused", stats_.answers_refused},
           {"answers_given_up", stats_.answers_given_up},
-          {"session_done", done_}};
+          {"session_done", session_done()}};
 }
 
 Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_options) {

@@ -1,6 +1,6 @@
 #pragma once
 // The interface side of the protocol, shared by dempref-human (a simulated person) and
-// dempref-terminal (a real one): follows one session (SessionTracker), hands each new query to a
+// dempref-terminal (a real one): follows one session (SessionFollower), hands each new query to a
 // callback once, resends an answer until the coordinator acknowledges it, and notices when the
 // session is done. Plus the text rendering the terminal shows (features table, trajectory sketch)
 // and the parser that validates what a person types.
@@ -16,7 +16,7 @@
 
 #include "bus/bus.hpp"
 #include "learning/answer_model.hpp"
-#include "service/session_tracker.hpp"
+#include "service/session_follower.hpp"
 
 namespace dempref {
 
@@ -79,7 +79,7 @@ class InterfaceClient {
   // True once a session served published state "done" or "stopped", and stays true if another
   // session is adopted later (its unacknowledged answers are dropped: the session will not
   // acknowledge them any more).
-  bool session_done() const { return done_; }
+  bool session_done() const { return follower_.sessions_ended() > 0; }
   std::size_t pending_answers() const { return pending_.size(); }
   const InterfaceClientStats& stats() const { return stats_; }
   nlohmann::json StatsJson() const;
@@ -93,16 +93,16 @@ class InterfaceClient {
   void OnQuery(const dempref_lcm::query_t& msg);
   void OnAck(const dempref_lcm::answer_ack_t& msg);
   void OnStatus(const dempref_lcm::session_status_t& msg);
-  void Adopt();
+  void OnAdopt();
+  void OnEnd();
   void Resend(double now);
 
   bus::Bus* bus_;
   InterfaceClientOptions options_;
   std::string id_;
-  SessionTracker tracker_;
+  SessionFollower follower_;
   std::set<int64_t> seen_queries_;            // of the current session
   std::map<int64_t, PendingAnswer> pending_;  // query_id -> answer awaiting its ack
-  bool done_ = false;
   std::function<void(const ReceivedQuery&)> on_query_;
   std::function<void(int64_t, bool, const std::string&)> on_ack_;
   std::vector<bus::Bus::SubscriptionId> subscriptions_;

@@ -56,13 +56,18 @@ bool WorkerOptions::IsValid(std::string* why) const {
 Worker::Worker(bus::Bus* bus, WorkerOptions options)
     : bus_(bus),
       options_(std::move(options)),
-      tracker_(options_.session_timeout_seconds),
+      id_(options_.worker_id.empty() ? bus::MakeProcessId() : options_.worker_id),
+      follower_("worker " + id_, options_.session_timeout_seconds,
+                {[this](int64_t session_id) { AdoptSession(session_id); },
+                 [this](int64_t, const std::string&) { CancelActive("session ended"); },
+                 [this](std::string_view channel, const std::string& detail) {
+                   bus_->CountDrop(channel, "other_session", detail);
+                 }}),
       receiver_(nullptr),
       loss_rng_(options_.seed) {
   std::string why;
   if (!bus_) throw std::invalid_argument("worker: needs a bus");
   if (!options_.IsValid(&why)) throw std::invalid_argument("worker options: " + why);
-  id_ = options_.worker_id.empty() ? bus::MakeProcessId() : options_.worker_id;
   host_ = options_.host.empty() ? LocalHostName() : options_.host;
   num_threads_ = options_.threads > 0
                      ? options_.threads
@@ -105,7 +110,7 @@ nlohmann::json Worker::StatsJson() const {
   return {{"worker_id", id_},
           {"host", host_},
           {"threads", num_threads_},
-          {"session_id", tracker_.current()},
+          {"session_id", follower_.current()},
           {"requests_seen", s.requests_seen},
           {"requests_rejected", s.requests_rejected},
           {"work_requests_sent", s.work_requests_sent},
@@ -195,7 +200,6 @@ void Worker::AdoptSession(int64_t session_id) {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.sessions_adopted;
   }
-  spdlog::info("worker {}: serving session {}", id_, bus::Hex(session_id));
   next_heartbeat_ = 0.0;
 }
 
@@ -224,16 +228,7 @@ void Worker::CancelActive(const char* why) {
 
 void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
   const double now = SteadyNow();
-  const auto verdict = tracker_.Offer(msg.session_id, now);
-  if (verdict == SessionTracker::Verdict::kEnded) return;
-  if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(bus::kQueryRequestChannel, "other_session",
-                    fmt::format("request of session {} while serving {}",
-                                bus::Hex(msg.session_id),
-                                bus::Hex(tracker_.current())));
-    return;
-  }
-  if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
+  if (!follower_.Offer(msg.session_id, now, bus::kQueryRequestChannel, "request")) return;
   if (active_ && msg.request_id < active_->msg.request_id) {
     bus_->CountDrop(bus::kQueryRequestChannel, "stale_request",
                     "request " + std::to_string(msg.request_id) + " after " +
@@ -274,11 +269,7 @@ void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
 
 void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
   if (msg.worker_id != id_) return;  // another worker's grant: normal traffic
-  if (!tracker_.IsCurrent(msg.session_id)) {
-    bus_->CountDrop(bus::kWorkGrantChannel, "other_session",
-                    fmt::format("grant of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
+  if (!follower_.Accept(msg.session_id, bus::kWorkGrantChannel, "grant")) return;
   if (!active_ || msg.request_id != active_->msg.request_id) {
     bus_->CountDrop(bus::kWorkGrantChannel, "stale_request",
                     "grant for request " + std::to_string(msg.request_id));
@@ -327,21 +318,7 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
 }
 
 void Worker::OnStatus(const dempref_lcm::session_status_t& msg) {
-  const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
-  if (verdict == SessionTracker::Verdict::kEnded) return;
-  if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(
-        bus::kSessionStatusChannel, "other_session",
-        fmt::format("status of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
-  if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
-  if (msg.state == "done" || msg.state == "stopped") {
-    spdlog::info("worker {}: session {} is {}", id_, bus::Hex(msg.session_id),
-                 msg.state);
-    CancelActive("session ended");
-    tracker_.End(msg.session_id);
-  }
+  follower_.OfferStatus(msg, SteadyNow());
 }
 
 void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
@@ -351,11 +328,7 @@ void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
     ++stats_.chunks_dropped_on_purpose;
     return;
   }
-  if (!tracker_.IsCurrent(msg.session_id)) {
-    bus_->CountDrop(bus::kSampleChunkChannel, "other_session",
-                    fmt::format("chunk of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
+  if (!follower_.Accept(msg.session_id, bus::kSampleChunkChannel, "chunk")) return;
   const bus::ChunkResult result = receiver_.Accept(msg);
   switch (result) {
     case bus::ChunkResult::kAdded:
@@ -446,7 +419,7 @@ void Worker::MaybePull(double now) {
 }
 
 std::string Worker::StatusText() const {
-  if (!active_) return tracker_.current() == 0 ? "idle: no session" : "idle";
+  if (!active_) return follower_.current() == 0 ? "idle: no session" : "idle";
   if (!active_->spec)
     return "cannot run request " + std::to_string(active_->msg.request_id) + ": " +
            active_->rejected_why;
@@ -458,7 +431,7 @@ void Worker::PublishHeartbeat(double now) {
   next_heartbeat_ = now + options_.heartbeat_seconds;
   dempref_lcm::worker_heartbeat_t m{};
   m.utime = bus::NowUtime();
-  m.session_id = tracker_.current();
+  m.session_id = follower_.current();
   m.worker_id = id_;
   m.host = host_;
   m.pid = static_cast<int32_t>(getpid());

@@ -26,7 +26,7 @@
 #include "bus/bus.hpp"
 #include "bus/sample_set.hpp"
 #include "service/query_task.hpp"
-#include "service/session_tracker.hpp"
+#include "service/session_follower.hpp"
 
 namespace dempref {
 
@@ -80,7 +80,7 @@ class Worker {
 
   const std::string& id() const { return id_; }
   int threads() const { return num_threads_; }
-  int64_t session_id() const { return tracker_.current(); }
+  int64_t session_id() const { return follower_.current(); }
   WorkerStats stats() const;
   // Stats, the current state and the bus counters, for the --stats file.
   nlohmann::json StatsJson() const;
@@ -128,7 +128,7 @@ class Worker {
   std::string id_;
   std::string host_;
   int num_threads_ = 1;
-  SessionTracker tracker_;
+  SessionFollower follower_;
   bus::SampleSetReceiver receiver_;
   DomainCache domains_;
   std::optional<Active> active_;
