@@ -28,12 +28,6 @@ struct Interrupted : std::runtime_error {
   Interrupted() : std::runtime_error("interrupted by a signal") {}
 };
 
-std::string AnswerText(const Answer& answer) {
-  std::string s;
-  for (int a : answer) s += std::to_string(a) + " ";
-  return s;
-}
-
 int Main(int argc, char** argv) {
   CLI::App app{
       "DemPref coordinator: a learning session over LCM (workers optimise, an interface answers)"};
@@ -134,7 +128,7 @@ int Main(int argc, char** argv) {
   };
   auto print = [](const IterationRecord& r) {
     std::printf("%5d %7.4f %9.3f %9.4f %6d  %s\n", r.iteration, r.m, r.query_seconds, r.objective,
-                r.starts_done, AnswerText(r.answer).c_str());
+                r.starts_done, FormatAnswer(r.answer).c_str());
     std::fflush(stdout);
   };
 

@@ -134,7 +134,8 @@ void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
   p.answer = Answer(msg.answer_indices.begin(), msg.answer_indices.end());
   answered_[msg.query_id] = *p.answer;
   ++stats_.answers_accepted;
-  spdlog::info("coordinator: query {} answered by {}", msg.query_id, msg.interface_id);
+  spdlog::info("coordinator: query {} answered {} by {}", msg.query_id, FormatAnswer(*p.answer),
+               msg.interface_id);
   Ack(msg, true, "stored");
 }
 

@@ -103,9 +103,8 @@ int Main(int argc, char** argv) {
       try {
         const Answer answer = person->Respond(q.features, q.model);
         client.SendAnswer(q, answer);
-        std::string text;
-        for (int a : answer) text += std::to_string(a) + " ";
-        spdlog::info("human {}: query {} answered {}", client.id(), q.query_id, text);
+        spdlog::info("human {}: query {} answered {}", client.id(), q.query_id,
+                     FormatAnswer(answer));
       } catch (const std::exception& e) {
         bus.CountDrop(bus::kQueryChannel, "unanswerable", e.what());
       }

@@ -36,6 +36,15 @@ void CheckBeta(double beta) {
 
 }  // namespace
 
+std::string FormatAnswer(const Answer& answer, char separator) {
+  std::string text;
+  for (std::size_t i = 0; i < answer.size(); ++i) {
+    if (i > 0) text += separator;
+    text += std::to_string(answer[i]);
+  }
+  return text;
+}
+
 std::string ToString(AnswerModel model) {
   switch (model) {
     case AnswerModel::kPickBest:

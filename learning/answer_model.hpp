@@ -23,6 +23,10 @@ AnswerModel AnswerModelFromString(const std::string& text);
 // one index; ranking answers hold a permutation of 0..n-1.
 using Answer = std::vector<int>;
 
+// An answer as every log line, terminal and CSV file writes it: the 0-based indices, best first,
+// between separators ("2 0 1"; the CSV uses ';' because ',' separates its columns).
+std::string FormatAnswer(const Answer& answer, char separator = ' ');
+
 // Largest n for which AllAnswers enumerates rankings (8! = 40,320 answers).
 constexpr int kMaxRankingOptions = 8;
 

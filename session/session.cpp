@@ -35,12 +35,6 @@ std::string Join(const Eigen::VectorXd& v) {
   return s;
 }
 
-std::string Join(const Answer& a) {
-  std::string s;
-  for (size_t i = 0; i < a.size(); ++i) s += (i ? ";" : "") + std::to_string(a[i]);
-  return s;
-}
-
 }  // namespace
 
 bool SessionOptions::IsValid(std::string* why) const {
@@ -314,7 +308,7 @@ void Session::AppendCsv(const IterationRecord& r) const {
   out << r.iteration << ',' << Number(r.m) << ',' << Join(r.mean) << ',' << Join(r.variance) << ','
       << Number(r.acceptance_rate) << ',' << Number(r.effective_sample_size) << ',' << Number(r.sample_seconds)
       << ',' << Number(r.query_seconds) << ',' << Number(r.objective) << ',' << r.evaluations << ','
-      << r.starts_done << ',' << Join(r.answer) << '\n';
+      << r.starts_done << ',' << FormatAnswer(r.answer, ';') << '\n';
 }
 
 void Session::JournalAnswer(const ShownQuery& query, const Answer& answer) const {

@@ -144,10 +144,8 @@ int Simulate(SessionOptions options, const std::string& result_path) {
               options.optimizer.num_starts, static_cast<unsigned long long>(options.seed));
   std::printf("%5s %7s %9s %9s %7s %7s  %s\n", "query", "m", "query_s", "objective", "accept", "ess", "answer");
   session.Run([](const IterationRecord& r) {
-    std::string answer;
-    for (int a : r.answer) answer += std::to_string(a) + " ";
     std::printf("%5d %7.4f %9.3f %9.4f %7.3f %7.0f  %s\n", r.iteration, r.m, r.query_seconds, r.objective,
-                r.acceptance_rate, r.effective_sample_size, answer.c_str());
+                r.acceptance_rate, r.effective_sample_size, FormatAnswer(r.answer).c_str());
     std::fflush(stdout);
   });
   const IterationRecord& last = session.records().back();

@@ -39,6 +39,13 @@ TEST(AnswerModelTest, NamesRoundTrip) {
   EXPECT_NE(message.find("rank"), std::string::npos) << message;
 }
 
+TEST(AnswerModelTest, FormatAnswerWritesTheIndicesBestFirst) {
+  EXPECT_EQ(FormatAnswer({2, 0, 1}), "2 0 1");
+  EXPECT_EQ(FormatAnswer({1}), "1");  // a pick
+  EXPECT_EQ(FormatAnswer({}), "");
+  EXPECT_EQ(FormatAnswer({3, 1, 0, 2}, ';'), "3;1;0;2");  // the session CSV's column
+}
+
 TEST(AnswerModelTest, AllAnswersAreEveryRankingInLexicographicOrder) {
   int factorial = 1;
   for (int n = 2; n <= 6; ++n) {
