@@ -35,15 +35,84 @@ using namespace dempref_lcm;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr char kInjectedMark[] = R"({"injected": true})";
 
-const char* const kChannels[] = {
-    bus::kWorkerHeartbeatChannel, bus::kSampleChunkChannel,  bus::kSampleResendChannel,
-    bus::kQueryRequestChannel,    bus::kWorkRequestChannel,  bus::kWorkGrantChannel,
-    bus::kCandidateChannel,       bus::kQueryChannel,        bus::kAnswerChannel,
-    bus::kAnswerAckChannel,       bus::kSessionStatusChannel};
-const char* const kCategories[] = {"random_bytes", "wrong_type",    "truncated", "nan",
-                                   "wrong_sizes",  "other_session", "stale",     "replay"};
-constexpr int kNumChannels = sizeof kChannels / sizeof kChannels[0];
-constexpr int kNumCategories = sizeof kCategories / sizeof kCategories[0];
+// The channels, in the order the injector takes turns on them.
+enum class Channel {
+  kWorkerHeartbeat,
+  kSampleChunk,
+  kSampleResend,
+  kQueryRequest,
+  kWorkRequest,
+  kWorkGrant,
+  kCandidate,
+  kQuery,
+  kAnswer,
+  kAnswerAck,
+  kSessionStatus,
+};
+constexpr int kNumChannels = static_cast<int>(Channel::kSessionStatus) + 1;
+
+// The kinds of hostile traffic, in the order the injector cycles through them (the --stats keys).
+enum class Category {
+  kRandomBytes,
+  kWrongType,
+  kTruncated,
+  kNan,
+  kWrongSizes,
+  kOtherSession,
+  kStale,
+  kReplay,
+};
+constexpr int kNumCategories = static_cast<int>(Category::kReplay) + 1;
+
+const char* ChannelName(Channel c) {
+  switch (c) {
+    case Channel::kWorkerHeartbeat:
+      return bus::kWorkerHeartbeatChannel;
+    case Channel::kSampleChunk:
+      return bus::kSampleChunkChannel;
+    case Channel::kSampleResend:
+      return bus::kSampleResendChannel;
+    case Channel::kQueryRequest:
+      return bus::kQueryRequestChannel;
+    case Channel::kWorkRequest:
+      return bus::kWorkRequestChannel;
+    case Channel::kWorkGrant:
+      return bus::kWorkGrantChannel;
+    case Channel::kCandidate:
+      return bus::kCandidateChannel;
+    case Channel::kQuery:
+      return bus::kQueryChannel;
+    case Channel::kAnswer:
+      return bus::kAnswerChannel;
+    case Channel::kAnswerAck:
+      return bus::kAnswerAckChannel;
+    case Channel::kSessionStatus:
+      return bus::kSessionStatusChannel;
+  }
+  return "?";
+}
+
+const char* CategoryName(Category category) {
+  switch (category) {
+    case Category::kRandomBytes:
+      return "random_bytes";
+    case Category::kWrongType:
+      return "wrong_type";
+    case Category::kTruncated:
+      return "truncated";
+    case Category::kNan:
+      return "nan";
+    case Category::kWrongSizes:
+      return "wrong_sizes";
+    case Category::kOtherSession:
+      return "other_session";
+    case Category::kStale:
+      return "stale";
+    case Category::kReplay:
+      return "replay";
+  }
+  return "?";
+}
 
 template <class T>
 std::vector<uint8_t> Encode(T msg) {
@@ -87,11 +156,11 @@ class Injector {
 
   int64_t real_session() const { return real_session_; }
 
-  // Sends one message of `category` on channel index c; returns false when it had nothing to send.
-  bool Send(int c, int category) {
-    const std::string channel = kChannels[c];
+  // Sends one message of `category` on channel c; returns false when it had nothing to send.
+  bool Send(Channel c, Category category) {
+    const std::string channel = ChannelName(c);
     switch (category) {
-      case 0: {
+      case Category::kRandomBytes: {
         std::vector<uint8_t> bytes(Uniform(0, 2000));
         for (auto& b : bytes) b = static_cast<uint8_t>(Uniform(0, 255));
         // Sometimes the right fingerprint with garbage after it (exercises the decoders' bounds).
@@ -102,13 +171,14 @@ class Injector {
         bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
         return true;
       }
-      case 1: {
-        const auto bytes =
-            ValidFor((c + 1 + Uniform(0, kNumChannels - 2)) % kNumChannels, OtherSession());
+      case Category::kWrongType: {
+        // Any channel's message but this one's.
+        const int other = (static_cast<int>(c) + 1 + Uniform(0, kNumChannels - 2)) % kNumChannels;
+        const auto bytes = ValidFor(static_cast<Channel>(other), OtherSession());
         bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
         return true;
       }
-      case 2: {
+      case Category::kTruncated: {
         auto bytes = ValidFor(c, OtherSession());
         if (Uniform(0, 1) == 0 && bytes.size() > 1) {
           bytes.resize(static_cast<std::size_t>(Uniform(0, static_cast<int>(bytes.size()) - 1)));
@@ -118,15 +188,15 @@ class Injector {
         bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
         return true;
       }
-      case 3:
+      case Category::kNan:
         return Publish(c, Nan(c));
-      case 4:
+      case Category::kWrongSizes:
         return Publish(c, WrongSizes(c));
-      case 5:
+      case Category::kOtherSession:
         return Publish(c, ValidFor(c, OtherSession()));
-      case 6:
+      case Category::kStale:
         return real_session_ != 0 && Publish(c, Stale(c));
-      case 7:
+      case Category::kReplay:
         return Publish(c, Replay(c));
     }
     return false;
@@ -142,9 +212,9 @@ class Injector {
   void Real(int64_t session, std::deque<T>* buffer, const T& m) {
     if (session == real_session_ && real_session_ != 0) Keep(buffer, m);
   }
-  bool Publish(int c, const std::vector<uint8_t>& bytes) {
+  bool Publish(Channel c, const std::vector<uint8_t>& bytes) {
     if (bytes.empty()) return false;
-    bus_->PublishRaw(kChannels[c], bytes.data(), static_cast<int>(bytes.size()));
+    bus_->PublishRaw(ChannelName(c), bytes.data(), static_cast<int>(bytes.size()));
     return true;
   }
   int Uniform(int lo, int hi) { return std::uniform_int_distribution<int>(lo, hi)(rng_); }
@@ -292,218 +362,229 @@ class Injector {
     return m;
   }
 
-  std::vector<uint8_t> ValidFor(int c, int64_t s) {
+  std::vector<uint8_t> ValidFor(Channel c, int64_t s) {
     switch (c) {
-      case 0:
+      case Channel::kWorkerHeartbeat:
         return Encode(Heartbeat(s));
-      case 1:
+      case Channel::kSampleChunk:
         return Encode(Chunk(s, 0));
-      case 2:
+      case Channel::kSampleResend:
         return Encode(Resend(s, 0));
-      case 3:
+      case Channel::kQueryRequest:
         return Encode(Request(s, 0, 0));
-      case 4:
+      case Channel::kWorkRequest:
         return Encode(WorkRequest(s, 0));
-      case 5:
+      case Channel::kWorkGrant:
         return Encode(Grant(s, 0, "inject-w", 0));
-      case 6:
+      case Channel::kCandidate:
         return Encode(Candidate(s, 0, 0, 68));
-      case 7:
+      case Channel::kQuery:
         return Encode(Query(s, 1));
-      case 8:
+      case Channel::kAnswer:
         return Encode(Answer(s, 1));
-      case 9:
+      case Channel::kAnswerAck:
         return Encode(Ack(s, 1));
-      default:
+      case Channel::kSessionStatus:
         return Encode(Status(s, Uniform(0, 1) ? "generating" : "done"));
     }
+    return {};
   }
 
   // Values that are not finite where the type has doubles; other types get an out-of-range field.
-  std::vector<uint8_t> Nan(int c) {
+  std::vector<uint8_t> Nan(Channel c) {
     const int64_t s = real_session_ != 0 ? real_session_ : OtherSession();
     switch (c) {
-      case 1: {
+      case Channel::kSampleChunk: {
         auto m = Chunk(s, version_);
         m.values[3] = kNaN;
         return Encode(m);
       }
-      case 3: {
+      case Channel::kQueryRequest: {
         auto m = Request(s, request_id_ + 1000, version_);
         m.beta = kNaN;
         return Encode(m);
       }
-      case 6: {
+      case Channel::kCandidate: {
         auto m = Candidate(s, request_id_, version_, 68);
         m.x[0] = kNaN;
         return Encode(m);
       }
-      case 7: {
+      case Channel::kQuery: {
         auto m = Query(s, 100000);
         m.features[1] = std::numeric_limits<double>::infinity();
         return Encode(m);
       }
-      case 10: {
+      case Channel::kSessionStatus: {
         auto m = Status(OtherSession(), "generating");
         m.m = kNaN;
         return Encode(m);
       }
-      case 0: {
+      case Channel::kWorkerHeartbeat: {
         auto m = Heartbeat(OtherSession());
         m.threads = -3;
         return Encode(m);
       }
-      case 2: {
+      case Channel::kSampleResend: {
         auto m = Resend(s, version_);
         m.chunk_indices = {-5};
         return Encode(m);
       }
-      case 4: {
+      case Channel::kWorkRequest: {
         auto m = WorkRequest(s, request_id_);
         m.max_starts = 0;
         return Encode(m);
       }
-      case 5: {
+      case Channel::kWorkGrant: {
         auto m = Grant(s, request_id_, "inject-w", 0);
         m.start_indices = {1, 1};
         return Encode(m);
       }
-      case 8: {
+      case Channel::kAnswer: {
         auto m = Answer(s, 100000);
         m.answer_indices = {0, 0, 7};
         return Encode(m);
       }
-      default: {
+      case Channel::kAnswerAck: {
         auto m = Ack(s, 1);
         m.query_id = -4;
         return Encode(m);
       }
     }
+    return {};
   }
 
   // Length fields agree with the vectors (so encoding is safe) but contradict the dimensions.
-  std::vector<uint8_t> WrongSizes(int c) {
+  std::vector<uint8_t> WrongSizes(Channel c) {
     const int64_t s = real_session_ != 0 ? real_session_ : OtherSession();
     switch (c) {
-      case 0: {
+      case Channel::kWorkerHeartbeat: {
         auto m = Heartbeat(OtherSession());
         m.domains = {"driver", "Not A Name!"};
         return Encode(m);
       }
-      case 1: {
+      case Channel::kSampleChunk: {
         auto m = Chunk(s, version_);
         m.num_samples = 11;  // 44 values expected, 40 carried
         return Encode(m);
       }
-      case 3: {
+      case Channel::kQueryRequest: {
         auto m = Request(s, request_id_ + 1000, version_);
         m.num_new_options = 2;  // one fixed option of 4 features is now missing
         return Encode(m);
       }
-      case 6: {
+      case Channel::kCandidate: {
         auto m = Candidate(s, request_id_, version_, 68);
         m.num_new_options = 3;  // 12 feature values expected, 8 carried
         return Encode(m);
       }
-      case 7: {
+      case Channel::kQuery: {
         auto m = Query(s, 100000);
         m.num_options = 4;
         return Encode(m);
       }
-      case 8: {
+      case Channel::kAnswer: {
         auto m = Answer(s, 100000);
         m.answer_indices = {2, 1};
         return Encode(m);
       }
-      case 5: {
+      case Channel::kWorkGrant: {
         auto m = Grant(s, request_id_, "inject-w", 0);
         m.start_indices.assign(5000, 0);
         return Encode(m);
       }
-      case 2: {
+      case Channel::kSampleResend: {
         auto m = Resend(s, version_);
         m.request_all = false;
         m.chunk_indices.clear();
         return Encode(m);
       }
-      case 4: {
+      case Channel::kWorkRequest: {
         auto m = WorkRequest(s, request_id_);
         m.max_starts = 100000;
         return Encode(m);
       }
-      case 9: {
+      case Channel::kAnswerAck: {
         auto m = Ack(s, 1);
         m.interface_id = std::string(300, 'x');
         return Encode(m);
       }
-      default: {
+      case Channel::kSessionStatus: {
         auto m = Status(OtherSession(), "generating");
         m.state = "";
         return Encode(m);
       }
     }
+    return {};
   }
 
   // Well-formed messages of the real session that are stale, unknown or out of place.
-  std::vector<uint8_t> Stale(int c) {
+  std::vector<uint8_t> Stale(Channel c) {
     const int64_t s = real_session_;
     const std::string worker = workers_.empty() ? "inject-w" : *workers_.begin();
     switch (c) {
-      case 0:
+      case Channel::kWorkerHeartbeat:
         return Encode(Heartbeat(OtherSession()));  // a worker busy in another session
       // Only older versions: a chunk of a newer version of the real session is indistinguishable
       // from the coordinator's next set (that would be forgery, not staleness).
-      case 1:
+      case Channel::kSampleChunk:
         return version_ > 0 ? Encode(Chunk(s, version_ - 1)) : std::vector<uint8_t>{};
-      case 2:
+      case Channel::kSampleResend:
         return Encode(Resend(s, std::max<int64_t>(0, version_ - 1)));
-      case 3:
+      case Channel::kQueryRequest:
         return request_id_ > 0 ? Encode(Request(s, request_id_ - 1, version_))
                                : std::vector<uint8_t>{};
-      case 4:
+      case Channel::kWorkRequest:
         return Encode(WorkRequest(s, request_id_));  // unknown worker
       // Stale request ids only once there is an older request; the current request with a
       // never-sent seq or a version it does not have.
-      case 5:
+      case Channel::kWorkGrant:
         return request_id_ > 0 && Uniform(0, 1) ? Encode(Grant(s, request_id_ - 1, worker, 0))
                                                 : Encode(Grant(s, request_id_, worker, 1000000000));
-      case 6:
+      case Channel::kCandidate:
         return request_id_ > 0 && Uniform(0, 1)
                    ? Encode(Candidate(s, request_id_ - 1, version_, 68))
                    : Encode(Candidate(s, request_id_, version_ + 1000, 68));
-      case 7:
+      case Channel::kQuery:
         return Encode(Query(s, 500000 + Uniform(0, 1000)));  // answered, then refused
-      case 8:
+      case Channel::kAnswer:
         return Encode(Answer(s, 1000000 + Uniform(0, 1000)));
-      case 9:
+      case Channel::kAnswerAck:
         return Encode(Ack(s, 1000000));
-      default:
+      case Channel::kSessionStatus:
         return Encode(Status(OtherSession(), "done"));
     }
+    return {};
   }
 
-  std::vector<uint8_t> Replay(int c) {
+  std::vector<uint8_t> Replay(Channel c) {
     auto pick = [&](auto& buffer) -> std::vector<uint8_t> {
       if (buffer.empty()) return {};
       return Encode(
           buffer[static_cast<std::size_t>(Uniform(0, static_cast<int>(buffer.size()) - 1))]);
     };
     switch (c) {
-      case 1:
+      case Channel::kSampleChunk:
         return pick(chunks_);
-      case 3:
+      case Channel::kQueryRequest:
         return pick(requests_);
-      case 4:
+      case Channel::kWorkRequest:
         return pick(work_requests_);
-      case 5:
+      case Channel::kWorkGrant:
         return pick(grants_);
-      case 6:
+      case Channel::kCandidate:
         return pick(candidates_);
-      case 8:
+      case Channel::kAnswer:
         return pick(answers_);
-      default:
+      // Nothing overheard there is worth replaying: heartbeats, resends, queries, acks and
+      // statuses are harmless to repeat by design.
+      case Channel::kWorkerHeartbeat:
+      case Channel::kSampleResend:
+      case Channel::kQuery:
+      case Channel::kAnswerAck:
+      case Channel::kSessionStatus:
         return {};
     }
+    return {};
   }
 
   bus::Bus* bus_;
@@ -552,11 +633,11 @@ int Main(int argc, char** argv) {
   const double period = 1.0 / rate;
   double next = elapsed();
   while (!stop.load() && (seconds <= 0.0 || elapsed() < seconds)) {
-    const int c = tick % kNumChannels;
-    const int category = (tick / kNumChannels) % kNumCategories;
+    const auto c = static_cast<Channel>(tick % kNumChannels);
+    const auto category = static_cast<Category>((tick / kNumChannels) % kNumCategories);
     ++tick;
     if (injector.Send(c, category)) {
-      ++sent[kChannels[c]][kCategories[category]];
+      ++sent[ChannelName(c)][CategoryName(category)];
       ++total;
     }
     next += period;
