@@ -12,3 +12,8 @@ target_include_directories(dempref_bus PUBLIC ${DEMPREF_SOURCE_DIR})
 target_link_libraries(dempref_bus
   PUBLIC dempref::lcmtypes PkgConfig::LCM Eigen3::Eigen
   PRIVATE spdlog::spdlog fmt::fmt nlohmann_json::nlohmann_json)
+
+# xxHash (Debian libxxhash-dev) for the sample-set checksum, used header-only (XXH_INLINE_ALL in
+# checksum.cpp): nothing to link.
+find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
+target_include_directories(dempref_bus PRIVATE ${XXHASH_INCLUDE_DIR})

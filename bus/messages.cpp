@@ -55,17 +55,16 @@ void SetLengths(dempref_lcm::answer_t* msg) {
 }
 
 uint64_t ChunkChecksum(const dempref_lcm::sample_chunk_t& chunk) {
-  Checksum64 hash;
-  hash.AddInt64(chunk.session_id);
-  hash.AddInt64(chunk.posterior_version);
-  hash.AddInt64(chunk.set_checksum);
-  hash.AddInt64(chunk.num_samples);
-  hash.AddInt64(chunk.dim);
-  hash.AddInt64(chunk.values_per_chunk);
-  hash.AddInt64(chunk.num_chunks);
-  hash.AddInt64(chunk.chunk_index);
-  hash.AddDoubles(chunk.values.data(), chunk.values.size());
-  return hash.value();
+  const uint64_t header[] = {static_cast<uint64_t>(chunk.session_id),
+                             static_cast<uint64_t>(chunk.posterior_version),
+                             static_cast<uint64_t>(chunk.set_checksum),
+                             static_cast<uint64_t>(int64_t{chunk.num_samples}),
+                             static_cast<uint64_t>(int64_t{chunk.dim}),
+                             static_cast<uint64_t>(int64_t{chunk.values_per_chunk}),
+                             static_cast<uint64_t>(int64_t{chunk.num_chunks}),
+                             static_cast<uint64_t>(int64_t{chunk.chunk_index})};
+  return HashDoubles(chunk.values.data(), chunk.values.size(),
+                     HashWords(header, sizeof header / sizeof header[0]));
 }
 
 }  // namespace dempref::bus

@@ -98,9 +98,10 @@ void SetLengths(dempref_lcm::candidate_t* msg);
 void SetLengths(dempref_lcm::query_t* msg);
 void SetLengths(dempref_lcm::answer_t* msg);
 
-// The chunk_checksum a chunk must carry: Checksum64 over its header fields (session_id,
-// posterior_version, set_checksum, num_samples, dim, values_per_chunk, num_chunks, chunk_index,
-// one word each) then its values. utime and the field itself are left out.
+// The chunk_checksum a chunk must carry: HashDoubles of its values, seeded with HashWords of its
+// header fields (session_id, posterior_version, set_checksum, num_samples, dim, values_per_chunk,
+// num_chunks, chunk_index, one 64-bit word each, in that order). utime and the field itself are
+// left out.
 uint64_t ChunkChecksum(const dempref_lcm::sample_chunk_t& chunk);
 
 }  // namespace dempref::bus

@@ -11,8 +11,8 @@ PACKAGES=(
   libeigen3-dev libnlopt-cxx-dev libnlopt-dev coinor-libipopt-dev
   # physics engines
   libmujoco-dev libqhull-dev libbox2d-dev
-  # command line, JSON, logging
-  libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
+  # command line, JSON, logging, hashing (XXH3 sample-set checksums)
+  libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev libxxhash-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev
   # private network namespaces for the multiprocess tests and the launcher

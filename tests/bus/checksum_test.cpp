@@ -1,5 +1,6 @@
-// Checksum64 does not depend on how the input is split, changes when any single bit of any word
-// changes (also two sign bits at once), depends on the order, and keeps its value across builds.
+// The sample-set checksum is XXH3-64 of the values' bit patterns: it changes when any single bit
+// of any value changes (also two sign bits at once), depends on the order, the length and the
+// seed, and keeps its value across builds.
 
 #include "bus/checksum.hpp"
 
@@ -20,33 +21,30 @@ std::vector<double> RandomValues(std::size_t n, unsigned seed) {
   return values;
 }
 
-void FlipBit(double* value, int bit) {
+uint64_t Bits(double value) {
   uint64_t bits;
-  std::memcpy(&bits, value, 8);
-  bits ^= uint64_t{1} << bit;
+  std::memcpy(&bits, &value, 8);
+  return bits;
+}
+
+void FlipBit(double* value, int bit) {
+  const uint64_t bits = Bits(*value) ^ (uint64_t{1} << bit);
   std::memcpy(value, &bits, 8);
 }
 
-TEST(Checksum64, IncrementalEqualsOneShotWhereverTheInputIsSplit) {
+TEST(Checksum, IsXxh3OfTheBitPatterns) {
+  // XXH3-64 of no input with seed 0, as the xxHash specification gives it.
+  EXPECT_EQ(HashDoubles(nullptr, 0), 0x2d06800538d394c2ULL);
+  EXPECT_EQ(HashWords(nullptr, 0), 0x2d06800538d394c2ULL);
+  // A double and its bit pattern as a word hash alike.
   const std::vector<double> values = RandomValues(103, 3);
-  const uint64_t whole = HashDoubles(values.data(), values.size());
-  for (std::size_t split : {0, 1, 2, 3, 5, 50, 102, 103}) {
-    Checksum64 parts;
-    parts.AddDoubles(values.data(), split);
-    parts.AddDoubles(values.data() + split, values.size() - split);
-    EXPECT_EQ(parts.value(), whole) << "split at " << split;
-  }
-  // Words one at a time (the integer path) give the same as the doubles' bit patterns.
-  Checksum64 words;
-  for (double v : values) {
-    uint64_t bits;
-    std::memcpy(&bits, &v, 8);
-    words.AddUint64(bits);
-  }
-  EXPECT_EQ(words.value(), whole);
+  std::vector<uint64_t> words;
+  for (double v : values) words.push_back(Bits(v));
+  EXPECT_EQ(HashDoubles(values.data(), values.size()), HashWords(words.data(), words.size()));
+  EXPECT_EQ(HashDoubles(values.data(), values.size(), 42), HashWords(words.data(), words.size(), 42));
 }
 
-TEST(Checksum64, EveryFlippedBitChangesTheHash) {
+TEST(Checksum, EveryFlippedBitChangesTheHash) {
   const std::vector<double> values = RandomValues(64, 7);
   const uint64_t clean = HashDoubles(values.data(), values.size());
   for (std::size_t position : {std::size_t{0}, std::size_t{1}, std::size_t{31}, std::size_t{63}}) {
@@ -58,8 +56,9 @@ TEST(Checksum64, EveryFlippedBitChangesTheHash) {
   }
 }
 
-TEST(Checksum64, TwoFlippedTopBitsInOneLaneDoNotCancel) {
-  // Words 0 and 4 share a lane; a plain multiply-xor hash loses a sign flip in both of them.
+TEST(Checksum, TwoFlippedSignBitsDoNotCancel) {
+  // Words 0 and 4 shared a lane of the previous hash; a plain multiply-xor hash loses a sign flip
+  // in both of them.
   const std::vector<double> values = RandomValues(16, 9);
   std::vector<double> negated = values;
   negated[0] = -negated[0];
@@ -67,21 +66,23 @@ TEST(Checksum64, TwoFlippedTopBitsInOneLaneDoNotCancel) {
   EXPECT_NE(HashDoubles(negated.data(), negated.size()), HashDoubles(values.data(), values.size()));
 }
 
-TEST(Checksum64, OrderAndLengthMatter) {
+TEST(Checksum, OrderLengthAndSeedMatter) {
   const double ab[2] = {1.0, 2.0};
   const double ba[2] = {2.0, 1.0};
   EXPECT_NE(HashDoubles(ab, 2), HashDoubles(ba, 2));
   const double zeros[5] = {0.0, 0.0, 0.0, 0.0, 0.0};
   EXPECT_NE(HashDoubles(zeros, 4), HashDoubles(zeros, 5));
   EXPECT_NE(HashDoubles(zeros, 0), HashDoubles(zeros, 4));
+  EXPECT_NE(HashDoubles(ab, 2, 1), HashDoubles(ab, 2, 2));
 }
 
-TEST(Checksum64, ValuesAreAProtocolConstant) {
+TEST(Checksum, ValuesAreAProtocolConstant) {
   // Coordinators and workers of different builds must agree: these are the values this
   // definition gives; a change to the function must change the protocol on purpose.
-  EXPECT_EQ(Checksum64().value(), 0x64588ec75a707d47ULL);
   const double values[5] = {1.5, -2.25, 0.0, 1e300, -0.0};
-  EXPECT_EQ(HashDoubles(values, 5), 0x019cd3f2b6eef324ULL);
+  EXPECT_EQ(HashDoubles(values, 5), 0x9a2d44d0852b7c5fULL);
+  const uint64_t words[3] = {1, 2, 0xffffffffffffffffULL};
+  EXPECT_EQ(HashWords(words, 3, 7), 0x63426c12772c6971ULL);
 }
 
 }  // namespace
