@@ -15,7 +15,8 @@ namespace dempref {
 // "published", "publish_failures", "drops": {reason: n}, "last_problem"}}.
 nlohmann::json BusCountersJson(const bus::Bus& bus);
 
-// Sum over channels of decode failures, invalid messages and owner drops (what garbage costs).
+// Sum over channels of every drop the bus counted: decode failures, invalid messages, handler
+// exceptions, publish failures and owners' drops (what garbage costs).
 int64_t TotalRejected(const bus::Bus& bus);
 
 // Makes SIGINT and SIGTERM set the returned flag instead of killing the process, so services can

@@ -4,10 +4,11 @@
 // (as many as it has free threads, so a fast machine pulls more), runs them with RunStart on its
 // own threads and returns one candidate_t per start.
 //
-// Threads: Poll()/Run() pump the bus on the calling thread (all handlers run there); N pool threads
-// run starts and publish candidates (Bus::Publish is thread-safe), then wake the pump through an
-// eventfd so the next work request goes out at once. A newer request, a new session or the
-// request's deadline stop running starts through RunStart's stop flag / deadline.
+// Threads: Poll()/Run() pump the bus on the calling thread (all handlers run there, and all
+// publishing); N pool threads run starts, put each candidate in an outbox and wake the pump
+// through an eventfd, which sends the next work request and then the candidates. A newer
+// request, a new session or the request's deadline stop running starts through RunStart's stop
+// flag / deadline.
 
 #include <atomic>
 #include <condition_variable>
