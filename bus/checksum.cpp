@@ -11,7 +11,8 @@
 
 // The checksum is defined on little-endian bytes; a big-endian port must swap them first.
 static_assert(__BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__,
-              "bus/checksum.cpp hashes the in-memory bytes of words and doubles: little-endian only");
+              "bus/checksum.cpp hashes the in-memory bytes of words and doubles: little-endian "
+              "only");
 
 namespace dempref::bus {
 

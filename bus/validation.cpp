@@ -83,7 +83,9 @@ class Checker {
             std::size_t max_length, TextRule rule) {
     if (!ok_) return false;
     std::string problem;
-    if (!IsValidText(text, min_length, max_length, rule, &problem)) return Fail(field, "{}", problem);
+    if (!IsValidText(text, min_length, max_length, rule, &problem)) {
+      return Fail(field, "{}", problem);
+    }
     return true;
   }
 

@@ -41,7 +41,8 @@ TEST(Checksum, IsXxh3OfTheBitPatterns) {
   std::vector<uint64_t> words;
   for (double v : values) words.push_back(Bits(v));
   EXPECT_EQ(HashDoubles(values.data(), values.size()), HashWords(words.data(), words.size()));
-  EXPECT_EQ(HashDoubles(values.data(), values.size(), 42), HashWords(words.data(), words.size(), 42));
+  EXPECT_EQ(HashDoubles(values.data(), values.size(), 42),
+            HashWords(words.data(), words.size(), 42));
 }
 
 TEST(Checksum, EveryFlippedBitChangesTheHash) {

@@ -91,7 +91,8 @@ TEST(Validation, Heartbeat) {
 }
 
 TEST(Validation, SanitizeTextReplacesWhatTheRuleForbidsAndCutsVisibly) {
-  const std::string hostile = std::string("ok \x1b[31m\t\n\r\x7f\xc3\xa9", 14) + std::string(1, '\0');
+  const std::string hostile =
+      std::string("ok \x1b[31m\t\n\r\x7f\xc3\xa9", 14) + std::string(1, '\0');
   EXPECT_EQ(SanitizeText(hostile, 100, TextRule::kMultiline), "ok ?[31m\t\n\r?\xc3\xa9?");
   EXPECT_EQ(SanitizeText(hostile, 100, TextRule::kLine), "ok ?[31m????\xc3\xa9?");
   EXPECT_EQ(SanitizeText(hostile, 100, TextRule::kDisplay), "ok ?[31m???????");
