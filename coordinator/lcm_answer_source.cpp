@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "bus/ids.hpp"
+#include "bus/validation.hpp"
 #include "domains/trajectory_io.hpp"
 #include "optimisation/query_optimizer.hpp"
 
@@ -79,7 +80,7 @@ void LcmAnswerSource::Ack(const dempref_lcm::answer_t& msg, bool accepted,
   ack.query_id = msg.query_id;
   ack.interface_id = msg.interface_id;
   ack.accepted = accepted;
-  ack.message = message.substr(0, 4096);
+  ack.message = bus::SanitizeText(message, bus::kMaxTextLength, bus::TextRule::kMultiline);
   try {
     bus_->Publish(ack);
   } catch (const std::exception& e) {
@@ -133,7 +134,8 @@ void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
   p.answer = Answer(msg.answer_indices.begin(), msg.answer_indices.end());
   answered_[msg.query_id] = *p.answer;
   ++stats_.answers_accepted;
-  spdlog::info("coordinator: query {} answered by {}", msg.query_id, msg.interface_id);
+  spdlog::info("coordinator: query {} answered {} by {}", msg.query_id, FormatAnswer(*p.answer),
+               msg.interface_id);
   Ack(msg, true, "stored");
 }
 

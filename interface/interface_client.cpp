@@ -13,6 +13,12 @@
 #include "optimisation/query_optimizer.hpp"
 
 namespace dempref {
+namespace {
+
+// Width of the feature-name column of the terminal's table.
+constexpr std::size_t kNameWidth = 22;
+
+}  // namespace
 
 bool InterfaceClientOptions::IsValid(std::string* why) const {
   auto fail = [&](const std::string& m) {
@@ -23,22 +29,26 @@ bool InterfaceClientOptions::IsValid(std::string* why) const {
     return fail("resend_seconds, give_up_seconds and session_timeout_seconds must be > 0");
   }
   if (max_pending < 1) return fail("max_pending must be >= 1");
-  for (char c : interface_id) {
-    if (static_cast<unsigned char>(c) <= ' ' || static_cast<unsigned char>(c) >= 0x7f) {
-      return fail("interface_id \"" + interface_id +
-                  "\" holds a space or a non-printable character");
-    }
+  std::string problem;
+  if (!interface_id.empty() &&
+      !bus::IsValidText(interface_id, 1, bus::kMaxIdLength, bus::TextRule::kId, &problem)) {
+    return fail("interface_id: " + problem);
   }
-  if (interface_id.size() > 128) return fail("interface_id is longer than 128 characters");
   return true;
 }
 
 InterfaceClient::InterfaceClient(bus::Bus* bus, InterfaceClientOptions options)
-    : bus_(bus), options_(std::move(options)), tracker_(options_.session_timeout_seconds) {
+    : bus_(bus),
+      options_(std::move(options)),
+      id_(options_.interface_id.empty() ? bus::MakeProcessId() : options_.interface_id),
+      follower_("interface " + id_, options_.session_timeout_seconds,
+                {[this](int64_t) { OnAdopt(); }, [this](int64_t, const std::string&) { OnEnd(); },
+                 [this](std::string_view channel, const std::string& detail) {
+                   bus_->CountDrop(channel, "other_session", detail);
+                 }}) {
   std::string why;
   if (!bus_) throw std::invalid_argument("interface: needs a bus");
   if (!options_.IsValid(&why)) throw std::invalid_argument("interface options: " + why);
-  id_ = options_.interface_id.empty() ? bus::MakeProcessId() : options_.interface_id;
   subscriptions_.push_back(
       bus_->Subscribe<dempref_lcm::query_t>([this](const dempref_lcm::query_t& m) { OnQuery(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::answer_ack_t>(
@@ -51,22 +61,20 @@ InterfaceClient::~InterfaceClient() {
   for (auto id : subscriptions_) bus_->Unsubscribe(id);
 }
 
-void InterfaceClient::Adopt() {
+void InterfaceClient::OnAdopt() {
   seen_queries_.clear();
   pending_.clear();
-  spdlog::info("interface {}: serving session {}", id_,
-               bus::Hex(tracker_.current()));
+}
+
+void InterfaceClient::OnEnd() {
+  // A finished session has every answer it used; what is still unacknowledged (answers to
+  // queries it did not ask, say) will never be.
+  stats_.answers_given_up += static_cast<int64_t>(pending_.size());
+  pending_.clear();
 }
 
 void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
-  const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
-  if (verdict == SessionTracker::Verdict::kEnded) return;
-  if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(bus::kQueryChannel, "other_session",
-                    fmt::format("query of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
-  if (verdict == SessionTracker::Verdict::kAdopted) Adopt();
+  if (!follower_.Offer(msg.session_id, SteadyNow(), bus::kQueryChannel, "query")) return;
   if (seen_queries_.count(msg.query_id) > 0) return;  // the coordinator re-publishes until answered
   ReceivedQuery q;
   q.session_id = msg.session_id;
@@ -103,11 +111,7 @@ void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
 
 void InterfaceClient::OnAck(const dempref_lcm::answer_ack_t& msg) {
   if (msg.interface_id != id_) return;  // another interface's acknowledgement
-  if (!tracker_.IsCurrent(msg.session_id)) {
-    bus_->CountDrop(bus::kAnswerAckChannel, "other_session",
-                    fmt::format("ack of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
+  if (!follower_.Accept(msg.session_id, bus::kAnswerAckChannel, "ack")) return;
   const auto it = pending_.find(msg.query_id);
   if (it == pending_.end()) {
     bus_->CountDrop(bus::kAnswerAckChannel, "not_pending",
@@ -119,33 +123,14 @@ void InterfaceClient::OnAck(const dempref_lcm::answer_ack_t& msg) {
     ++stats_.answers_acknowledged;
   } else {
     ++stats_.answers_refused;
-    spdlog::warn("interface {}: answer to query {} refused: {}", id_, msg.query_id, msg.message);
+    spdlog::warn("interface {}: answer to query {} refused: {}", id_, msg.query_id,
+                 bus::SanitizeText(msg.message, bus::kMaxTextLength, bus::TextRule::kDisplay));
   }
   if (on_ack_) on_ack_(msg.query_id, msg.accepted, msg.message);
 }
 
 void InterfaceClient::OnStatus(const dempref_lcm::session_status_t& msg) {
-  const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
-  if (verdict == SessionTracker::Verdict::kEnded) return;
-  if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(
-        bus::kSessionStatusChannel, "other_session",
-        fmt::format("status of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
-  if (verdict == SessionTracker::Verdict::kAdopted) Adopt();
-  if (msg.state == "done" || msg.state == "stopped") {
-    if (!done_) {
-      spdlog::info("interface {}: session {} is {}", id_,
-                   bus::Hex(msg.session_id), msg.state);
-    }
-    // A finished session has every answer it used; what is still unacknowledged (answers to
-    // queries it did not ask, say) will never be.
-    stats_.answers_given_up += static_cast<int64_t>(pending_.size());
-    pending_.clear();
-    done_ = true;
-    tracker_.End(msg.session_id);
-  }
+  follower_.OfferStatus(msg, SteadyNow());
 }
 
 void InterfaceClient::SendAnswer(const ReceivedQuery& query, const Answer& answer) {
@@ -215,7 +200,7 @@ nlohmann::json InterfaceClient::StatsJson() const {
           {"answers_acknowledged", stats_.answers_acknowledged},
           {"answers_refused", stats_.answers_refused},
           {"answers_given_up", stats_.answers_given_up},
-          {"session_done", done_}};
+          {"session_done", session_done()}};
 }
 
 Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_options) {
@@ -345,12 +330,16 @@ std::string FormatQuery(const ReceivedQuery& query) {
   }
   std::string out = fmt::format("Query {} ({}, posterior version {}): {} options\n", query.query_id,
                                 query.domain, query.posterior_version, query.features.rows());
-  out += fmt::format("  {:<22}", "feature");
+  out += fmt::format("  {:<{}}", "feature", kNameWidth);
   for (Eigen::Index r = 0; r < query.features.rows(); ++r)
     out += fmt::format("{:>12}", "option " + std::to_string(r + 1));
   out += "\n";
   for (Eigen::Index c = 0; c < query.features.cols(); ++c) {
-    out += fmt::format("  {:<22}", names[static_cast<std::size_t>(c)].substr(0, 22));
+    // Names come off the wire: one printable line that fits the column.
+    out += fmt::format("  {:<{}}",
+                       bus::SanitizeText(names[static_cast<std::size_t>(c)], kNameWidth,
+                                         bus::TextRule::kDisplay),
+                       kNameWidth);
     for (Eigen::Index r = 0; r < query.features.rows(); ++r)
       out += fmt::format("{:>12.4g}", query.features(r, c));
     out += "\n";

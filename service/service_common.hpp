@@ -15,15 +15,16 @@ namespace dempref {
 // "published", "publish_failures", "drops": {reason: n}, "last_problem"}}.
 nlohmann::json BusCountersJson(const bus::Bus& bus);
 
-// Sum over channels of decode failures, invalid messages and owner drops (what garbage costs).
+// Sum over channels of every drop the bus counted: decode failures, invalid messages, handler
+// exceptions, publish failures and owners' drops (what garbage costs).
 int64_t TotalRejected(const bus::Bus& bus);
 
 // Makes SIGINT and SIGTERM set the returned flag instead of killing the process, so services can
 // write their stats and leave cleanly. Idempotent.
 std::atomic<bool>& InstallStopSignals();
 
-// This machine's name as heartbeats carry it (gethostname, control characters replaced by '_',
-// at most 255 characters; "unknown" when it cannot be read).
+// This machine's name as heartbeats carry it (gethostname through bus::SanitizeText with the host
+// field's rule and limit; "unknown" when it cannot be read).
 std::string LocalHostName();
 
 // Writes json to path atomically (a temporary file, then rename); empty path = nothing.

@@ -33,7 +33,9 @@ bool WorkerOptions::IsValid(std::string* why) const {
     if (why) *why = m;
     return false;
   };
-  if (threads < 0 || threads > 4096) return fail("threads must be in [0, 4096] (0 = one per core)");
+  if (threads < 0 || threads > bus::kMaxThreads) {
+    return fail(fmt::format("threads must be in [0, {}] (0 = one per core)", bus::kMaxThreads));
+  }
   if (!(heartbeat_seconds > 0.0)) return fail("heartbeat_seconds must be > 0");
   if (!(session_timeout_seconds > 0.0)) return fail("session_timeout_seconds must be > 0");
   if (!(work_retry_seconds > 0.0) || !(idle_poll_seconds > 0.0) || !(resend_seconds > 0.0)) {
@@ -43,13 +45,10 @@ bool WorkerOptions::IsValid(std::string* why) const {
   if (!(start_delay_seconds >= 0.0 && start_delay_seconds <= 3600.0)) {
     return fail("start_delay_seconds must be in [0, 3600]");
   }
-  if (!worker_id.empty()) {
-    if (worker_id.size() > 128) return fail("worker_id is longer than 128 characters");
-    for (char c : worker_id) {
-      if (static_cast<unsigned char>(c) <= ' ' || static_cast<unsigned char>(c) >= 0x7f) {
-        return fail("worker_id \"" + worker_id + "\" holds a space or a non-printable character");
-      }
-    }
+  std::string problem;
+  if (!worker_id.empty() &&
+      !bus::IsValidText(worker_id, 1, bus::kMaxIdLength, bus::TextRule::kId, &problem)) {
+    return fail("worker_id: " + problem);
   }
   return true;
 }
@@ -57,13 +56,18 @@ bool WorkerOptions::IsValid(std::string* why) const {
 Worker::Worker(bus::Bus* bus, WorkerOptions options)
     : bus_(bus),
       options_(std::move(options)),
-      tracker_(options_.session_timeout_seconds),
+      id_(options_.worker_id.empty() ? bus::MakeProcessId() : options_.worker_id),
+      follower_("worker " + id_, options_.session_timeout_seconds,
+                {[this](int64_t session_id) { AdoptSession(session_id); },
+                 [this](int64_t, const std::string&) { CancelActive("session ended"); },
+                 [this](std::string_view channel, const std::string& detail) {
+                   bus_->CountDrop(channel, "other_session", detail);
+                 }}),
       receiver_(nullptr),
       loss_rng_(options_.seed) {
   std::string why;
   if (!bus_) throw std::invalid_argument("worker: needs a bus");
   if (!options_.IsValid(&why)) throw std::invalid_argument("worker options: " + why);
-  id_ = options_.worker_id.empty() ? bus::MakeProcessId() : options_.worker_id;
   host_ = options_.host.empty() ? LocalHostName() : options_.host;
   num_threads_ = options_.threads > 0
                      ? options_.threads
@@ -106,7 +110,7 @@ nlohmann::json Worker::StatsJson() const {
   return {{"worker_id", id_},
           {"host", host_},
           {"threads", num_threads_},
-          {"session_id", tracker_.current()},
+          {"session_id", follower_.current()},
           {"requests_seen", s.requests_seen},
           {"requests_rejected", s.requests_rejected},
           {"work_requests_sent", s.work_requests_sent},
@@ -196,7 +200,6 @@ void Worker::AdoptSession(int64_t session_id) {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.sessions_adopted;
   }
-  spdlog::info("worker {}: serving session {}", id_, bus::Hex(session_id));
   next_heartbeat_ = 0.0;
 }
 
@@ -225,16 +228,7 @@ void Worker::CancelActive(const char* why) {
 
 void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
   const double now = SteadyNow();
-  const auto verdict = tracker_.Offer(msg.session_id, now);
-  if (verdict == SessionTracker::Verdict::kEnded) return;
-  if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(bus::kQueryRequestChannel, "other_session",
-                    fmt::format("request of session {} while serving {}",
-                                bus::Hex(msg.session_id),
-                                bus::Hex(tracker_.current())));
-    return;
-  }
-  if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
+  if (!follower_.Offer(msg.session_id, now, bus::kQueryRequestChannel, "request")) return;
   if (active_ && msg.request_id < active_->msg.request_id) {
     bus_->CountDrop(bus::kQueryRequestChannel, "stale_request",
                     "request " + std::to_string(msg.request_id) + " after " +
@@ -275,11 +269,7 @@ void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
 
 void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
   if (msg.worker_id != id_) return;  // another worker's grant: normal traffic
-  if (!tracker_.IsCurrent(msg.session_id)) {
-    bus_->CountDrop(bus::kWorkGrantChannel, "other_session",
-                    fmt::format("grant of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
+  if (!follower_.Accept(msg.session_id, bus::kWorkGrantChannel, "grant")) return;
   if (!active_ || msg.request_id != active_->msg.request_id) {
     bus_->CountDrop(bus::kWorkGrantChannel, "stale_request",
                     "grant for request " + std::to_string(msg.request_id));
@@ -328,21 +318,7 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
 }
 
 void Worker::OnStatus(const dempref_lcm::session_status_t& msg) {
-  const auto verdict = tracker_.Offer(msg.session_id, SteadyNow());
-  if (verdict == SessionTracker::Verdict::kEnded) return;
-  if (verdict == SessionTracker::Verdict::kOther) {
-    bus_->CountDrop(
-        bus::kSessionStatusChannel, "other_session",
-        fmt::format("status of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
-  if (verdict == SessionTracker::Verdict::kAdopted) AdoptSession(msg.session_id);
-  if (msg.state == "done" || msg.state == "stopped") {
-    spdlog::info("worker {}: session {} is {}", id_, bus::Hex(msg.session_id),
-                 msg.state);
-    CancelActive("session ended");
-    tracker_.End(msg.session_id);
-  }
+  follower_.OfferStatus(msg, SteadyNow());
 }
 
 void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
@@ -352,11 +328,7 @@ void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
     ++stats_.chunks_dropped_on_purpose;
     return;
   }
-  if (!tracker_.IsCurrent(msg.session_id)) {
-    bus_->CountDrop(bus::kSampleChunkChannel, "other_session",
-                    fmt::format("chunk of session {}", bus::Hex(msg.session_id)));
-    return;
-  }
+  if (!follower_.Accept(msg.session_id, bus::kSampleChunkChannel, "chunk")) return;
   const bus::ChunkResult result = receiver_.Accept(msg);
   switch (result) {
     case bus::ChunkResult::kAdded:
@@ -447,7 +419,7 @@ void Worker::MaybePull(double now) {
 }
 
 std::string Worker::StatusText() const {
-  if (!active_) return tracker_.current() == 0 ? "idle: no session" : "idle";
+  if (!active_) return follower_.current() == 0 ? "idle: no session" : "idle";
   if (!active_->spec)
     return "cannot run request " + std::to_string(active_->msg.request_id) + ": " +
            active_->rejected_why;
@@ -459,7 +431,7 @@ void Worker::PublishHeartbeat(double now) {
   next_heartbeat_ = now + options_.heartbeat_seconds;
   dempref_lcm::worker_heartbeat_t m{};
   m.utime = bus::NowUtime();
-  m.session_id = tracker_.current();
+  m.session_id = follower_.current();
   m.worker_id = id_;
   m.host = host_;
   m.pid = static_cast<int32_t>(getpid());
@@ -474,12 +446,7 @@ void Worker::PublishHeartbeat(double now) {
   m.request_id = active_ ? active_->msg.request_id : -1;
   m.starts_in_progress = std::max(0, held_.load());
   m.starts_done_total = starts_done_total_.load();
-  std::string status = StatusText();
-  if (status.size() > 1024) status.resize(1024);
-  for (char& c : status) {
-    if (static_cast<unsigned char>(c) < 0x20 && c != '\n' && c != '\t') c = ' ';
-  }
-  m.status = status;
+  m.status = bus::SanitizeText(StatusText(), bus::kMaxTextLength, bus::TextRule::kMultiline);
   try {
     bus_->Publish(m);
   } catch (const std::exception& e) {

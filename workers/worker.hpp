@@ -4,10 +4,11 @@
 // (as many as it has free threads, so a fast machine pulls more), runs them with RunStart on its
 // own threads and returns one candidate_t per start.
 //
-// Threads: Poll()/Run() pump the bus on the calling thread (all handlers run there); N pool threads
-// run starts and publish candidates (Bus::Publish is thread-safe), then wake the pump through an
-// eventfd so the next work request goes out at once. A newer request, a new session or the
-// request's deadline stop running starts through RunStart's stop flag / deadline.
+// Threads: Poll()/Run() pump the bus on the calling thread (all handlers run there, and all
+// publishing); N pool threads run starts, put each candidate in an outbox and wake the pump
+// through an eventfd, which sends the next work request and then the candidates. A newer
+// request, a new session or the request's deadline stop running starts through RunStart's stop
+// flag / deadline.
 
 #include <atomic>
 #include <condition_variable>
@@ -26,7 +27,7 @@
 #include "bus/bus.hpp"
 #include "bus/sample_set.hpp"
 #include "service/query_task.hpp"
-#include "service/session_tracker.hpp"
+#include "service/session_follower.hpp"
 
 namespace dempref {
 
@@ -80,7 +81,7 @@ class Worker {
 
   const std::string& id() const { return id_; }
   int threads() const { return num_threads_; }
-  int64_t session_id() const { return tracker_.current(); }
+  int64_t session_id() const { return follower_.current(); }
   WorkerStats stats() const;
   // Stats, the current state and the bus counters, for the --stats file.
   nlohmann::json StatsJson() const;
@@ -128,7 +129,7 @@ class Worker {
   std::string id_;
   std::string host_;
   int num_threads_ = 1;
-  SessionTracker tracker_;
+  SessionFollower follower_;
   bus::SampleSetReceiver receiver_;
   DomainCache domains_;
   std::optional<Active> active_;
