@@ -24,8 +24,8 @@ function(dempref_add_service_test name)
     DEMPREF_INJECT_BIN="$<TARGET_FILE:dempref-inject>"
     DEMPREF_LCM_LOGPLAYER="${LCM_LOGPLAYER}")
   add_dependencies(${name} ${service_executables})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60
-    PROPERTIES TIMEOUT 180 LABELS "multiprocess;netns" RUN_SERIAL TRUE)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 180 RUN_SERIAL TRUE)
+  dempref_label_tests(${name} "multiprocess;netns")
 endfunction()
 
 dempref_add_service_test(service_session_test)
