@@ -60,9 +60,11 @@ class Domain {
                         const ConstVecRef& controls, VecRef features) const = 0;
 
   // Φ and its Jacobians: d_scenario is FeatureDim x ScenarioDim, d_controls FeatureDim x ControlDim.
-  virtual void FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
-                                    const ConstVecRef& controls, VecRef features,
-                                    MatRef d_scenario, MatRef d_controls) const = 0;
+  // Every size is checked here, once for all domains (std::invalid_argument naming the argument,
+  // its size and the size wanted), before the domain's DoFeaturesAndJacobians runs.
+  void FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                            const ConstVecRef& controls, VecRef features, MatRef d_scenario,
+                            MatRef d_controls) const;
 
   // The whole rollout (states and features), for storage and display.
   virtual Trajectory Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,
@@ -84,6 +86,13 @@ class Domain {
                                                 const Trajectory& demonstration) const {
     return Rollout(workspace, demonstration.scenario, demonstration.controls);
   }
+
+ private:
+  // FeaturesAndJacobians once the sizes are right: what a domain implements. Values (finiteness,
+  // the workspace's owner) are still the domain's to check.
+  virtual void DoFeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                                      const ConstVecRef& controls, VecRef features,
+                                      MatRef d_scenario, MatRef d_controls) const = 0;
 };
 
 // Makes a domain by name ("driver", "lander", "fetch") with JSON options (may be empty, see each

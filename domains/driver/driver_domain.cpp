@@ -217,10 +217,9 @@ void DriverDomain::Features(DomainWorkspace&, const ConstVecRef& scenario, const
   features = Simulate(scenario, controls, nullptr);
 }
 
-void DriverDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
-                                        const ConstVecRef& controls, VecRef features,
-                                        MatRef d_scenario, MatRef d_controls) const {
-  CheckSizes(scenario, controls);
+void DriverDomain::DoFeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                                          const ConstVecRef& controls, VecRef features,
+                                          MatRef d_scenario, MatRef d_controls) const {
   auto& ws = static_cast<DriverWorkspace&>(workspace);
   const int offset = options_.store_initial_state ? 0 : 1;
   const int n = ControlDim();

@@ -58,9 +58,6 @@ class DriverDomain final : public Domain {
   std::unique_ptr<DomainWorkspace> MakeWorkspace() const override;
   void Features(DomainWorkspace& workspace, const ConstVecRef& scenario, const ConstVecRef& controls,
                 VecRef features) const override;
-  void FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
-                            const ConstVecRef& controls, VecRef features, MatRef d_scenario,
-                            MatRef d_controls) const override;
   Trajectory Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,
                      const ConstVecRef& controls) const override;
   nlohmann::json ViewerJson(const Trajectory& trajectory) const override;
@@ -81,6 +78,10 @@ class DriverDomain final : public Domain {
   static constexpr int kIncumbentTrimStart = 15;
 
  private:
+  // Analytic: the sensitivities of both cars' states are carried forward step by step.
+  void DoFeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                              const ConstVecRef& controls, VecRef features, MatRef d_scenario,
+                              MatRef d_controls) const override;
   void CheckSizes(const ConstVecRef& scenario, const ConstVecRef& controls) const;
   // Simulates both cars; fills states (steps x 8) and returns the summed features.
   Eigen::Vector4d Simulate(const ConstVecRef& scenario, const ConstVecRef& controls,

@@ -2,9 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <exception>
 #include <stdexcept>
-#include <thread>
+
+#include "common/parallel_for.hpp"
 
 namespace dempref {
 namespace {
@@ -132,8 +132,8 @@ Eigen::Vector3d FetchStateFeatures(const Eigen::Vector3d& grip, const FetchScene
                          40.0 * (1.0 - std::exp(-(grip - scene.obstacle.center).norm())));
 }
 
-// Per-thread memory: one mjData per Jacobian thread, the chunk snapshots of the last base rollout,
-// its states and per-row features.
+// Per-thread memory: one mjData per Jacobian lane, the chunk snapshots of the last base rollout,
+// its states, per-row features and per-chunk suffix sums.
 class FetchDomain::Workspace : public DomainWorkspace {
  public:
   explicit Workspace(const FetchDomain& domain) : owner(&domain) {
@@ -144,6 +144,7 @@ class FetchDomain::Workspace : public DomainWorkspace {
     row_features.resize(kFeatureDim, domain.options().steps + 1);
     clipped.resize(domain.ControlDim());
     perturbed.assign(data.size(), Eigen::VectorXd(domain.ControlDim()));
+    base_suffix.resize(domain.options().chunks);
   }
 
   const FetchDomain* owner;
@@ -152,7 +153,8 @@ class FetchDomain::Workspace : public DomainWorkspace {
   Eigen::MatrixXd states;                               // (steps + 1) x 10
   Eigen::MatrixXd row_features;                         // 3 x (steps + 1)
   Eigen::VectorXd clipped;                              // controls clipped to [-1, 1]
-  std::vector<Eigen::VectorXd> perturbed;               // per thread
+  std::vector<Eigen::VectorXd> perturbed;               // per lane
+  std::vector<Eigen::Vector3d> base_suffix;             // per chunk, see DoFeaturesAndJacobians
 };
 
 FetchDomain::FetchDomain(const FetchOptions& options) : options_(options) {
@@ -213,6 +215,10 @@ void FetchDomain::CheckInputs(const ConstVecRef& scenario, const ConstVecRef& co
     throw std::invalid_argument("fetch: controls has size " + std::to_string(controls.size()) +
                                 ", expected " + std::to_string(ControlDim()));
   }
+  CheckFinite(controls);
+}
+
+void FetchDomain::CheckFinite(const ConstVecRef& controls) const {
   for (Eigen::Index i = 0; i < controls.size(); ++i) {
     if (!std::isfinite(controls[i])) {
       throw std::invalid_argument("fetch: controls[" + std::to_string(i) + "] is not finite");
@@ -267,19 +273,11 @@ void FetchDomain::Features(DomainWorkspace& workspace, const ConstVecRef& scenar
   features = ws.row_features.rowwise().mean();
 }
 
-void FetchDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
-                                       const ConstVecRef& controls, VecRef features,
-                                       MatRef d_scenario, MatRef d_controls) const {
+void FetchDomain::DoFeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef&,
+                                         const ConstVecRef& controls, VecRef features, MatRef,
+                                         MatRef d_controls) const {
   Workspace& ws = CheckedWorkspace(workspace);
-  CheckInputs(scenario, controls);
-  if (features.size() != kFeatureDim)
-    throw std::invalid_argument("fetch: features must have size 3");
-  if (d_scenario.rows() != kFeatureDim || d_scenario.cols() != 0) {
-    throw std::invalid_argument("fetch: d_scenario must be 3 x 0");
-  }
-  if (d_controls.rows() != kFeatureDim || d_controls.cols() != ControlDim()) {
-    throw std::invalid_argument("fetch: d_controls must be 3 x " + std::to_string(ControlDim()));
-  }
+  CheckFinite(controls);  // Domain::FeaturesAndJacobians checked the sizes
   BaseRollout(ws, controls, /*snapshots=*/true);
   features = ws.row_features.rowwise().mean();
 
@@ -287,21 +285,21 @@ void FetchDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVe
   // difference subtracts sums of the same rows in the same order.
   const int per_chunk = StepsPerChunk();
   const int rows = options_.steps + 1;
-  std::vector<Eigen::Vector3d> base_suffix(options_.chunks);
   for (int c = 0; c < options_.chunks; ++c) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
     for (int r = c * per_chunk + 1; r < rows; ++r) sum += ws.row_features.col(r);
-    base_suffix[c] = sum;
+    ws.base_suffix[c] = sum;
   }
 
   const bool central = options_.fd_scheme == FetchOptions::FdScheme::kCentral;
   const double h = options_.fd_step;
-  const int n = ControlDim();
-  const auto column = [&](int t, int j) {
-    Eigen::VectorXd& u = ws.perturbed[t];
+  // Columns are pulled in index order, which is chunk order: a chunk-c column costs (chunks - c)
+  // chunks, so the longest go first and the lanes balance.
+  ParallelFor(static_cast<int>(ws.data.size()), ControlDim(), [&](int j, int lane) {
+    Eigen::VectorXd& u = ws.perturbed[lane];
     u = ws.clipped;
     const int chunk = j / kAction;
-    mjData* d = ws.data[t].get();
+    mjData* d = ws.data[lane].get();
     const double x = controls[j];
     const bool up_ok = x + h <= 1.0, down_ok = x - h >= -1.0;
     Eigen::Vector3d derivative;
@@ -314,41 +312,10 @@ void FetchDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVe
     } else {
       const double step = up_ok ? h : -h;  // one-sided inward at the upper bound
       u[j] = std::clamp(x + step, -1.0, 1.0);
-      derivative = (SuffixFeatureSum(ws, d, u.data(), chunk) - base_suffix[chunk]) / step;
+      derivative = (SuffixFeatureSum(ws, d, u.data(), chunk) - ws.base_suffix[chunk]) / step;
     }
     d_controls.col(j) = derivative / rows;
-  };
-
-  // Longest-first onto the least-loaded thread: a chunk-c column costs (chunks - c) chunks.
-  const int threads = std::min<int>(static_cast<int>(ws.data.size()), n);
-  std::vector<std::vector<int>> assignment(std::max(threads, 1));
-  {
-    std::vector<int> order(n);
-    for (int j = 0; j < n; ++j) order[j] = j;
-    std::stable_sort(order.begin(), order.end(),
-                     [](int a, int b) { return a / kAction < b / kAction; });
-    std::vector<long> load(assignment.size(), 0);
-    for (int j : order) {
-      const auto t = std::min_element(load.begin(), load.end()) - load.begin();
-      assignment[t].push_back(j);
-      load[t] += options_.chunks - j / kAction;
-    }
-  }
-  std::vector<std::exception_ptr> errors(assignment.size());
-  const auto work = [&](int t) {
-    try {
-      for (int j : assignment[t]) column(t, j);
-    } catch (...) {
-      errors[t] = std::current_exception();
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(work, t);
-  work(0);
-  for (std::thread& thread : pool) thread.join();
-  for (const std::exception_ptr& e : errors) {
-    if (e) std::rethrow_exception(e);
-  }
+  });
 }
 
 Trajectory FetchDomain::Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,

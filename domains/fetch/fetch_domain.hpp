@@ -12,7 +12,8 @@
 // with the scene's goal centre, table centre height (0.1, not the top) and obstacle centre.
 // Jacobians are finite differences; each perturbed rollout restarts from a snapshot of the MuJoCo
 // state at the start of the chunk it perturbs (bit-identical to a rollout from the start), and the
-// perturbations are spread over `jacobian_threads` threads, each with its own mjData.
+// perturbations are spread over `jacobian_threads` lanes of the process's Executor, each with its
+// own mjData.
 
 #include <Eigen/Core>
 #include <memory>
@@ -39,7 +40,8 @@ struct FetchOptions {
   // MJCF file to load instead of the embedded model; it must use the embedded model's names (see
   // domains/fetch/model/fetch_reach.xml). The scene option still places the boxes.
   std::string model_path;
-  // Threads FeaturesAndJacobians spreads its perturbed rollouts over (the calling thread is one).
+  // Lanes FeaturesAndJacobians spreads its perturbed rollouts over (the calling thread is one; the
+  // others come from the process's Executor).
   int jacobian_threads = 1;
   // Start height of the torso lift joint, metres, within [0, 0.3861]. The facts give 0.38; the
   // reference's stored demo starts 0.38 m lower, as if the torso had been left at 0.
@@ -86,16 +88,14 @@ class FetchDomain : public Domain {
   void ControlBounds(VecRef lower, VecRef upper) const override;
   Eigen::VectorXd DefaultScenario() const override { return Eigen::VectorXd(0); }
 
-  // Owns jacobian_threads mjData (the first also serves plain rollouts) and the chunk snapshots.
+  // Owns jacobian_threads mjData, one per lane (the first also serves plain rollouts), and the
+  // chunk snapshots.
   std::unique_ptr<DomainWorkspace> MakeWorkspace() const override;
 
   // Controls must be finite (std::invalid_argument names the index otherwise); values beyond
   // [-1, 1] are clipped. A simulation that goes unstable throws std::runtime_error.
   void Features(DomainWorkspace& workspace, const ConstVecRef& scenario,
                 const ConstVecRef& controls, VecRef features) const override;
-  void FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
-                            const ConstVecRef& controls, VecRef features, MatRef d_scenario,
-                            MatRef d_controls) const override;
   Trajectory Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,
                      const ConstVecRef& controls) const override;
   // {"domain", "scene", "dt", "gripper_path": [[x, y, z] per state], "arm_joints": [[7 angles] per
@@ -111,8 +111,14 @@ class FetchDomain : public Domain {
  private:
   class Workspace;
 
+  // Forward (or central) differences per fd_step on up to jacobian_threads lanes of the shared
+  // Executor, each perturbed rollout restarted from its chunk's snapshot.
+  void DoFeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                              const ConstVecRef& controls, VecRef features, MatRef d_scenario,
+                              MatRef d_controls) const override;
   Workspace& CheckedWorkspace(DomainWorkspace& workspace) const;
   void CheckInputs(const ConstVecRef& scenario, const ConstVecRef& controls) const;
+  void CheckFinite(const ConstVecRef& controls) const;
   // Reset, then every step; fills ws.states and ws.row_features, and the chunk snapshots if asked.
   void BaseRollout(Workspace& ws, const ConstVecRef& controls, bool snapshots) const;
   // Restores chunk `chunk`'s snapshot into `data` and runs to the end with `controls` (already

@@ -7,7 +7,7 @@ add_library(dempref_lander
   lander_scenario.cpp
   lander_world.cpp)
 add_library(dempref::lander ALIAS dempref_lander)
-target_link_libraries(dempref_lander PUBLIC dempref::domain_api box2d::box2d PRIVATE Threads::Threads)
+target_link_libraries(dempref_lander PUBLIC dempref::domain_api box2d::box2d)
 
 if(DEMPREF_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)

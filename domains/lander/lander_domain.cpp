@@ -3,10 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <exception>
 #include <sstream>
 #include <stdexcept>
-#include <thread>
+
+#include "common/parallel_for.hpp"
 
 namespace dempref {
 namespace {
@@ -210,14 +210,21 @@ struct LanderDomain::Task {
   double value = 0.0;
 };
 
+// One Jacobian column: the task slots of its upper and lower points and their control values.
+struct LanderDomain::Column {
+  int hi = -1;  // task slot of the upper point, -1: the base point
+  int lo = -1;
+  double hi_value = 0.0;
+  double lo_value = 0.0;
+};
+
 class LanderDomain::Workspace final : public DomainWorkspace {
  public:
-  // What one Jacobian thread owns; nothing in it is shared while threads run.
+  // What one Jacobian lane owns; nothing in it is shared while the lanes run.
   struct Lane {
     std::unique_ptr<LanderWorld> world;  // restore target, built once
     StateRows states;
     Eigen::VectorXd controls;
-    std::exception_ptr error;
   };
 
   Workspace(std::shared_ptr<const Model> model, const LanderOptions& options)
@@ -231,6 +238,7 @@ class LanderDomain::Workspace final : public DomainWorkspace {
       lane.controls.resize(2 * options.chunks);
     }
     tasks_.reserve(4 * options.chunks);
+    columns_.reserve(2 * options.chunks);
     task_features_.resize(kFeatureDim, 4 * options.chunks);
   }
 
@@ -240,6 +248,7 @@ class LanderDomain::Workspace final : public DomainWorkspace {
   std::vector<LanderWorldSnapshot> snapshots_;
   std::vector<Lane> lanes_;
   std::vector<Task> tasks_;
+  std::vector<Column> columns_;
   Eigen::MatrixXd task_features_;
 };
 
@@ -302,6 +311,10 @@ void LanderDomain::CheckInputs(const ConstVecRef& scenario, const ConstVecRef& c
     throw std::invalid_argument("lander: controls has size " + std::to_string(controls.size()) +
                                 ", expected " + std::to_string(ControlDim()) + " (2 per chunk)");
   }
+  CheckFinite(controls);
+}
+
+void LanderDomain::CheckFinite(const ConstVecRef& controls) const {
   for (Eigen::Index i = 0; i < controls.size(); ++i) {
     if (!std::isfinite(controls[i])) {
       throw std::invalid_argument("lander: controls[" + std::to_string(i) + "] is not finite");
@@ -330,18 +343,10 @@ void LanderDomain::Features(DomainWorkspace& workspace, const ConstVecRef& scena
   features = FeaturesOfRows(ws.states_.data(), n, options_.reproduce_velocity_mask_bug);
 }
 
-void LanderDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
-                                        const ConstVecRef& controls, VecRef features,
-                                        MatRef d_scenario, MatRef d_controls) const {
-  CheckInputs(scenario, controls);
-  if (features.size() != kFeatureDim)
-    throw std::invalid_argument("lander: features must have size 4");
-  if (d_scenario.rows() != kFeatureDim || d_scenario.cols() != 0) {
-    throw std::invalid_argument("lander: d_scenario must be 4 x 0");
-  }
-  if (d_controls.rows() != kFeatureDim || d_controls.cols() != ControlDim()) {
-    throw std::invalid_argument("lander: d_controls must be 4 x " + std::to_string(ControlDim()));
-  }
+void LanderDomain::DoFeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef&,
+                                          const ConstVecRef& controls, VecRef features, MatRef,
+                                          MatRef d_controls) const {
+  CheckFinite(controls);  // Domain::FeaturesAndJacobians checked the sizes
   Workspace& ws = CheckedWorkspace(workspace);
   const ConstVecRef& u = controls;  // Ref<const VectorXd> is contiguous
   const int chunk_steps = options_.steps / options_.chunks;
@@ -357,16 +362,10 @@ void LanderDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstV
   const int env_steps = base_states - 1;
   const int active_chunks = std::min(options_.chunks, (env_steps + chunk_steps - 1) / chunk_steps);
   const double h = options_.fd_step;
-  struct Column {
-    int hi = -1;  // task slot of the upper point, -1: the base point
-    int lo = -1;
-    double hi_value = 0.0;
-    double lo_value = 0.0;
-  };
-  std::vector<Column> columns(2 * active_chunks);
+  ws.columns_.assign(2 * active_chunks, Column{});
   ws.tasks_.clear();
   for (int j = 0; j < 2 * active_chunks; ++j) {
-    Column& c = columns[j];
+    Column& c = ws.columns_[j];
     const bool up_ok = u[j] + h <= 1.0;
     const bool down_ok = u[j] - h >= -1.0;
     const bool central = options_.fd_scheme == LanderOptions::FdScheme::kCentral;
@@ -384,58 +383,35 @@ void LanderDomain::FeaturesAndJacobians(DomainWorkspace& workspace, const ConstV
     }
   }
 
-  const int task_count = static_cast<int>(ws.tasks_.size());
-  const int lane_count = std::max(1, std::min(static_cast<int>(ws.lanes_.size()), task_count));
-  auto run_lane = [&](int lane_index) {
-    Workspace::Lane& lane = ws.lanes_[lane_index];
-    try {
-      // Round-robin over tasks ordered by chunk balances the suffix lengths between lanes.
-      for (int k = lane_index; k < task_count; k += lane_count) {
-        const Task& task = ws.tasks_[k];
-        lane.controls = u;
-        lane.controls[task.column] = task.value;
-        const int chunk = task.column / 2;
-        int n = 0;
-        if (snapshot) {
-          const int t0 = chunk * chunk_steps;
-          lane.world->Restore(ws.snapshots_[chunk]);
-          lane.states.topRows(t0 + 1) = ws.states_.topRows(t0 + 1);
-          n = Continue(*lane.world, lane.controls.data(), t0, options_.steps, chunk_steps,
-                       lane.states, nullptr)
-                  .states;
-        } else {
-          LanderWorld world(model_->scenario);  // built and reset from nothing
-          world.Step(0.0, 0.0);
-          world.Observe(lane.states.row(0).data());
-          n = Continue(world, lane.controls.data(), 0, options_.steps, chunk_steps, lane.states,
-                       nullptr)
-                  .states;
-        }
-        ws.task_features_.col(k) = FeaturesOfRows(lane.states.data(), n, mask_bug);
-      }
-    } catch (...) {
-      lane.error = std::current_exception();
-    }
-  };
-  std::vector<std::thread> threads;
-  try {
-    threads.reserve(lane_count - 1);
-    for (int lane = 1; lane < lane_count; ++lane) threads.emplace_back(run_lane, lane);
-  } catch (const std::exception&) {
-    // No more threads to be had: the calling thread takes the lanes that got none.
-  }
-  for (int lane = static_cast<int>(threads.size()) + 1; lane < lane_count; ++lane) run_lane(lane);
-  run_lane(0);
-  for (std::thread& t : threads) t.join();
-  std::exception_ptr error;
-  for (int lane = 0; lane < lane_count; ++lane) {
-    if (ws.lanes_[lane].error && !error) error = ws.lanes_[lane].error;
-    ws.lanes_[lane].error = nullptr;
-  }
-  if (error) std::rethrow_exception(error);
+  // Tasks are in chunk order, longest suffix first, and pulled one at a time: the lanes balance.
+  ParallelFor(static_cast<int>(ws.lanes_.size()), static_cast<int>(ws.tasks_.size()),
+              [&](int k, int lane_index) {
+                Workspace::Lane& lane = ws.lanes_[lane_index];
+                const Task& task = ws.tasks_[k];
+                lane.controls = u;
+                lane.controls[task.column] = task.value;
+                const int chunk = task.column / 2;
+                int n = 0;
+                if (snapshot) {
+                  const int t0 = chunk * chunk_steps;
+                  lane.world->Restore(ws.snapshots_[chunk]);
+                  lane.states.topRows(t0 + 1) = ws.states_.topRows(t0 + 1);
+                  n = Continue(*lane.world, lane.controls.data(), t0, options_.steps, chunk_steps,
+                               lane.states, nullptr)
+                          .states;
+                } else {
+                  LanderWorld world(model_->scenario);  // built and reset from nothing
+                  world.Step(0.0, 0.0);
+                  world.Observe(lane.states.row(0).data());
+                  n = Continue(world, lane.controls.data(), 0, options_.steps, chunk_steps,
+                               lane.states, nullptr)
+                          .states;
+                }
+                ws.task_features_.col(k) = FeaturesOfRows(lane.states.data(), n, mask_bug);
+              });
 
-  for (int j = 0; j < static_cast<int>(columns.size()); ++j) {
-    const Column& c = columns[j];
+  for (int j = 0; j < static_cast<int>(ws.columns_.size()); ++j) {
+    const Column& c = ws.columns_[j];
     const Eigen::Vector4d f_hi = c.hi >= 0 ? Eigen::Vector4d(ws.task_features_.col(c.hi)) : base;
     const Eigen::Vector4d f_lo = c.lo >= 0 ? Eigen::Vector4d(ws.task_features_.col(c.lo)) : base;
     d_controls.col(j) = (f_hi - f_lo) / (c.hi_value - c.lo_value);

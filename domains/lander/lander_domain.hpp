@@ -34,7 +34,8 @@ struct LanderOptions {
   // intended. true: the reference's bug, 0 on s0 only. Either way the zeros stay in the mean over
   // all N states.
   bool reproduce_velocity_mask_bug = false;
-  // Threads FeaturesAndJacobians spreads its perturbed rollouts over (the calling thread is one).
+  // Lanes FeaturesAndJacobians spreads its perturbed rollouts over (the calling thread is one; the
+  // others come from the process's Executor).
   int jacobian_threads = 1;
   // Central: (f(u+h) - f(u-h)) / 2h, error O(h^2); forward: (f(u+h) - f(u)) / h, half the rollouts.
   // At a control bound the difference turns one-sided inward, so no rollout leaves [-1, 1].
@@ -92,18 +93,13 @@ class LanderDomain : public Domain {
   void ControlBounds(VecRef lower, VecRef upper) const override;
   Eigen::VectorXd DefaultScenario() const override { return Eigen::VectorXd(0); }
 
-  // Holds one Box2D world per Jacobian thread plus the chunk snapshots of the last base rollout.
+  // Holds one Box2D world per Jacobian lane plus the chunk snapshots of the last base rollout.
   std::unique_ptr<DomainWorkspace> MakeWorkspace() const override;
 
   // Inputs are checked: scenario empty, controls of size ControlDim() and finite (values outside
   // [-1, 1] are clipped by the environment, as in gym); std::invalid_argument otherwise.
   void Features(DomainWorkspace& workspace, const ConstVecRef& scenario,
                 const ConstVecRef& controls, VecRef features) const override;
-  // Finite differences per fd_scheme / fd_step over jacobian_threads threads; features equal
-  // Features() exactly. Columns of chunks that start after the episode ended are exactly 0.
-  void FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
-                            const ConstVecRef& controls, VecRef features, MatRef d_scenario,
-                            MatRef d_controls) const override;
   // Stored states s0..s_k (k <= steps; fewer when the episode ends), features, the given controls.
   Trajectory Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,
                      const ConstVecRef& controls) const override;
@@ -125,9 +121,17 @@ class LanderDomain : public Domain {
   struct Model;
   class Workspace;
   struct Task;
+  struct Column;
 
+  // Finite differences per fd_scheme / fd_step on up to jacobian_threads lanes of the shared
+  // Executor; features equal Features() exactly. Columns of chunks that start after the episode
+  // ended are exactly 0. Controls must be finite (std::invalid_argument names the index).
+  void DoFeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                              const ConstVecRef& controls, VecRef features, MatRef d_scenario,
+                              MatRef d_controls) const override;
   Workspace& CheckedWorkspace(DomainWorkspace& workspace) const;
   void CheckInputs(const ConstVecRef& scenario, const ConstVecRef& controls) const;
+  void CheckFinite(const ConstVecRef& controls) const;
   // Reset (restored), then the whole horizon; fills ws states and (optionally) chunk snapshots.
   int FullRollout(Workspace& ws, const double* controls, bool capture,
                   LanderTermination* termination) const;

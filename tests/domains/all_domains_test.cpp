@@ -108,6 +108,44 @@ TEST_P(AllDomains, JacobiansAgreeWithCentralDifferencesOfFeatures) {
   }
 }
 
+// Domain::FeaturesAndJacobians checks every size for every domain, before any rollout, and names
+// the domain, the argument and the size it wanted.
+TEST_P(AllDomains, JacobianShapesAreCheckedOnceForEveryDomain) {
+  const auto domain = MakeDomain(GetParam());
+  auto ws = domain->MakeWorkspace();
+  const int f = domain->FeatureDim(), s = domain->ScenarioDim(), c = domain->ControlDim();
+  std::mt19937_64 rng(4);
+  const Eigen::VectorXd scenario = domain->DefaultScenario();
+  const Eigen::VectorXd controls = RandomControls(*domain, rng);
+  Eigen::VectorXd phi(f);
+  Eigen::MatrixXd js(f, s), jc(f, c);
+  const auto expect_refused = [&](const char* argument, const Eigen::VectorXd& sc,
+                                  const Eigen::VectorXd& u, Eigen::VectorXd& features,
+                                  Eigen::MatrixXd& d_scenario, Eigen::MatrixXd& d_controls) {
+    try {
+      domain->FeaturesAndJacobians(*ws, sc, u, features, d_scenario, d_controls);
+      ADD_FAILURE() << argument << ": wrong size accepted";
+    } catch (const std::invalid_argument& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(GetParam()), std::string::npos) << what;
+      EXPECT_NE(what.find(std::string(": ") + argument + " "), std::string::npos) << what;
+      EXPECT_NE(what.find("expected"), std::string::npos) << what;
+    }
+  };
+  const Eigen::VectorXd long_scenario = Eigen::VectorXd::Zero(s + 1);
+  const Eigen::VectorXd short_controls = controls.head(c - 1);
+  Eigen::VectorXd long_phi(f + 1);
+  Eigen::MatrixXd js_wide(f, s + 1), js_tall(f + 1, s), jc_narrow(f, c - 1), jc_short(f - 1, c);
+  expect_refused("scenario", long_scenario, controls, phi, js, jc);
+  expect_refused("controls", scenario, short_controls, phi, js, jc);
+  expect_refused("features", scenario, controls, long_phi, js, jc);
+  expect_refused("d_scenario", scenario, controls, phi, js_wide, jc);
+  expect_refused("d_scenario", scenario, controls, phi, js_tall, jc);
+  expect_refused("d_controls", scenario, controls, phi, js, jc_narrow);
+  expect_refused("d_controls", scenario, controls, phi, js, jc_short);
+  EXPECT_NO_THROW(domain->FeaturesAndJacobians(*ws, scenario, controls, phi, js, jc));
+}
+
 INSTANTIATE_TEST_SUITE_P(Domains, AllDomains, ::testing::ValuesIn(DomainNames()),
                          [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
 

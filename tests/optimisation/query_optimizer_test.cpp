@@ -172,11 +172,6 @@ class JacobianCountingDomain : public Domain {
                 VecRef features) const override {
     inner_.Features(ws, scenario, controls, features);
   }
-  void FeaturesAndJacobians(DomainWorkspace& ws, const ConstVecRef& scenario, const ConstVecRef& controls,
-                            VecRef features, MatRef d_scenario, MatRef d_controls) const override {
-    ++jacobians;
-    inner_.FeaturesAndJacobians(ws, scenario, controls, features, d_scenario, d_controls);
-  }
   Trajectory Rollout(DomainWorkspace& ws, const ConstVecRef& scenario,
                      const ConstVecRef& controls) const override {
     return inner_.Rollout(ws, scenario, controls);
@@ -187,6 +182,13 @@ class JacobianCountingDomain : public Domain {
   mutable int jacobians = 0;
 
  private:
+  void DoFeaturesAndJacobians(DomainWorkspace& ws, const ConstVecRef& scenario,
+                              const ConstVecRef& controls, VecRef features, MatRef d_scenario,
+                              MatRef d_controls) const override {
+    ++jacobians;
+    inner_.FeaturesAndJacobians(ws, scenario, controls, features, d_scenario, d_controls);
+  }
+
   DriverDomain inner_{DriverOptions{}};
 };
 
