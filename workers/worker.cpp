@@ -54,12 +54,13 @@ bool WorkerOptions::IsValid(std::string* why) const {
   return true;
 }
 
-Worker::Worker(bus::Bus* bus, WorkerOptions options)
+Worker::Worker(bus::Bus* bus, WorkerOptions options, Executor* executor)
     : bus_(bus),
       options_(std::move(options)),
       tracker_(options_.session_timeout_seconds),
       receiver_(nullptr),
-      loss_rng_(options_.seed) {
+      loss_rng_(options_.seed),
+      executor_(executor != nullptr ? *executor : Executor::Shared()) {
   std::string why;
   if (!bus_) throw std::invalid_argument("worker: needs a bus");
   if (!options_.IsValid(&why)) throw std::invalid_argument("worker options: " + why);
@@ -78,20 +79,21 @@ Worker::Worker(bus::Bus* bus, WorkerOptions options)
       [this](const dempref_lcm::session_status_t& m) { OnStatus(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::sample_chunk_t>(
       [this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m); }));
-  for (int t = 0; t < num_threads_; ++t) pool_.emplace_back([this] { ThreadMain(); });
+  // The threads are there before the first grant (and a refusal shows here, not mid-query).
+  executor_.Reserve(num_threads_);
   spdlog::info("worker {} on {}: {} thread(s), domains {}", id_, host_, num_threads_,
                nlohmann::json(DomainNames()).dump());
 }
 
 Worker::~Worker() {
   {
-    std::lock_guard<std::mutex> lock(mutex_);
+    std::unique_lock<std::mutex> lock(mutex_);
     shutting_down_ = true;
     if (active_) active_->stop->store(true);
     queue_.clear();
+    drainers_ -= executor_.Withdraw(&drain_);
+    drained_.wait(lock, [this] { return drainers_ == 0; });
   }
-  cv_.notify_all();
-  for (auto& t : pool_) t.join();
   for (auto id : subscriptions_) bus_->Unsubscribe(id);
   if (event_fd_ >= 0) close(event_fd_);
 }
@@ -315,9 +317,9 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
                            active_->msg.posterior_version, active_->deadline, start});
       ++queued;
     }
+    held_ += queued;
+    StartDrainers();
   }
-  held_ += queued;
-  cv_.notify_all();
   {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.grants_received;
@@ -487,58 +489,68 @@ void Worker::PublishHeartbeat(double now) {
   }
 }
 
-void Worker::ThreadMain() {
-  for (;;) {
-    Job job;
-    {
-      std::unique_lock<std::mutex> lock(mutex_);
-      cv_.wait(lock, [&] { return shutting_down_ || !queue_.empty(); });
-      if (shutting_down_) return;
-      job = std::move(queue_.front());
-      queue_.pop_front();
+void Worker::StartDrainers() {
+  const int wanted = std::min(num_threads_ - drainers_, static_cast<int>(queue_.size()));
+  if (wanted <= 0) return;
+  drainers_ += wanted;
+  executor_.Post(&drain_, wanted);
+}
+
+void Worker::DrainQueue() {
+  std::unique_lock<std::mutex> lock(mutex_);
+  while (!shutting_down_ && !queue_.empty()) {
+    const Job job = std::move(queue_.front());
+    queue_.pop_front();
+    lock.unlock();
+    RunJob(job);
+    lock.lock();
+  }
+  --drainers_;
+  drained_.notify_all();  // under the lock: the destructor may go on (and free this) right after
+}
+
+void Worker::RunJob(const Job& job) {
+  bool queued = false;
+  if (!job.stop->load()) {
+    spdlog::info("worker {}: request {} start {} begun", id_, job.request_id, job.start);
+    for (const double until = SteadyNow() + options_.start_delay_seconds;
+         SteadyNow() < until && !job.stop->load();) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
-    bool queued = false;
+    StartResult result;
+    try {
+      result = RunStart(job.task->problem(), job.task->options(), job.start, job.deadline,
+                        job.stop.get());
+    } catch (const std::exception& e) {
+      result = StartResult{};
+      result.start_index = job.start;
+      result.status = StartStatus::kFailed;
+      result.message = std::string("start threw: ") + e.what();
+    }
     if (!job.stop->load()) {
-      spdlog::info("worker {}: request {} start {} begun", id_, job.request_id, job.start);
-      for (const double until = SteadyNow() + options_.start_delay_seconds;
-           SteadyNow() < until && !job.stop->load();) {
-        std::this_thread::sleep_for(std::chrono::milliseconds(5));
-      }
-      StartResult result;
       try {
-        result = RunStart(job.task->problem(), job.task->options(), job.start, job.deadline,
-                          job.stop.get());
+        std::lock_guard<std::mutex> lock(outbox_mutex_);
+        outbox_.push_back(
+            {MakeCandidate(result, job.session_id, job.request_id, job.posterior_version, id_),
+             job.stop});
+        queued = true;
       } catch (const std::exception& e) {
-        result = StartResult{};
-        result.start_index = job.start;
-        result.status = StartStatus::kFailed;
-        result.message = std::string("start threw: ") + e.what();
+        spdlog::error("worker {}: candidate of start {} not sent: {}", id_, job.start, e.what());
       }
-      if (!job.stop->load()) {
-        try {
-          std::lock_guard<std::mutex> lock(outbox_mutex_);
-          outbox_.push_back(
-              {MakeCandidate(result, job.session_id, job.request_id, job.posterior_version, id_),
-               job.stop});
-          queued = true;
-        } catch (const std::exception& e) {
-          spdlog::error("worker {}: candidate of start {} not sent: {}", id_, job.start, e.what());
-        }
-        spdlog::info(
-            "worker {}: request {} start {} done: {} objective {:.6g} ({} evaluations, {:.3f} s)",
-            id_, job.request_id, job.start, ToString(result.status), result.value,
-            result.evaluations, result.seconds);
-      }
+      spdlog::info(
+          "worker {}: request {} start {} done: {} objective {:.6g} ({} evaluations, {:.3f} s)",
+          id_, job.request_id, job.start, ToString(result.status), result.value,
+          result.evaluations, result.seconds);
     }
-    if (!queued) {
-      std::lock_guard<std::mutex> lock(stats_mutex_);
-      ++stats_.starts_cancelled;
-    }
-    --held_;
-    const uint64_t one = 1;
-    if (write(event_fd_, &one, sizeof one) < 0) {
-      // The pump still wakes at its next timer.
-    }
+  }
+  if (!queued) {
+    std::lock_guard<std::mutex> lock(stats_mutex_);
+    ++stats_.starts_cancelled;
+  }
+  --held_;
+  const uint64_t one = 1;
+  if (write(event_fd_, &one, sizeof one) < 0) {
+    // The pump still wakes at its next timer.
   }
 }
 

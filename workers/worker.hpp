@@ -4,10 +4,11 @@
 // (as many as it has free threads, so a fast machine pulls more), runs them with RunStart on its
 // own threads and returns one candidate_t per start.
 //
-// Threads: Poll()/Run() pump the bus on the calling thread (all handlers run there); N pool threads
-// run starts and publish candidates (Bus::Publish is thread-safe), then wake the pump through an
-// eventfd so the next work request goes out at once. A newer request, a new session or the
-// request's deadline stop running starts through RunStart's stop flag / deadline.
+// Threads: Poll()/Run() pump the bus on the calling thread (all handlers run there); granted starts
+// queue here and run on up to N threads of the process's Executor (the pool every fan-out shares),
+// which hand their candidates to the pump, then wake it through an eventfd so the next work request
+// goes out at once. A newer request, a new session or the request's deadline stop running starts
+// through RunStart's stop flag / deadline.
 
 #include <atomic>
 #include <condition_variable>
@@ -25,6 +26,7 @@
 
 #include "bus/bus.hpp"
 #include "bus/sample_set.hpp"
+#include "common/executor.hpp"
 #include "service/query_task.hpp"
 #include "service/session_tracker.hpp"
 
@@ -66,8 +68,10 @@ struct WorkerStats {
 
 class Worker {
  public:
-  // bus must outlive the worker. Throws std::invalid_argument for invalid options.
-  Worker(bus::Bus* bus, WorkerOptions options);
+  // bus (and executor, when given) must outlive the worker; starts run on `executor`, by default
+  // Executor::Shared(). Throws std::invalid_argument for invalid options, std::system_error when
+  // the system refuses the threads.
+  Worker(bus::Bus* bus, WorkerOptions options, Executor* executor = nullptr);
   ~Worker();
   Worker(const Worker&) = delete;
   Worker& operator=(const Worker&) = delete;
@@ -120,7 +124,11 @@ class Worker {
   void PublishHeartbeat(double now);
   // Publishes the candidates the threads finished (the bus is used from the pump only).
   void PublishCandidates();
-  void ThreadMain();
+  // Posts drain runs until min(threads, queued starts) run at once. Needs mutex_ held.
+  void StartDrainers();
+  // One drain run (on an executor thread): runs queued starts until the queue is empty.
+  void DrainQueue();
+  void RunJob(const Job& job);
   std::string StatusText() const;
 
   bus::Bus* bus_;
@@ -138,10 +146,19 @@ class Worker {
   std::mt19937_64 loss_rng_;
   std::vector<bus::Bus::SubscriptionId> subscriptions_;
 
-  // Pool: jobs are queued here; held_ counts queued + running starts (what heartbeats report).
+  // Starts: jobs are queued here and run by drain runs on the executor; held_ counts queued +
+  // running starts (what heartbeats report).
+  struct Drain final : Executor::Job {
+    explicit Drain(Worker* w) : worker(w) {}
+    void Run() noexcept override { worker->DrainQueue(); }
+    Worker* worker;
+  };
+  Executor& executor_;
+  Drain drain_{this};
   mutable std::mutex mutex_;
-  std::condition_variable cv_;
+  std::condition_variable drained_;  // drainers_ fell
   std::deque<Job> queue_;
+  int drainers_ = 0;  // drain runs posted and not returned
   bool shutting_down_ = false;
   std::atomic<int> held_{0};
   // Finished candidates, for the pump to publish after its next pull.
@@ -151,7 +168,6 @@ class Worker {
   };
   std::mutex outbox_mutex_;
   std::deque<Outgoing> outbox_;
-  std::vector<std::thread> pool_;
   int event_fd_ = -1;
 
   mutable std::mutex stats_mutex_;

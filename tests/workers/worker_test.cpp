@@ -242,5 +242,69 @@ TEST(Worker, AsksForTheSampleSetItMissed) {
   EXPECT_EQ(worker.stats().sample_sets_completed, 1);
 }
 
+// Grants `starts` for the worker's first work request, once the request and the sample set are out.
+void GrantFirstPull(Worker& worker, FakeCoordinator& coordinator, const DriverProblem& p,
+                    std::vector<int32_t> starts) {
+  coordinator.Status("generating");
+  coordinator.sender.SetSamples(0, p.samples);
+  coordinator.sender.PublishAll();
+  coordinator.bus->Publish(coordinator.Request(p, 0, 0));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }));
+  coordinator.Grant("w-test", 0, coordinator.requests.front().request_seq, std::move(starts));
+}
+
+void ExpectInProcessCandidates(const FakeCoordinator& coordinator, const DriverProblem& p) {
+  for (const candidate_t& c : coordinator.candidates) {
+    const StartResult here =
+        RunStart(p.problem, p.options, c.start_index, std::numeric_limits<double>::infinity());
+    EXPECT_EQ(std::vector<double>(here.x.data(), here.x.data() + here.x.size()), c.x)
+        << "start " << c.start_index;
+  }
+}
+
+TEST(Worker, RunsItsStartsOnTheExecutorKeepingToItsThreads) {
+  Executor executor;
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  Worker worker(&bus, Options(1), &executor);
+  EXPECT_EQ(executor.threads(), 1);  // made up front, before any grant
+  DriverProblem p;
+  // More starts than threads (a grant may hold more than was asked for): one drain run takes
+  // them one after another, so the executor is never asked for a second thread.
+  GrantFirstPull(worker, coordinator, p, {0, 1, 2});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() >= 3; }));
+  EXPECT_EQ(executor.threads(), 1);
+  EXPECT_EQ(worker.stats().starts_done, 3);
+  ExpectInProcessCandidates(coordinator, p);
+}
+
+TEST(Worker, WhenThreadsAreRefusedItsStartsWaitForTheOnesThereAre) {
+  Executor executor(1);  // refuses the worker's second thread
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  Worker worker(&bus, Options(2), &executor);
+  EXPECT_EQ(executor.threads(), 1);
+  DriverProblem p;
+  GrantFirstPull(worker, coordinator, p, {0, 1});
+  EXPECT_EQ(coordinator.requests.front().max_starts, 2);  // it still pulls for two threads
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() >= 2; }));
+  EXPECT_EQ(worker.stats().starts_done, 2);
+  ExpectInProcessCandidates(coordinator, p);
+}
+
+TEST(Worker, ShutsDownWithStartsNoThreadHasBegun) {
+  Executor executor(0);  // no thread at all: the starts stay queued
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  {
+    Worker worker(&bus, Options(2), &executor);
+    DriverProblem p;
+    GrantFirstPull(worker, coordinator, p, {0, 1});
+    ASSERT_TRUE(PumpUntil(worker, [&] { return worker.stats().starts_received == 2; }));
+    EXPECT_TRUE(coordinator.candidates.empty());
+  }  // the destructor takes its drain runs back from the executor rather than wait for a thread
+  EXPECT_EQ(executor.threads(), 0);
+}
+
 }  // namespace
 }  // namespace dempref
