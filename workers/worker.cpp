@@ -69,6 +69,9 @@ Worker::Worker(bus::Bus* bus, WorkerOptions options, Executor* executor)
   num_threads_ = options_.threads > 0
                      ? options_.threads
                      : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  // The threads are there before the first grant, and a refusal throws here, before anything
+  // (the eventfd, the subscriptions) would need undoing.
+  executor_.Reserve(num_threads_);
   event_fd_ = eventfd(0, EFD_NONBLOCK | EFD_CLOEXEC);
   if (event_fd_ < 0) throw std::runtime_error("worker: eventfd failed");
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::query_request_t>(
@@ -79,8 +82,6 @@ Worker::Worker(bus::Bus* bus, WorkerOptions options, Executor* executor)
       [this](const dempref_lcm::session_status_t& m) { OnStatus(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::sample_chunk_t>(
       [this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m); }));
-  // The threads are there before the first grant (and a refusal shows here, not mid-query).
-  executor_.Reserve(num_threads_);
   spdlog::info("worker {} on {}: {} thread(s), domains {}", id_, host_, num_threads_,
                nlohmann::json(DomainNames()).dump());
 }
