@@ -93,6 +93,17 @@ std::unique_ptr<Domain> MakeDomain(const std::string& name, const nlohmann::json
 // Names MakeDomain accepts.
 std::vector<std::string> DomainNames();
 
+// Throws std::invalid_argument for a name MakeDomain does not know, listing the known ones.
+void CheckDomainName(const std::string& name);
+// A domain name read from JSON at `path`: a string MakeDomain knows, else std::invalid_argument
+// ("session.domain: unknown domain "nope" (known: driver, lander, fetch)").
+std::string ReadDomainName(const nlohmann::json& value, const std::string& path);
+
+// Reads `options` as domain `name`'s options without building the domain (no model is loaded);
+// throws std::invalid_argument naming an unknown name, or the bad key under `path`
+// ("session.domain_options.steps must be ...").
+void CheckDomainOptions(const std::string& name, const nlohmann::json& options, const std::string& path);
+
 // The true weight each domain's simulated experiments use (reference facts §2-4), normalised.
 // Throws std::invalid_argument for a name MakeDomain does not know, listing the known ones.
 Eigen::VectorXd DefaultTrueWeight(const std::string& domain);

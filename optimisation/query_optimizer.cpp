@@ -28,12 +28,30 @@ std::string ToString(LocalOptimizer optimizer) {
   return "?";
 }
 
+namespace {
+
+// Every local optimiser with its name: the one list the parser and the JSON field list read.
+const std::vector<std::pair<std::string, LocalOptimizer>>& LocalOptimizerNames() {
+  static const std::vector<std::pair<std::string, LocalOptimizer>> names = [] {
+    std::vector<std::pair<std::string, LocalOptimizer>> n;
+    for (auto o : {LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp, LocalOptimizer::kNloptMma,
+                   LocalOptimizer::kIpopt}) {
+      n.emplace_back(ToString(o), o);
+    }
+    return n;
+  }();
+  return names;
+}
+
+}  // namespace
+
 LocalOptimizer LocalOptimizerFromString(const std::string& text) {
-  for (auto o : {LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp, LocalOptimizer::kNloptMma,
-                 LocalOptimizer::kIpopt}) {
-    if (ToString(o) == text) return o;
+  std::string known;
+  for (const auto& [name, o] : LocalOptimizerNames()) {
+    if (name == text) return o;
+    known += (known.empty() ? "" : ", ") + name;
   }
-  throw std::invalid_argument("unknown optimizer \"" + text + "\" (known: lbfgs, slsqp, mma, ipopt)");
+  throw std::invalid_argument("unknown optimizer \"" + text + "\" (known: " + known + ")");
 }
 
 std::string ToString(StartStatus status) {
@@ -46,73 +64,33 @@ std::string ToString(StartStatus status) {
   return "?";
 }
 
+const JsonFields<QueryOptimizerOptions>& QueryOptimizerOptionsFields() {
+  using O = QueryOptimizerOptions;
+  static const JsonFields<O> fields =
+      JsonFields<O>("optimizer")
+          .Choice("optimizer", &O::optimizer, LocalOptimizerNames())
+          .Choice("gradient", &O::gradient,
+                  {{"analytic", GradientMode::kAnalytic},
+                   {"finite_difference", GradientMode::kFiniteDifferenceObjective}})
+          .Integer("num_starts", &O::num_starts, 1, 1000000)
+          .Integer("max_evaluations_per_start", &O::max_evaluations_per_start, 1, 100000000)
+          .Integer("start_candidates", &O::start_candidates, 1, 1000000)
+          .Integer("search_samples", &O::search_samples, 0, 100000000)
+          .Number("relative_tolerance", &O::relative_tolerance, Interval::AtLeast(0.0))
+          .Number("deadline_seconds", &O::deadline_seconds, Interval::Above(0.0).OrInfinite())
+          .Integer("threads", &O::threads, 1, 1024)
+          .Integer("seed", &O::seed);
+  return fields;
+}
+
 bool QueryOptimizerOptions::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (num_starts < 1) return fail("num_starts must be >= 1");
-  if (max_evaluations_per_start < 1) return fail("max_evaluations_per_start must be >= 1");
-  if (start_candidates < 1) return fail("start_candidates must be >= 1");
-  if (search_samples < 0) return fail("search_samples must be >= 0 (0 = all)");
-  if (!(relative_tolerance >= 0.0)) return fail("relative_tolerance must be >= 0");
-  if (!(deadline_seconds > 0.0)) return fail("deadline_seconds must be > 0");
-  if (threads < 1 || threads > 1024) return fail("threads must be in [1, 1024]");
-  return true;
+  return QueryOptimizerOptionsFields().Check(*this, why);
 }
 
-nlohmann::json QueryOptimizerOptions::ToJson() const {
-  nlohmann::json j = {{"optimizer", ToString(optimizer)},
-                      {"gradient", gradient == GradientMode::kAnalytic ? "analytic" : "finite_difference"},
-                      {"num_starts", num_starts},
-                      {"max_evaluations_per_start", max_evaluations_per_start},
-                      {"start_candidates", start_candidates},
-                      {"search_samples", search_samples},
-                      {"relative_tolerance", relative_tolerance},
-                      {"threads", threads},
-                      {"seed", seed}};
-  if (std::isfinite(deadline_seconds)) j["deadline_seconds"] = deadline_seconds;
-  return j;
-}
+nlohmann::json QueryOptimizerOptions::ToJson() const { return QueryOptimizerOptionsFields().ToJson(*this); }
 
-QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json) {
-  QueryOptimizerOptions o;
-  if (json.is_null()) return o;
-  if (!json.is_object()) throw std::invalid_argument("optimizer options: expected a JSON object");
-  for (const auto& [key, value] : json.items()) {
-    const JsonOption option("optimizer options", key, value);
-    auto integer = [&]() { return option.Integer(); };
-    auto number = [&]() { return option.Number(); };
-    if (key == "optimizer") {
-      o.optimizer = LocalOptimizerFromString(option.Text());
-    } else if (key == "gradient") {
-      const std::string g = value.is_string() ? value.get<std::string>() : "";
-      if (g == "analytic") o.gradient = GradientMode::kAnalytic;
-      else if (g == "finite_difference") o.gradient = GradientMode::kFiniteDifferenceObjective;
-      else throw option.Error("must be \"analytic\" or \"finite_difference\"");
-    } else if (key == "num_starts") {
-      o.num_starts = static_cast<int>(integer());
-    } else if (key == "max_evaluations_per_start") {
-      o.max_evaluations_per_start = static_cast<int>(integer());
-    } else if (key == "search_samples") {
-      o.search_samples = static_cast<int>(integer());
-    } else if (key == "start_candidates") {
-      o.start_candidates = static_cast<int>(integer());
-    } else if (key == "relative_tolerance") {
-      o.relative_tolerance = number();
-    } else if (key == "deadline_seconds") {
-      o.deadline_seconds = number();
-    } else if (key == "threads") {
-      o.threads = static_cast<int>(integer());
-    } else if (key == "seed") {
-      o.seed = static_cast<std::uint64_t>(integer());
-    } else {
-      throw std::invalid_argument("optimizer options: unknown key \"" + key + "\"");
-    }
-  }
-  std::string why;
-  if (!o.IsValid(&why)) throw std::invalid_argument("optimizer options: " + why);
-  return o;
+QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json, const std::string& path) {
+  return QueryOptimizerOptionsFields().FromJson(json, path);
 }
 
 int QueryProblem::ScenarioVariables() const {

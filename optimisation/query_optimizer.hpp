@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "common/json_option.hpp"
 #include "domains/domain.hpp"
 #include "learning/query_objective.hpp"
 
@@ -47,10 +48,16 @@ struct QueryOptimizerOptions {
   int threads = 1;                    // starts run in parallel on this many threads
   std::uint64_t seed = 0;
 
+  // Every value within its field's range (QueryOptimizerOptionsFields); `why` names the first that is not.
   bool IsValid(std::string* why) const;
-  nlohmann::json ToJson() const;
-  static QueryOptimizerOptions FromJson(const nlohmann::json& json);  // unknown keys are errors
+  nlohmann::json ToJson() const;  // every key (deadline_seconds only when finite)
+  // Missing keys keep their defaults; unknown keys and bad values are errors that name the key
+  // under `path` ("session.optimizer.num_starts must be ...").
+  static QueryOptimizerOptions FromJson(const nlohmann::json& json, const std::string& path = "optimizer");
 };
+
+// The JSON keys of QueryOptimizerOptions with their types and ranges (the README's "optimizer").
+const JsonFields<QueryOptimizerOptions>& QueryOptimizerOptionsFields();
 
 // What is being optimised: fixed options (IC incumbents, features only) plus num_new new options.
 struct QueryProblem {

@@ -21,16 +21,37 @@ std::string Clip(const std::string& text, std::size_t max) {
 
 }  // namespace
 
+namespace {
+
+// query_request_t.optimizer_settings_json, decoded: the optimiser options (without the seed and
+// deadline, which travel in fields of their own, and the threads, which are the worker's business)
+// and the scenario.
+struct WireSettings {
+  QueryOptimizerOptions options;
+  bool optimize_scenario = true;
+  Eigen::VectorXd scenario;  // empty: the domain's default (or optimised)
+};
+
+const JsonFields<WireSettings>& WireSettingsFields() {
+  static const JsonFields<WireSettings> fields =
+      JsonFields<WireSettings>("query_request_t.optimizer_settings_json")
+          .Nested("options", &WireSettings::options,
+                  QueryOptimizerOptionsFields().Without({"seed", "deadline_seconds", "threads"}))
+          .Flag("optimize_scenario", &WireSettings::optimize_scenario)
+          .Custom(
+              "scenario",
+              [](const nlohmann::json& v, const std::string& path, WireSettings* out) {
+                out->scenario = VectorFromJson(v, path);
+              },
+              [](const WireSettings& w) { return w.scenario.size() > 0 ? VectorToJson(w.scenario) : nlohmann::json(); });
+  return fields;
+}
+
+}  // namespace
+
 std::string OptimizerSettingsJson(const QueryProblem& problem,
                                   const QueryOptimizerOptions& options) {
-  nlohmann::json options_json = options.ToJson();
-  // Seed and deadline travel in their own fields; threads are the worker's business.
-  options_json.erase("seed");
-  options_json.erase("deadline_seconds");
-  options_json.erase("threads");
-  nlohmann::json j = {{"options", options_json}, {"optimize_scenario", problem.optimize_scenario}};
-  if (problem.scenario.size() > 0) j["scenario"] = VectorToJson(problem.scenario);
-  return j.dump();
+  return WireSettingsFields().ToJson({options, problem.optimize_scenario, problem.scenario}).dump();
 }
 
 dempref_lcm::query_request_t MakeQueryRequest(const QueryProblem& problem,
@@ -119,29 +140,11 @@ QueryRequestSpec ParseQueryRequest(const dempref_lcm::query_request_t& msg) {
         "query_request_t.fixed_x_dim: fixed decision variables are not supported (" +
         std::to_string(msg.fixed_x_dim) + ")");
   }
-  const nlohmann::json settings =
-      parse_json(msg.optimizer_settings_json, "optimizer_settings_json");
-  if (!settings.is_object()) {
-    throw std::invalid_argument("query_request_t.optimizer_settings_json: expected a JSON object");
-  }
-  for (const auto& [key, value] : settings.items()) {
-    const std::string where = "query_request_t.optimizer_settings_json.\"" + key + "\"";
-    if (key == "options") {
-      try {
-        spec.optimizer = QueryOptimizerOptions::FromJson(value);
-      } catch (const std::exception& e) {
-        throw std::invalid_argument(where + ": " + e.what());
-      }
-    } else if (key == "optimize_scenario") {
-      if (!value.is_boolean()) throw std::invalid_argument(where + " must be true or false");
-      spec.optimize_scenario = value.get<bool>();
-    } else if (key == "scenario") {
-      spec.scenario = VectorFromJson(value, where);
-    } else {
-      throw std::invalid_argument("query_request_t.optimizer_settings_json: unknown key \"" +
-                                  Clip(key, 64) + "\"");
-    }
-  }
+  const WireSettings settings = WireSettingsFields().FromJson(
+      parse_json(msg.optimizer_settings_json, "optimizer_settings_json"));
+  spec.optimizer = settings.options;
+  spec.optimize_scenario = settings.optimize_scenario;
+  spec.scenario = settings.scenario;
   LocalOptimizer named;
   try {
     named = LocalOptimizerFromString(msg.optimizer);

@@ -5,7 +5,6 @@
 #include <fstream>
 #include <stdexcept>
 
-#include "common/json_option.hpp"
 #include "domains/trajectory_io.hpp"
 #include "learning/posterior_summary.hpp"
 #include "learning/simulated_human.hpp"
@@ -43,98 +42,108 @@ std::string Join(const Answer& a) {
 
 }  // namespace
 
+const std::vector<std::pair<std::string, AnswerModel>>& AnswerModelNames() {
+  static const std::vector<std::pair<std::string, AnswerModel>> names = [] {
+    std::vector<std::pair<std::string, AnswerModel>> n;
+    for (auto m : {AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair}) n.emplace_back(ToString(m), m);
+    return n;
+  }();
+  return names;
+}
+
+const std::vector<std::pair<std::string, ObjectiveKind>>& ObjectiveKindNames() {
+  static const std::vector<std::pair<std::string, ObjectiveKind>> names = [] {
+    std::vector<std::pair<std::string, ObjectiveKind>> n;
+    for (auto k : {ObjectiveKind::kInformationGain, ObjectiveKind::kVolumeRemoval}) n.emplace_back(ToString(k), k);
+    return n;
+  }();
+  return names;
+}
+
+const JsonFields<SamplerOptions>& SessionSamplerFields() {
+  static const JsonFields<SamplerOptions> fields =
+      JsonFields<SamplerOptions>("sampler")
+          .Integer("num_samples", &SamplerOptions::num_samples, 1, 10000000)
+          .Integer("burn_in", &SamplerOptions::burn_in, 0, 10000000);
+  return fields;
+}
+
+const JsonFields<SessionOptions>& SessionOptionsFields() {
+  using O = SessionOptions;
+  static const JsonFields<O> fields =
+      JsonFields<O>("session")
+          .Custom(
+              "domain",
+              [](const nlohmann::json& v, const std::string& path, O* o) { o->domain = ReadDomainName(v, path); },
+              [](const O& o) { return nlohmann::json(o.domain); },
+              [](const O& o) -> std::string {
+                try {
+                  CheckDomainName(o.domain);
+                  return "";
+                } catch (const std::invalid_argument& e) {
+                  return std::string("domain: ") + e.what();
+                }
+              })
+          .Object("domain_options", &O::domain_options)
+          .Custom(
+              "w_true",
+              [](const nlohmann::json& v, const std::string& path, O* o) {
+                o->w_true = VectorFromJson(v, path);
+                if (o->w_true.size() == 0 || o->w_true.norm() == 0.0) {
+                  throw std::invalid_argument(path + " must not be empty or all zero");
+                }
+              },
+              [](const O& o) { return o.w_true.size() > 0 ? VectorToJson(o.w_true) : nlohmann::json(); },
+              [](const O& o) -> std::string {
+                if (o.w_true.size() == 0 || (o.w_true.allFinite() && o.w_true.norm() > 0.0)) return "";
+                return "w_true must be finite and not all zero";
+              })
+          .Integer("num_demonstrations", &O::num_demonstrations, 0, 100000)
+          .Text("demonstrations_path", &O::demonstrations_path)
+          .Integer("num_queries", &O::num_queries, 0, 1000000)
+          .Integer("num_options", &O::num_options, 2, kMaxQueryOptions)
+          .Choice("answer_model", &O::answer_model, AnswerModelNames())
+          .Choice("objective", &O::objective, ObjectiveKindNames())
+          .Flag("iterated_correction", &O::iterated_correction)
+          .Number("beta_demo", &O::beta_demo, Interval::AtLeast(0.0))
+          .Number("beta_pref", &O::beta_pref, Interval::Above(0.0))
+          .Text("human", &O::human, {"optimal", "noisy"})
+          .Number("human_beta", &O::human_beta, Interval::Above(0.0))
+          .Nested("sampler", &O::sampler, SessionSamplerFields())
+          // The session seed sets every query's optimiser seed.
+          .Nested("optimizer", &O::optimizer, QueryOptimizerOptionsFields().Without({"seed"}))
+          .Integer("demonstration_starts", [](auto& o) -> auto& { return o.demonstrations.num_starts; }, 1, 100000)
+          .Integer("demonstration_evaluations", [](auto& o) -> auto& { return o.demonstrations.max_evaluations; }, 1,
+                   100000000)
+          .Integer("seed", &O::seed)
+          .Text("csv_path", &O::csv_path)
+          .Text("answers_path", &O::answers_path);
+  return fields;
+}
+
 bool SessionOptions::IsValid(std::string* why) const {
+  if (!SessionOptionsFields().Check(*this, why)) return false;
   auto fail = [&](const std::string& m) {
     if (why) *why = m;
     return false;
   };
-  if (num_demonstrations < 0) return fail("num_demonstrations must be >= 0");
-  if (num_queries < 0) return fail("num_queries must be >= 0");
-  if (num_options < 2 || num_options > 7) return fail("num_options must be in [2, 7]");
   if (answer_model == AnswerModel::kApproxPair && num_options != 2) {
-    return fail("the approx_pair answer model needs num_options = 2");
-  }
-  if (iterated_correction && num_options < 2) return fail("iterated correction needs >= 2 options");
-  if (!(beta_demo >= 0.0) || !(beta_pref > 0.0)) return fail("beta_demo must be >= 0 and beta_pref > 0");
-  if (human != "optimal" && human != "noisy") return fail("human must be \"optimal\" or \"noisy\"");
-  if (!(human_beta > 0.0)) return fail("human_beta must be > 0");
-  if (w_true.size() > 0 && (!w_true.allFinite() || w_true.norm() == 0.0)) {
-    return fail("w_true must be finite and not all zero");
+    return fail("the approx_pair answer model needs num_options = 2, got " + std::to_string(num_options));
   }
   std::string sub;
   if (!sampler.IsValid(&sub)) return fail("sampler: " + sub);
-  if (!optimizer.IsValid(&sub)) return fail("optimizer: " + sub);
   if (!demonstrations.IsValid(&sub)) return fail("demonstrations: " + sub);
   return true;
 }
 
-nlohmann::json SessionOptions::ToJson() const {
-  nlohmann::json j = {{"domain", domain},
-                      {"domain_options", domain_options},
-                      {"num_demonstrations", num_demonstrations},
-                      {"demonstrations_path", demonstrations_path},
-                      {"num_queries", num_queries},
-                      {"num_options", num_options},
-                      {"answer_model", ToString(answer_model)},
-                      {"objective", ToString(objective)},
-                      {"iterated_correction", iterated_correction},
-                      {"beta_demo", beta_demo},
-                      {"beta_pref", beta_pref},
-                      {"human", human},
-                      {"human_beta", human_beta},
-                      {"sampler", {{"num_samples", sampler.num_samples}, {"burn_in", sampler.burn_in}}},
-                      {"optimizer", optimizer.ToJson()},
-                      {"demonstration_starts", demonstrations.num_starts},
-                      {"demonstration_evaluations", demonstrations.max_evaluations},
-                      {"seed", seed},
-                      {"csv_path", csv_path},
-                      {"answers_path", answers_path}};
-  if (w_true.size() > 0) j["w_true"] = VectorToJson(w_true);
-  return j;
-}
+nlohmann::json SessionOptions::ToJson() const { return SessionOptionsFields().ToJson(*this); }
 
 SessionOptions SessionOptions::FromJson(const nlohmann::json& json) {
-  SessionOptions o;
-  if (json.is_null()) return o;
-  if (!json.is_object()) throw std::invalid_argument("session: expected a JSON object");
-  for (const auto& [key, value] : json.items()) {
-    const JsonOption option("session", key, value);
-    auto integer = [&]() { return option.Integer(); };
-    auto number = [&]() { return option.Number(); };
-    auto text = [&]() { return option.Text(); };
-    auto flag = [&]() { return option.Flag(); };
-    if (key == "domain") o.domain = text();
-    else if (key == "domain_options") o.domain_options = value;
-    else if (key == "w_true") o.w_true = VectorFromJson(value, "session.w_true");
-    else if (key == "num_demonstrations") o.num_demonstrations = static_cast<int>(integer());
-    else if (key == "demonstrations_path") o.demonstrations_path = text();
-    else if (key == "num_queries") o.num_queries = static_cast<int>(integer());
-    else if (key == "num_options") o.num_options = static_cast<int>(integer());
-    else if (key == "answer_model") o.answer_model = AnswerModelFromString(text());
-    else if (key == "objective") o.objective = ObjectiveKindFromString(text());
-    else if (key == "iterated_correction") o.iterated_correction = flag();
-    else if (key == "beta_demo") o.beta_demo = number();
-    else if (key == "beta_pref") o.beta_pref = number();
-    else if (key == "human") o.human = text();
-    else if (key == "human_beta") o.human_beta = number();
-    else if (key == "sampler") {
-      if (!value.is_object()) throw option.Error("must be an object");
-      for (const auto& [k, v] : value.items()) {
-        if (!v.is_number_integer()) throw std::invalid_argument("session.sampler.\"" + k + "\" must be an integer");
-        if (k == "num_samples") o.sampler.num_samples = v.get<int>();
-        else if (k == "burn_in") o.sampler.burn_in = v.get<int>();
-        else throw std::invalid_argument("session.sampler: unknown key \"" + k + "\"");
-      }
-    } else if (key == "optimizer") o.optimizer = QueryOptimizerOptions::FromJson(value);
-    else if (key == "demonstration_starts") o.demonstrations.num_starts = static_cast<int>(integer());
-    else if (key == "demonstration_evaluations") o.demonstrations.max_evaluations = static_cast<int>(integer());
-    else if (key == "seed") o.seed = static_cast<std::uint64_t>(integer());
-    else if (key == "csv_path") o.csv_path = text();
-    else if (key == "answers_path") o.answers_path = text();
-    else throw std::invalid_argument("session: unknown key \"" + key + "\"");
-  }
+  const std::string path = SessionOptionsFields().owner();
+  SessionOptions o = SessionOptionsFields().FromJson(json, path);
+  CheckDomainOptions(o.domain, o.domain_options, JsonPath(path, "domain_options"));
   std::string why;
-  if (!o.IsValid(&why)) throw std::invalid_argument("session: " + why);
+  if (!o.IsValid(&why)) throw std::invalid_argument(path + ": " + why);
   return o;
 }
 

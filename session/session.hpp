@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "common/json_option.hpp"
 #include "domains/domain.hpp"
 #include "learning/posterior.hpp"
 #include "learning/query_objective.hpp"
@@ -18,6 +19,9 @@
 #include "optimisation/query_optimizer.hpp"
 
 namespace dempref {
+
+// Options per query at most: a ranking query of n options has n! answers (7! = 5,040).
+constexpr int kMaxQueryOptions = 7;
 
 struct SessionOptions {
   std::string domain = "driver";
@@ -44,11 +48,22 @@ struct SessionOptions {
   std::string csv_path;              // per-iteration records; empty = none
   std::string answers_path;          // every answer appended as it arrives (JSON lines); empty = none
 
+  // Every value in its field's range (SessionOptionsFields) and the rules between fields.
   bool IsValid(std::string* why) const;
-  nlohmann::json ToJson() const;
-  // Unknown keys and bad values are errors that name the key.
+  nlohmann::json ToJson() const;  // every key; FromJson reads it back to the same options
+  // Missing keys keep their defaults. Unknown keys, bad values and bad domain options are
+  // std::invalid_argument naming the key's path ("session.sampler.num_samples must be ...").
   static SessionOptions FromJson(const nlohmann::json& json);
 };
+
+// The session JSON's keys (the README's session section) with their types and ranges. The
+// optimizer and sampler seeds are not among them: both come from the session seed.
+const JsonFields<SessionOptions>& SessionOptionsFields();
+// The keys of "sampler" in a session: num_samples and burn_in.
+const JsonFields<SamplerOptions>& SessionSamplerFields();
+// The JSON names of the answer models and objectives ("ranking", "information_gain", ...).
+const std::vector<std::pair<std::string, AnswerModel>>& AnswerModelNames();
+const std::vector<std::pair<std::string, ObjectiveKind>>& ObjectiveKindNames();
 
 // A query as shown to the person.
 struct ShownQuery {

@@ -6,79 +6,152 @@
 #include "learning/posterior_summary.hpp"
 
 namespace dempref {
+namespace {
 
-PosteriorSpec PosteriorSpecFromJson(const nlohmann::json& json, const std::string& where) {
-  if (!json.is_object()) throw std::invalid_argument(where + ": expected a JSON object");
-  int dim = 0;
-  if (json.contains("feature_dim")) {
-    if (!json["feature_dim"].is_number_integer()) throw std::invalid_argument(where + ".feature_dim: expected an integer");
-    dim = json["feature_dim"].get<int>();
-  } else if (json.contains("domain")) {
-    if (!json["domain"].is_string()) throw std::invalid_argument(where + ".domain: expected a string");
-    dim = MakeDomain(json["domain"].get<std::string>(), json.value("domain_options", nlohmann::json::object()))
-              ->FeatureDim();
-  } else {
-    throw std::invalid_argument(where + ": needs \"feature_dim\" or \"domain\"");
+// Every key of a query request as written; a posterior specification is the same without the
+// query's own keys. Values that depend on the feature dimension are checked after reading.
+struct SpecInput {
+  QuerySpec query;
+  int feature_dim = 0;  // 0: the domain's
+  nlohmann::json demonstrations = nlohmann::json::array();
+  nlohmann::json queries = nlohmann::json::array();
+};
+
+// What a trajectory may hold, as `dempref evaluate` writes it (TrajectoryToJson plus the names of
+// the features and the viewer's geometry).
+const std::vector<std::string> kTrajectoryKeys = {"domain", "scenario", "controls", "states",
+                                                  "features", "feature_names", "viewer"};
+const std::vector<std::string> kQueryOnlyKeys = {"num_options", "answer_model", "objective", "incumbent",
+                                                 "optimizer"};
+
+JsonFields<SpecInput>::Reader ArrayReader(nlohmann::json SpecInput::*member) {
+  return [member](const nlohmann::json& v, const std::string& path, SpecInput* out) {
+    if (!v.is_array()) throw std::invalid_argument(path + " must be an array, got " + JsonWritten(v));
+    out->*member = v;
+  };
+}
+
+nlohmann::json NotWritten(const SpecInput&) { return nlohmann::json(); }  // inputs are only read
+
+const JsonFields<SpecInput>& QueryInputFields() {
+  static const JsonFields<SpecInput> fields =
+      JsonFields<SpecInput>("query")
+          .Integer("feature_dim", &SpecInput::feature_dim, 1, 1000)
+          .Custom(
+              "domain",
+              [](const nlohmann::json& v, const std::string& path, SpecInput* out) {
+                out->query.domain = ReadDomainName(v, path);
+              },
+              NotWritten)
+          .Object("domain_options", [](auto& s) -> auto& { return s.query.domain_options; })
+          .Custom("demonstrations", ArrayReader(&SpecInput::demonstrations), NotWritten)
+          .Custom("queries", ArrayReader(&SpecInput::queries), NotWritten)
+          .Number("beta_demo", [](auto& s) -> auto& { return s.query.posterior.model.beta_demo; },
+                  Interval::AtLeast(0.0))
+          .Number("beta_pref", [](auto& s) -> auto& { return s.query.posterior.model.beta_pref; },
+                  Interval::Above(0.0))
+          .Nested("sampler", [](auto& s) -> auto& { return s.query.posterior.sampler; },
+                  JsonFields<SamplerOptions>(SessionSamplerFields()).Integer("seed", &SamplerOptions::seed))
+          .Custom(
+              "w_true",
+              [](const nlohmann::json& v, const std::string& path, SpecInput* out) {
+                out->query.posterior.w_true = VectorFromJson(v, path);
+              },
+              NotWritten)
+          .Integer("num_options", [](auto& s) -> auto& { return s.query.num_options; }, 2, kMaxQueryOptions)
+          .Choice("answer_model", [](auto& s) -> auto& { return s.query.answer_model; }, AnswerModelNames())
+          .Choice("objective", [](auto& s) -> auto& { return s.query.objective; }, ObjectiveKindNames())
+          .Object("incumbent", [](auto& s) -> auto& { return s.query.incumbent; })
+          .Nested("optimizer", [](auto& s) -> auto& { return s.query.optimizer; }, QueryOptimizerOptionsFields());
+  return fields;
+}
+
+const JsonFields<SpecInput>& PosteriorInputFields() {
+  static const JsonFields<SpecInput> fields = QueryInputFields().Without(kQueryOnlyKeys);
+  return fields;
+}
+
+// The feature dimension, the demonstrations and answered queries, and the checks that need them.
+void BuildPosterior(SpecInput* in, const std::string& where) {
+  PosteriorSpec& spec = in->query.posterior;
+  int dim = in->feature_dim;
+  if (dim == 0) {
+    if (in->query.domain.empty()) throw std::invalid_argument(where + ": needs \"feature_dim\" or \"domain\"");
+    CheckDomainOptions(in->query.domain, in->query.domain_options, JsonPath(where, "domain_options"));
+    dim = MakeDomain(in->query.domain, in->query.domain_options)->FeatureDim();
   }
-  if (dim < 1 || dim > 1000) throw std::invalid_argument(where + ".feature_dim: must be in [1, 1000]");
-  PosteriorSpec spec{PosteriorModel(dim), SamplerOptions{}, Eigen::VectorXd()};
-  spec.model.beta_demo = json.value("beta_demo", 0.1);
-  spec.model.beta_pref = json.value("beta_pref", 5.0);
-  if (json.contains("demonstrations")) {
-    const auto& demos = json["demonstrations"];
-    if (!demos.is_array()) throw std::invalid_argument(where + ".demonstrations: expected an array");
-    for (size_t i = 0; i < demos.size(); ++i) {
-      const std::string w = where + ".demonstrations[" + std::to_string(i) + "]";
-      if (!demos[i].is_object() || !demos[i].contains("features")) {
-        throw std::invalid_argument(w + ": needs \"features\"");
-      }
-      const Eigen::VectorXd f = VectorFromJson(demos[i]["features"], w + ".features");
-      if (f.size() != dim) throw std::invalid_argument(w + ".features: needs " + std::to_string(dim) + " values");
-      spec.model.AddDemonstration(f);
+  PosteriorModel model(dim);
+  model.beta_demo = spec.model.beta_demo;
+  model.beta_pref = spec.model.beta_pref;
+  spec.model = model;
+  const std::string demos_path = JsonPath(where, "demonstrations");
+  for (std::size_t i = 0; i < in->demonstrations.size(); ++i) {
+    const std::string w = JsonPath(demos_path, i);
+    const nlohmann::json& demo = ExpectJsonObject(in->demonstrations[i], w);
+    CheckKnownKeys(demo, w, kTrajectoryKeys);
+    if (!demo.contains("features")) throw std::invalid_argument(w + ": needs \"features\"");
+    const Eigen::VectorXd f = VectorFromJson(demo["features"], JsonPath(w, "features"));
+    if (f.size() != dim) {
+      throw std::invalid_argument(JsonPath(w, "features") + ": needs " + std::to_string(dim) + " values, got " +
+                                  std::to_string(f.size()));
     }
+    spec.model.AddDemonstration(f);
   }
-  if (json.contains("queries")) {
-    const auto& queries = json["queries"];
-    if (!queries.is_array()) throw std::invalid_argument(where + ".queries: expected an array");
-    for (size_t i = 0; i < queries.size(); ++i) {
-      const std::string w = where + ".queries[" + std::to_string(i) + "]";
-      const auto& q = queries[i];
-      if (!q.is_object() || !q.contains("options") || !q.contains("answer")) {
-        throw std::invalid_argument(w + ": needs \"options\" and \"answer\"");
-      }
-      AnsweredQuery a;
-      a.options = MatrixFromJson(q["options"], w + ".options");
-      if (a.options.cols() != dim) throw std::invalid_argument(w + ".options: rows need " + std::to_string(dim) + " values");
-      if (!q["answer"].is_array()) throw std::invalid_argument(w + ".answer: expected an array of indices");
-      for (const auto& v : q["answer"]) {
-        if (!v.is_number_integer()) throw std::invalid_argument(w + ".answer: indices must be integers");
-        a.answer.push_back(v.get<int>());
-      }
-      a.model = AnswerModelFromString(q.value("model", std::string("ranking")));
-      try {
-        spec.model.AddAnswer(a);
-      } catch (const std::invalid_argument& e) {
-        throw std::invalid_argument(w + ": " + e.what());
-      }
+  const std::string queries_path = JsonPath(where, "queries");
+  for (std::size_t i = 0; i < in->queries.size(); ++i) {
+    const std::string w = JsonPath(queries_path, i);
+    const nlohmann::json& q = ExpectJsonObject(in->queries[i], w);
+    CheckKnownKeys(q, w, {"options", "answer", "model"});
+    if (!q.contains("options") || !q.contains("answer")) {
+      throw std::invalid_argument(w + ": needs \"options\" and \"answer\"");
     }
-  }
-  if (json.contains("sampler")) {
-    const auto& s = json["sampler"];
-    if (!s.is_object()) throw std::invalid_argument(where + ".sampler: expected an object");
-    spec.sampler.num_samples = s.value("num_samples", spec.sampler.num_samples);
-    spec.sampler.burn_in = s.value("burn_in", spec.sampler.burn_in);
-    spec.sampler.seed = s.value("seed", spec.sampler.seed);
+    AnsweredQuery a;
+    a.options = MatrixFromJson(q["options"], JsonPath(w, "options"));
+    if (a.options.cols() != dim) {
+      throw std::invalid_argument(JsonPath(w, "options") + ": rows need " + std::to_string(dim) + " values");
+    }
+    const std::string answer_path = JsonPath(w, "answer");
+    if (!q["answer"].is_array()) {
+      throw std::invalid_argument(answer_path + " must be an array of option indices, got " + JsonWritten(q["answer"]));
+    }
+    for (std::size_t j = 0; j < q["answer"].size(); ++j) {
+      const int last = static_cast<int>(a.options.rows()) - 1;
+      a.answer.push_back(ReadJsonInteger(q["answer"][j], JsonPath(answer_path, j), 0, std::max(0, last)));
+    }
+    a.model = q.contains("model") ? ReadJsonChoice(q["model"], JsonPath(w, "model"), AnswerModelNames())
+                                  : AnswerModel::kRanking;
+    try {
+      spec.model.AddAnswer(a);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(w + ": " + e.what());
+    }
   }
   std::string why;
-  if (!spec.sampler.IsValid(&why)) throw std::invalid_argument(where + ".sampler: " + why);
+  if (!spec.sampler.IsValid(&why)) throw std::invalid_argument(JsonPath(where, "sampler") + ": " + why);
   if (!spec.model.IsValid(&why)) throw std::invalid_argument(where + ": " + why);
-  if (json.contains("w_true")) {
-    spec.w_true = VectorFromJson(json["w_true"], where + ".w_true");
-    if (spec.w_true.size() != dim || spec.w_true.norm() == 0.0) {
-      throw std::invalid_argument(where + ".w_true: needs " + std::to_string(dim) + " values, not all zero");
-    }
+  if (spec.w_true.size() > 0 && (spec.w_true.size() != dim || spec.w_true.norm() == 0.0)) {
+    throw std::invalid_argument(JsonPath(where, "w_true") + ": needs " + std::to_string(dim) +
+                                " values, not all zero, got " + std::to_string(spec.w_true.size()));
   }
-  return spec;
+}
+
+}  // namespace
+
+PosteriorSpec PosteriorSpecFromJson(const nlohmann::json& json, const std::string& where) {
+  SpecInput in;
+  PosteriorInputFields().Read(ExpectJsonObject(json, where), where, &in);
+  BuildPosterior(&in, where);
+  return in.query.posterior;
+}
+
+QuerySpec QuerySpecFromJson(const nlohmann::json& json, const std::string& where) {
+  SpecInput in;
+  QueryInputFields().Read(ExpectJsonObject(json, where), where, &in);
+  if (in.query.domain.empty()) throw std::invalid_argument(where + ": needs \"domain\" (the query's domain)");
+  BuildPosterior(&in, where);
+  if (!in.query.incumbent.is_null()) CheckKnownKeys(in.query.incumbent, JsonPath(where, "incumbent"), kTrajectoryKeys);
+  ValidateNumOptions(in.query.answer_model, in.query.num_options, JsonPath(where, "num_options"));
+  return in.query;
 }
 
 nlohmann::json PosteriorSummaryJson(const Eigen::MatrixXd& samples, const SamplerSummary& summary,

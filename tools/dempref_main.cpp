@@ -36,25 +36,25 @@ nlohmann::json ReadInput(const std::string& path) {
   return ReadJsonFile(path);
 }
 
-std::string Text(const nlohmann::json& j, const char* key, const std::string& where, const std::string& fallback) {
-  if (!j.contains(key)) {
-    if (fallback.empty()) throw std::invalid_argument(where + ": missing field \"" + key + "\"");
-    return fallback;
-  }
-  if (!j[key].is_string()) throw std::invalid_argument(where + "." + key + ": expected a string");
-  return j[key].get<std::string>();
-}
+// Where messages say a value sits: the file's name, or "stdin".
+std::string Where(const std::string& path) { return path == "-" ? "stdin" : path; }
 
 // evaluate: {"domain", "domain_options"?, "scenario"?, "controls"} -> trajectory + viewer geometry.
 int Evaluate(const std::string& input, const std::string& output) {
-  const nlohmann::json in = ReadInput(input);
-  const auto domain = MakeDomain(Text(in, "domain", input, ""), in.value("domain_options", nlohmann::json::object()));
+  const std::string where = Where(input);
+  const nlohmann::json& in = ExpectJsonObject(ReadInput(input), where);
+  CheckKnownKeys(in, where, {"domain", "domain_options", "scenario", "controls"});
+  if (!in.contains("domain")) throw std::invalid_argument(where + ": needs \"domain\"");
+  const std::string name = ReadDomainName(in["domain"], JsonPath(where, "domain"));
+  const nlohmann::json options = in.value("domain_options", nlohmann::json::object());
+  CheckDomainOptions(name, options, JsonPath(where, "domain_options"));
+  const auto domain = MakeDomain(name, options);
   const Eigen::VectorXd scenario =
-      in.contains("scenario") ? VectorFromJson(in["scenario"], input + ".scenario") : domain->DefaultScenario();
-  if (!in.contains("controls")) throw std::invalid_argument(input + ": missing field \"controls\"");
-  const Eigen::VectorXd controls = VectorFromJson(in["controls"], input + ".controls");
+      in.contains("scenario") ? VectorFromJson(in["scenario"], JsonPath(where, "scenario")) : domain->DefaultScenario();
+  if (!in.contains("controls")) throw std::invalid_argument(where + ": needs \"controls\"");
+  const Eigen::VectorXd controls = VectorFromJson(in["controls"], JsonPath(where, "controls"));
   if (scenario.size() != domain->ScenarioDim() || controls.size() != domain->ControlDim()) {
-    throw std::invalid_argument(input + ": " + domain->Name() + " needs " + std::to_string(domain->ScenarioDim()) +
+    throw std::invalid_argument(where + ": " + domain->Name() + " needs " + std::to_string(domain->ScenarioDim()) +
                                 " scenario values and " + std::to_string(domain->ControlDim()) + " controls, got " +
                                 std::to_string(scenario.size()) + " and " + std::to_string(controls.size()));
   }
@@ -69,39 +69,36 @@ int Evaluate(const std::string& input, const std::string& output) {
 
 // posterior: a PosteriorSpec -> summary (mean, variance, m, acceptance rate, ESS).
 int Posterior(const std::string& input, const std::string& output) {
-  const PosteriorSpec spec = PosteriorSpecFromJson(ReadInput(input), input);
+  const PosteriorSpec spec = PosteriorSpecFromJson(ReadInput(input), Where(input));
   SamplerSummary summary;
   const Eigen::MatrixXd samples = SamplePosterior(spec.model, spec.sampler, &summary);
   Emit(PosteriorSummaryJson(samples, summary, spec.w_true), output);
   return 0;
 }
 
-// query: a PosteriorSpec plus the query to optimise -> the options to show.
+// query: a QuerySpec (a PosteriorSpec plus the query to optimise) -> the options to show.
 int Query(const std::string& input, const std::string& output) {
-  const nlohmann::json in = ReadInput(input);
-  const PosteriorSpec spec = PosteriorSpecFromJson(in, input);
-  const auto domain = MakeDomain(Text(in, "domain", input, ""), in.value("domain_options", nlohmann::json::object()));
-  const int num_options = in.value("num_options", 3);
-  const AnswerModel model = AnswerModelFromString(Text(in, "answer_model", input, "ranking"));
-  const ObjectiveKind kind = ObjectiveKindFromString(Text(in, "objective", input, "volume_removal"));
+  const std::string where = Where(input);
+  const QuerySpec spec = QuerySpecFromJson(ReadInput(input), where);
+  const auto domain = MakeDomain(spec.domain, spec.domain_options);
   SamplerSummary sampler_summary;
-  const Eigen::MatrixXd samples = SamplePosterior(spec.model, spec.sampler, &sampler_summary);
-  const QueryObjective objective(kind, model, spec.model.beta_pref, num_options, &samples);
+  const Eigen::MatrixXd samples = SamplePosterior(spec.posterior.model, spec.posterior.sampler, &sampler_summary);
+  const QueryObjective objective(spec.objective, spec.answer_model, spec.posterior.model.beta_pref, spec.num_options,
+                                 &samples);
   QueryProblem problem;
   problem.domain = domain.get();
   problem.objective = &objective;
   std::vector<Trajectory> shown;
-  if (in.contains("incumbent")) {
-    Trajectory inc = TrajectoryFromJson(in["incumbent"], input + ".incumbent");
-    ValidateTrajectory(*domain, inc, input + ".incumbent");
+  if (!spec.incumbent.is_null()) {
+    const std::string incumbent_where = JsonPath(where, "incumbent");
+    Trajectory inc = TrajectoryFromJson(spec.incumbent, incumbent_where);
+    ValidateTrajectory(*domain, inc, incumbent_where);
     problem.fixed_options = inc.features.transpose();
     shown.push_back(inc);
   }
-  const QueryOptimizerOptions options =
-      QueryOptimizerOptions::FromJson(in.value("optimizer", nlohmann::json::object()));
   std::string why;
-  if (!problem.IsValid(&why)) throw std::invalid_argument(input + ": " + why);
-  const QueryOptimizerSummary result = OptimizeQuery(problem, options);
+  if (!problem.IsValid(&why)) throw std::invalid_argument(where + ": " + why);
+  const QueryOptimizerSummary result = OptimizeQuery(problem, spec.optimizer);
   auto ws = domain->MakeWorkspace();
   const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
   for (int j = 0; j < problem.NumNew(); ++j) shown.push_back(domain->Rollout(*ws, scenario, problem.ControlsOf(result.best.x, j)));
@@ -109,12 +106,12 @@ int Query(const std::string& input, const std::string& output) {
   for (const auto& t : shown) options_json.push_back(TrajectoryToJson(t));
   Emit({{"options", options_json},
         {"objective", result.best.value},
-        {"objective_kind", ToString(kind)},
-        {"answer_model", ToString(model)},
+        {"objective_kind", ToString(spec.objective)},
+        {"answer_model", ToString(spec.answer_model)},
         {"evaluations", result.evaluations},
         {"starts_done", result.starts_done},
         {"seconds", result.seconds},
-        {"posterior", PosteriorSummaryJson(samples, sampler_summary, spec.w_true)}},
+        {"posterior", PosteriorSummaryJson(samples, sampler_summary, spec.posterior.w_true)}},
        output);
   return 0;
 }

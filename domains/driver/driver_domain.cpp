@@ -44,40 +44,26 @@ class DriverWorkspace final : public DomainWorkspace {
 
 }  // namespace
 
-bool DriverOptions::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why) *why = m;
-    return false;
-  };
-  if (steps < 1 || steps > 100000) return fail("steps must be in [1, 100000], got " + std::to_string(steps));
-  if (!(dt > 0.0) || !std::isfinite(dt)) return fail("dt must be positive and finite");
-  if (!(friction >= 0.0) || !std::isfinite(friction)) return fail("friction must be >= 0 and finite");
-  return true;
+namespace {
+
+const JsonFields<DriverOptions>& DriverOptionsFields() {
+  static const JsonFields<DriverOptions> fields =
+      JsonFields<DriverOptions>("driver_options")
+          .Integer("steps", &DriverOptions::steps, 1, 100000)
+          .Flag("store_initial_state", &DriverOptions::store_initial_state)
+          .Number("dt", &DriverOptions::dt, Interval::Above(0.0))
+          .Number("friction", &DriverOptions::friction, Interval::AtLeast(0.0));
+  return fields;
 }
 
-nlohmann::json DriverOptions::ToJson() const {
-  return {{"steps", steps}, {"store_initial_state", store_initial_state}, {"dt", dt}, {"friction", friction}};
-}
+}  // namespace
 
-DriverOptions DriverOptions::FromJson(const nlohmann::json& json) {
-  DriverOptions o;
-  if (json.is_null()) return o;
-  if (!json.is_object()) throw std::invalid_argument("driver options: expected a JSON object");
-  for (const auto& [key, value] : json.items()) {
-    const JsonOption option("driver options", key, value);
-    if (key == "steps") {
-      o.steps = static_cast<int>(option.Integer());
-    } else if (key == "store_initial_state") {
-      o.store_initial_state = option.Flag();
-    } else if (key == "dt" || key == "friction") {
-      (key == "dt" ? o.dt : o.friction) = option.Number();
-    } else {
-      throw std::invalid_argument("driver options: unknown key \"" + key + "\"");
-    }
-  }
-  std::string why;
-  if (!o.IsValid(&why)) throw std::invalid_argument("driver options: " + why);
-  return o;
+bool DriverOptions::IsValid(std::string* why) const { return DriverOptionsFields().Check(*this, why); }
+
+nlohmann::json DriverOptions::ToJson() const { return DriverOptionsFields().ToJson(*this); }
+
+DriverOptions DriverOptions::FromJson(const nlohmann::json& json, const std::string& path) {
+  return DriverOptionsFields().FromJson(json, path);
 }
 
 DriverOptions DriverOptions::Demonstration() {

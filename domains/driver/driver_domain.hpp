@@ -21,8 +21,9 @@ struct DriverOptions {
 
   bool IsValid(std::string* why) const;
   nlohmann::json ToJson() const;
-  // Throws std::invalid_argument naming an unknown key or a bad value.
-  static DriverOptions FromJson(const nlohmann::json& json);
+  // Missing keys keep their defaults; throws std::invalid_argument naming an unknown key or a bad
+  // value under `path`.
+  static DriverOptions FromJson(const nlohmann::json& json, const std::string& path = "driver_options");
   // The 50-step, x1..x50 horizon the reference's demonstrations use.
   static DriverOptions Demonstration();
 };

@@ -6,6 +6,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include "common/json_option.hpp"
+
 namespace dempref {
 namespace {
 
@@ -14,29 +16,19 @@ constexpr int kState = FetchSimulator::kStateDim;
 constexpr double kTorsoUpper = 0.3861;  // the torso lift joint's upper limit
 constexpr int kMaxThreads = 256;
 
-[[noreturn]] void BadOption(const std::string& key, const std::string& what) {
-  throw std::invalid_argument("fetch options: \"" + key + "\" " + what);
-}
-
-int IntOption(const std::string& key, const nlohmann::json& value) {
-  if (!value.is_number_integer()) BadOption(key, "must be an integer, got " + value.dump());
-  const auto v = value.get<long long>();
-  if (v < -(1LL << 30) || v > (1LL << 30)) BadOption(key, "is out of range: " + value.dump());
-  return static_cast<int>(v);
-}
-
-double NumberOption(const std::string& key, const nlohmann::json& value) {
-  if (!value.is_number()) BadOption(key, "must be a number, got " + value.dump());
-  return value.get<double>();
-}
-
-std::string StringOption(const std::string& key, const nlohmann::json& value) {
-  if (!value.is_string()) BadOption(key, "must be a string, got " + value.dump());
-  return value.get<std::string>();
-}
-
-const char* SchemeName(FetchOptions::FdScheme s) {
-  return s == FetchOptions::FdScheme::kCentral ? "central" : "forward";
+const JsonFields<FetchOptions>& FetchOptionsFields() {
+  using O = FetchOptions;
+  static const JsonFields<O> fields =
+      JsonFields<O>("fetch_options")
+          .Text("scene", &O::scene, {"train", "test"})
+          .Integer("chunks", &O::chunks, 1, 1000000)
+          .Integer("steps", &O::steps, 1, 1000000)
+          .Text("model_path", &O::model_path)
+          .Integer("jacobian_threads", &O::jacobian_threads, 1, kMaxThreads)
+          .Number("torso_lift", &O::torso_lift, Interval::Closed(0.0, kTorsoUpper))
+          .Choice("fd_scheme", &O::fd_scheme, {{"forward", O::FdScheme::kForward}, {"central", O::FdScheme::kCentral}})
+          .Number("fd_step", &O::fd_step, Interval::AboveUpTo(0.0, 0.1));
+  return fields;
 }
 
 nlohmann::json Vec3Json(const Eigen::Vector3d& v) {
@@ -46,85 +38,24 @@ nlohmann::json Vec3Json(const Eigen::Vector3d& v) {
 }  // namespace
 
 bool FetchOptions::IsValid(std::string* why) const {
-  const auto fail = [why](const std::string& message) {
-    if (why != nullptr) *why = message;
-    return false;
-  };
-  if (scene != "train" && scene != "test")
-    return fail("\"scene\" must be \"train\" or \"test\", got \"" + scene + "\"");
-  if (chunks < 1) return fail("\"chunks\" must be at least 1, got " + std::to_string(chunks));
-  if (steps < 1) return fail("\"steps\" must be at least 1, got " + std::to_string(steps));
+  if (!FetchOptionsFields().Check(*this, why)) return false;
   if (steps % chunks != 0) {
-    return fail("\"steps\" (" + std::to_string(steps) + ") must be a multiple of \"chunks\" (" +
-                std::to_string(chunks) + ")");
-  }
-  if (jacobian_threads < 1 || jacobian_threads > kMaxThreads) {
-    return fail("\"jacobian_threads\" must be in [1, " + std::to_string(kMaxThreads) + "], got " +
-                std::to_string(jacobian_threads));
-  }
-  if (!(std::isfinite(torso_lift) && torso_lift >= 0.0 && torso_lift <= kTorsoUpper)) {
-    return fail("\"torso_lift\" must be in [0, 0.3861] m, got " + std::to_string(torso_lift));
-  }
-  if (fd_scheme != FdScheme::kForward && fd_scheme != FdScheme::kCentral) {
-    return fail("\"fd_scheme\" has an unknown value");
-  }
-  if (!(std::isfinite(fd_step) && fd_step > 0.0 && fd_step <= 0.1)) {
-    return fail("\"fd_step\" must be in (0, 0.1], got " + std::to_string(fd_step));
+    if (why != nullptr) {
+      *why = "steps (" + std::to_string(steps) + ") must be a multiple of chunks (" + std::to_string(chunks) + ")";
+    }
+    return false;
   }
   return true;
 }
 
-FetchOptions FetchOptionsFromJson(const nlohmann::json& json) {
-  FetchOptions o;
-  if (json.is_null()) return o;
-  if (!json.is_object())
-    throw std::invalid_argument("fetch options: expected a JSON object, got " + json.dump());
-  for (const auto& [key, value] : json.items()) {
-    if (key == "scene") {
-      o.scene = StringOption(key, value);
-    } else if (key == "chunks") {
-      o.chunks = IntOption(key, value);
-    } else if (key == "steps") {
-      o.steps = IntOption(key, value);
-    } else if (key == "model_path") {
-      o.model_path = StringOption(key, value);
-    } else if (key == "jacobian_threads") {
-      o.jacobian_threads = IntOption(key, value);
-    } else if (key == "torso_lift") {
-      o.torso_lift = NumberOption(key, value);
-    } else if (key == "fd_scheme") {
-      const std::string s = StringOption(key, value);
-      if (s == "forward") {
-        o.fd_scheme = FetchOptions::FdScheme::kForward;
-      } else if (s == "central") {
-        o.fd_scheme = FetchOptions::FdScheme::kCentral;
-      } else {
-        BadOption(key, "must be \"forward\" or \"central\", got \"" + s + "\"");
-      }
-    } else if (key == "fd_step") {
-      o.fd_step = NumberOption(key, value);
-    } else {
-      throw std::invalid_argument(
-          "fetch options: unknown key \"" + key +
-          "\" (known: scene, chunks, steps, model_path, jacobian_threads, torso_lift, "
-          "fd_scheme, fd_step)");
-    }
-  }
+FetchOptions FetchOptionsFromJson(const nlohmann::json& json, const std::string& path) {
+  const FetchOptions o = FetchOptionsFields().FromJson(json, path);
   std::string why;
-  if (!o.IsValid(&why)) throw std::invalid_argument("fetch options: " + why);
+  if (!o.IsValid(&why)) throw std::invalid_argument(path + ": " + why);
   return o;
 }
 
-nlohmann::json FetchOptionsToJson(const FetchOptions& o) {
-  return nlohmann::json{{"scene", o.scene},
-                        {"chunks", o.chunks},
-                        {"steps", o.steps},
-                        {"model_path", o.model_path},
-                        {"jacobian_threads", o.jacobian_threads},
-                        {"torso_lift", o.torso_lift},
-                        {"fd_scheme", SchemeName(o.fd_scheme)},
-                        {"fd_step", o.fd_step}};
-}
+nlohmann::json FetchOptionsToJson(const FetchOptions& o) { return FetchOptionsFields().ToJson(o); }
 
 Eigen::Vector3d FetchStateFeatures(const Eigen::Vector3d& grip, const FetchScene& scene) {
   return Eigen::Vector3d(-25.0 * std::exp(-(grip - scene.goal.center).norm()),

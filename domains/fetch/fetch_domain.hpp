@@ -58,8 +58,8 @@ struct FetchOptions {
 };
 
 // {"scene", "chunks", ...} <-> FetchOptions. Missing keys keep their defaults; unknown keys, wrong
-// types and invalid values throw std::invalid_argument naming the key.
-FetchOptions FetchOptionsFromJson(const nlohmann::json& json);
+// types and invalid values throw std::invalid_argument naming the key under `path`.
+FetchOptions FetchOptionsFromJson(const nlohmann::json& json, const std::string& path = "fetch_options");
 nlohmann::json FetchOptionsToJson(const FetchOptions& options);
 
 // The three features of one grip position in a scene (goal, table, obstacle).

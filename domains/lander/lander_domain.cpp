@@ -4,9 +4,10 @@
 #include <cmath>
 #include <cstdint>
 #include <exception>
-#include <sstream>
 #include <stdexcept>
 #include <thread>
+
+#include "common/json_option.hpp"
 
 namespace dempref {
 namespace {
@@ -15,13 +16,6 @@ using StateRows =
     Eigen::Matrix<double, Eigen::Dynamic, LanderWorld::kObservationSize, Eigen::RowMajor>;
 constexpr int kFeatureDim = 4;
 constexpr int kObs = LanderWorld::kObservationSize;
-
-const char* SchemeName(LanderOptions::FdScheme s) {
-  return s == LanderOptions::FdScheme::kCentral ? "central" : "forward";
-}
-const char* RestartName(LanderOptions::JacobianRestart r) {
-  return r == LanderOptions::JacobianRestart::kSnapshot ? "snapshot" : "replay";
-}
 
 // The one feature formula, shared by rollouts and LanderFeatures() so both round identically.
 Eigen::Vector4d FeaturesOfRows(const double* rows, int n, bool mask_bug) {
@@ -63,19 +57,20 @@ RunResult Continue(LanderWorld& world, const double* controls, int t0, int steps
   return {steps + 1, LanderTermination::kRunning};
 }
 
-[[noreturn]] void BadOption(const std::string& key, const std::string& what) {
-  throw std::invalid_argument("lander options: \"" + key + "\" " + what);
-}
-
-int IntOption(const std::string& key, const nlohmann::json& value) {
-  if (!value.is_number_integer()) BadOption(key, "must be an integer, got " + value.dump());
-  const std::int64_t v = value.get<std::int64_t>();
-  if (value.is_number_unsigned() &&
-      value.get<std::uint64_t>() > static_cast<std::uint64_t>(INT32_MAX)) {
-    BadOption(key, "is out of range: " + value.dump());
-  }
-  if (v < INT32_MIN || v > INT32_MAX) BadOption(key, "is out of range: " + value.dump());
-  return static_cast<int>(v);
+const JsonFields<LanderOptions>& LanderOptionsFields() {
+  using O = LanderOptions;
+  static const JsonFields<O> fields =
+      JsonFields<O>("lander_options")
+          .Integer("seed", &O::seed)
+          .Integer("chunks", &O::chunks, 1, LanderConstants::kMaxEpisodeSteps)
+          .Integer("steps", &O::steps, 1, LanderConstants::kMaxEpisodeSteps)
+          .Flag("reproduce_velocity_mask_bug", &O::reproduce_velocity_mask_bug)
+          .Integer("jacobian_threads", &O::jacobian_threads, 1, 256)
+          .Choice("fd_scheme", &O::fd_scheme, {{"central", O::FdScheme::kCentral}, {"forward", O::FdScheme::kForward}})
+          .Number("fd_step", &O::fd_step, Interval::AboveUpTo(0.0, 0.5))
+          .Choice("jacobian_restart", &O::jacobian_restart,
+                  {{"snapshot", O::JacobianRestart::kSnapshot}, {"replay", O::JacobianRestart::kReplay}});
+  return fields;
 }
 
 }  // namespace
@@ -84,103 +79,24 @@ int IntOption(const std::string& key, const nlohmann::json& value) {
 // Options
 
 bool LanderOptions::IsValid(std::string* why) const {
-  auto fail = [why](const std::string& message) {
-    if (why != nullptr) *why = message;
-    return false;
-  };
-  if (chunks < 1) return fail("\"chunks\" must be >= 1 (got " + std::to_string(chunks) + ")");
-  if (steps < 1 || steps > LanderConstants::kMaxEpisodeSteps) {
-    return fail("\"steps\" must be in [1, " + std::to_string(LanderConstants::kMaxEpisodeSteps) +
-                "] (gym's TimeLimit) (got " + std::to_string(steps) + ")");
-  }
+  if (!LanderOptionsFields().Check(*this, why)) return false;
   if (steps % chunks != 0) {
-    return fail("\"steps\" (" + std::to_string(steps) + ") must be a multiple of \"chunks\" (" +
-                std::to_string(chunks) + ")");
-  }
-  if (jacobian_threads < 1 || jacobian_threads > 256) {
-    return fail("\"jacobian_threads\" must be in [1, 256] (got " +
-                std::to_string(jacobian_threads) + ")");
-  }
-  if (!std::isfinite(fd_step) || fd_step <= 0.0 || fd_step > 0.5) {
-    std::ostringstream s;
-    s << "\"fd_step\" must be in (0, 0.5] (got " << fd_step << ")";
-    return fail(s.str());
-  }
-  if (fd_scheme != FdScheme::kCentral && fd_scheme != FdScheme::kForward) {
-    return fail("\"fd_scheme\" has an unknown value");
-  }
-  if (jacobian_restart != JacobianRestart::kSnapshot &&
-      jacobian_restart != JacobianRestart::kReplay) {
-    return fail("\"jacobian_restart\" has an unknown value");
+    if (why != nullptr) {
+      *why = "steps (" + std::to_string(steps) + ") must be a multiple of chunks (" + std::to_string(chunks) + ")";
+    }
+    return false;
   }
   return true;
 }
 
-LanderOptions LanderOptionsFromJson(const nlohmann::json& json) {
-  LanderOptions o;
-  if (json.is_null()) return o;
-  if (!json.is_object()) {
-    throw std::invalid_argument("lander options: expected a JSON object, got " + json.dump());
-  }
-  for (const auto& [key, value] : json.items()) {
-    if (key == "seed") {
-      if (!value.is_number_integer() ||
-          (!value.is_number_unsigned() && value.get<std::int64_t>() < 0)) {
-        BadOption(key, "must be a non-negative integer, got " + value.dump());
-      }
-      o.seed = value.get<std::uint64_t>();
-    } else if (key == "chunks") {
-      o.chunks = IntOption(key, value);
-    } else if (key == "steps") {
-      o.steps = IntOption(key, value);
-    } else if (key == "jacobian_threads") {
-      o.jacobian_threads = IntOption(key, value);
-    } else if (key == "reproduce_velocity_mask_bug") {
-      if (!value.is_boolean()) BadOption(key, "must be true or false, got " + value.dump());
-      o.reproduce_velocity_mask_bug = value.get<bool>();
-    } else if (key == "fd_step") {
-      if (!value.is_number()) BadOption(key, "must be a number, got " + value.dump());
-      o.fd_step = value.get<double>();
-    } else if (key == "fd_scheme") {
-      const std::string s = value.is_string() ? value.get<std::string>() : "";
-      if (s == "central") {
-        o.fd_scheme = LanderOptions::FdScheme::kCentral;
-      } else if (s == "forward") {
-        o.fd_scheme = LanderOptions::FdScheme::kForward;
-      } else {
-        BadOption(key, "must be \"central\" or \"forward\", got " + value.dump());
-      }
-    } else if (key == "jacobian_restart") {
-      const std::string s = value.is_string() ? value.get<std::string>() : "";
-      if (s == "snapshot") {
-        o.jacobian_restart = LanderOptions::JacobianRestart::kSnapshot;
-      } else if (s == "replay") {
-        o.jacobian_restart = LanderOptions::JacobianRestart::kReplay;
-      } else {
-        BadOption(key, "must be \"snapshot\" or \"replay\", got " + value.dump());
-      }
-    } else {
-      throw std::invalid_argument("lander options: unknown key \"" + key +
-                                  "\" (known: seed, chunks, steps, reproduce_velocity_mask_bug, "
-                                  "jacobian_threads, fd_scheme, "
-                                  "fd_step, jacobian_restart)");
-    }
-  }
+LanderOptions LanderOptionsFromJson(const nlohmann::json& json, const std::string& path) {
+  const LanderOptions o = LanderOptionsFields().FromJson(json, path);
   std::string why;
-  if (!o.IsValid(&why)) throw std::invalid_argument("lander options: " + why);
+  if (!o.IsValid(&why)) throw std::invalid_argument(path + ": " + why);
   return o;
 }
 
-nlohmann::json LanderOptionsToJson(const LanderOptions& o) {
-  return nlohmann::json{{"seed", o.seed},
-                        {"chunks", o.chunks},
-                        {"steps", o.steps},
-                        {"reproduce_velocity_mask_bug", o.reproduce_velocity_mask_bug},
-                        {"jacobian_threads", o.jacobian_threads},
-                        {"fd_scheme", SchemeName(o.fd_scheme)},
-                        {"fd_step", o.fd_step},
-                        {"jacobian_restart", RestartName(o.jacobian_restart)}};
-}
+nlohmann::json LanderOptionsToJson(const LanderOptions& o) { return LanderOptionsFields().ToJson(o); }
 
 Eigen::Vector4d LanderFeatures(const Eigen::MatrixXd& states, bool reproduce_velocity_mask_bug) {
   if (states.rows() < 1 || states.cols() != kObs) {

@@ -64,32 +64,40 @@ TEST(LanderOptionsTest, LargeSeedsRoundTrip) {
   EXPECT_EQ(MakeLanderDomain(o)->Options()["seed"].get<std::uint64_t>(), 18446744073709551615ull);
 }
 
-TEST(LanderOptionsTest, UnknownKeyIsNamed) {
-  ExpectRejected({{"chunk", 10}}, "\"chunk\"");
-  ExpectRejected({{"seed", 77}, {"horizon", 150}}, "unknown key \"horizon\"");
+TEST(LanderOptionsTest, UnknownKeyIsNamedWithTheValidKeys) {
+  ExpectRejected({{"chunk", 10}}, "lander_options: unknown key \"chunk\", did you mean \"chunks\"?");
+  ExpectRejected({{"seed", 77}, {"horizon", 150}},
+                 "unknown key \"horizon\" (valid keys: seed, chunks, steps, reproduce_velocity_mask_bug, "
+                 "jacobian_threads, fd_scheme, fd_step, jacobian_restart)");
 }
 
-TEST(LanderOptionsTest, BadValuesNameTheirKey) {
-  ExpectRejected({{"seed", -1}}, "\"seed\"");
-  ExpectRejected({{"seed", 1.5}}, "\"seed\"");
-  ExpectRejected({{"seed", "77"}}, "\"seed\"");
-  ExpectRejected({{"chunks", 0}}, "\"chunks\"");
-  ExpectRejected({{"chunks", 2.5}}, "\"chunks\"");
-  ExpectRejected({{"chunks", 4294967296ll}}, "\"chunks\"");
-  ExpectRejected({{"steps", 0}}, "\"steps\"");
-  ExpectRejected({{"steps", 1010}, {"chunks", 10}}, "\"steps\"");
-  ExpectRejected({{"steps", 151}}, "multiple of \"chunks\"");
-  ExpectRejected({{"reproduce_velocity_mask_bug", 1}}, "\"reproduce_velocity_mask_bug\"");
-  ExpectRejected({{"jacobian_threads", 0}}, "\"jacobian_threads\"");
-  ExpectRejected({{"jacobian_threads", "two"}}, "\"jacobian_threads\"");
-  ExpectRejected({{"fd_step", 0.0}}, "\"fd_step\"");
-  ExpectRejected({{"fd_step", -1e-3}}, "\"fd_step\"");
-  ExpectRejected({{"fd_step", 0.75}}, "\"fd_step\"");
-  ExpectRejected({{"fd_step", "small"}}, "\"fd_step\"");
-  ExpectRejected({{"fd_scheme", "sideways"}}, "\"fd_scheme\"");
-  ExpectRejected({{"fd_scheme", 2}}, "\"fd_scheme\"");
-  ExpectRejected({{"jacobian_restart", "rebuild"}}, "\"jacobian_restart\"");
-  ExpectRejected(json::array({1, 2}), "JSON object");
+TEST(LanderOptionsTest, BadValuesNameTheirKeyAndTheValueAsWritten) {
+  ExpectRejected({{"seed", -1}}, "lander_options.seed must be an integer in [0, 18446744073709551615], got -1");
+  ExpectRejected({{"seed", 1.5}}, "lander_options.seed");
+  ExpectRejected({{"seed", "77"}}, "got \"77\"");
+  ExpectRejected({{"chunks", 0}}, "lander_options.chunks must be an integer in [1, 1000], got 0");
+  ExpectRejected({{"chunks", 2.5}}, "lander_options.chunks");
+  ExpectRejected({{"chunks", 4294967296ll}}, "got 4294967296");  // not narrowed to 0
+  ExpectRejected({{"steps", 0}}, "lander_options.steps");
+  ExpectRejected({{"steps", 1010}, {"chunks", 10}}, "lander_options.steps");
+  ExpectRejected({{"steps", 151}}, "lander_options: steps (151) must be a multiple of chunks (10)");
+  ExpectRejected({{"reproduce_velocity_mask_bug", 1}},
+                 "lander_options.reproduce_velocity_mask_bug must be true or false, got 1");
+  ExpectRejected({{"jacobian_threads", 0}}, "lander_options.jacobian_threads");
+  ExpectRejected({{"jacobian_threads", "two"}}, "lander_options.jacobian_threads");
+  ExpectRejected({{"fd_step", 0.0}}, "lander_options.fd_step must be a number in (0, 0.5], got 0.0");
+  ExpectRejected({{"fd_step", -1e-3}}, "got -0.001");
+  ExpectRejected({{"fd_step", 0.75}}, "lander_options.fd_step");
+  ExpectRejected({{"fd_step", "small"}}, "lander_options.fd_step");
+  ExpectRejected({{"fd_scheme", "sideways"}},
+                 "lander_options.fd_scheme must be one of \"central\", \"forward\", got \"sideways\"");
+  ExpectRejected({{"fd_scheme", 2}}, "lander_options.fd_scheme");
+  ExpectRejected({{"jacobian_restart", "rebuild"}}, "lander_options.jacobian_restart");
+  ExpectRejected(json::array({1, 2}), "lander_options must be a JSON object, got [1,2]");
+}
+
+TEST(LanderOptionsTest, AnIntegerMayBeWrittenAsAWholeFloat) {
+  EXPECT_EQ(LanderOptionsFromJson({{"steps", 100.0}, {"chunks", 1e1}}).steps, 100);
 }
 
 TEST(LanderOptionsTest, IsValidExplainsAndTheConstructorRefuses) {
@@ -97,7 +105,7 @@ TEST(LanderOptionsTest, IsValidExplainsAndTheConstructorRefuses) {
   o.steps = 145;  // not a multiple of the 10 chunks
   std::string why;
   EXPECT_FALSE(o.IsValid(&why));
-  EXPECT_NE(why.find("\"steps\""), std::string::npos) << why;
+  EXPECT_EQ(why, "steps (145) must be a multiple of chunks (10)");
   EXPECT_FALSE(o.IsValid(nullptr));
   EXPECT_THROW(LanderDomain{o}, std::invalid_argument);
 }
