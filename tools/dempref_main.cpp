@@ -158,12 +158,14 @@ int Simulate(SessionOptions options, const std::string& result_path) {
   return 0;
 }
 
-// experiment: the same session for seeds 0..n-1; the mean m per iteration (the paper's curves).
+// experiment: the same session for seeds s..s+n-1 (s: the session seed, 0 by default); the mean m
+// per iteration (the paper's curves).
 int Experiment(SessionOptions options, int seeds, const std::string& csv_path) {
   std::vector<std::vector<double>> m;  // [seed][iteration]
   std::vector<double> query_seconds;
-  for (int seed = 0; seed < seeds; ++seed) {
-    options.seed = static_cast<std::uint64_t>(seed);
+  const std::uint64_t first_seed = options.seed;
+  for (int k = 0; k < seeds; ++k) {
+    options.seed = first_seed + static_cast<std::uint64_t>(k);
     options.csv_path.clear();
     InProcessQueryGenerator generator;
     const Eigen::VectorXd w_true =
@@ -176,7 +178,8 @@ int Experiment(SessionOptions options, int seeds, const std::string& csv_path) {
       m.back().push_back(r.m);
       if (r.iteration > 0) query_seconds.push_back(r.query_seconds);
     }
-    std::printf("seed %d: m after %d queries = %.4f\n", seed, options.num_queries, m.back().back());
+    std::printf("seed %llu: m after %d queries = %.4f\n", static_cast<unsigned long long>(options.seed),
+                options.num_queries, m.back().back());
     std::fflush(stdout);
   }
   std::FILE* csv = csv_path.empty() ? nullptr : std::fopen(csv_path.c_str(), "w");
@@ -281,12 +284,13 @@ int Main(int argc, char** argv) {
   flags.AddTo(simulate);
   simulate->add_option("--result", result, "JSON result to write");
 
-  auto* experiment = app.add_subcommand("experiment", "Run the session for seeds 0..n-1 and average m");
+  auto* experiment = app.add_subcommand("experiment", "Run the session for seeds s..s+n-1 and average m");
   int seeds = 8;
   std::string experiment_csv;
   SessionFlags experiment_flags;
-  experiment_flags.AddTo(experiment);
-  experiment->add_option("--seeds", seeds, "number of seeds")->check(CLI::PositiveNumber);
+  experiment_flags.AddTo(experiment, {"--csv"});  // one CSV per session does not fit n sessions: --mean-csv
+  experiment->add_option("--seeds", seeds, "number of seeds n: sessions with seeds s..s+n-1, s = the session seed (0)")
+      ->check(CLI::PositiveNumber);
   experiment->add_option("--mean-csv", experiment_csv, "CSV of the mean m per iteration");
 
   auto* demonstrate = app.add_subcommand("demonstrate", "Simulate demonstrations into a demonstrations file");
