@@ -244,5 +244,54 @@ TEST(QueryOptimizer, InvalidProblemsAndOptionsAreErrors) {
   EXPECT_THROW(QueryOptimizerOptions::FromJson({{"num_starts", 0}}), std::invalid_argument);
 }
 
+std::string OptionsError(const nlohmann::json& json) {
+  try {
+    QueryOptimizerOptions::FromJson(json, "request.json.optimizer");
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "(accepted)";
+}
+
+TEST(QueryOptimizer, OptionErrorsNameThePathAndTheValueAsWritten) {
+  EXPECT_EQ(OptionsError({{"num_startz", 3}}),
+            "request.json.optimizer: unknown key \"num_startz\", did you mean \"num_starts\"? (valid keys: optimizer, "
+            "gradient, num_starts, max_evaluations_per_start, start_candidates, search_samples, relative_tolerance, "
+            "deadline_seconds, threads, seed)");
+  EXPECT_EQ(OptionsError({{"optimizer", "newton"}}),
+            "request.json.optimizer.optimizer must be one of \"lbfgs\", \"slsqp\", \"mma\", \"ipopt\", got \"newton\"");
+  EXPECT_EQ(OptionsError({{"num_starts", 1e12}}),
+            "request.json.optimizer.num_starts must be an integer in [1, 1000000], got 1e12");
+  EXPECT_EQ(OptionsError({{"max_evaluations_per_start", true}}),
+            "request.json.optimizer.max_evaluations_per_start must be an integer in [1, 100000000], got true");
+  EXPECT_EQ(OptionsError({{"deadline_seconds", 0}}), "request.json.optimizer.deadline_seconds must be a number > 0, got 0");
+  EXPECT_EQ(OptionsError({{"gradient", "numeric"}}),
+            "request.json.optimizer.gradient must be one of \"analytic\", \"finite_difference\", got \"numeric\"");
+  QueryOptimizerOptions o;
+  o.threads = 0;
+  std::string why;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_EQ(why, "threads must be an integer in [1, 1024], got 0");
+}
+
+TEST(QueryOptimizer, OptionsRoundTripThroughJson) {
+  QueryOptimizerOptions o;
+  o.optimizer = LocalOptimizer::kIpopt;
+  o.gradient = GradientMode::kFiniteDifferenceObjective;
+  o.num_starts = 9;
+  o.start_candidates = 4;
+  o.search_samples = 0;
+  o.relative_tolerance = 1e-7;
+  o.deadline_seconds = 3.0;
+  o.threads = 2;
+  o.seed = 12345678901234ULL;
+  const nlohmann::json json = o.ToJson();
+  EXPECT_EQ(json.at("optimizer"), "ipopt");
+  EXPECT_EQ(json.at("gradient"), "finite_difference");
+  EXPECT_EQ(QueryOptimizerOptions::FromJson(json).ToJson(), json);
+  EXPECT_FALSE(QueryOptimizerOptions{}.ToJson().contains("deadline_seconds"));  // infinite: no deadline
+  EXPECT_TRUE(std::isinf(QueryOptimizerOptions::FromJson(QueryOptimizerOptions{}.ToJson()).deadline_seconds));
+}
+
 }  // namespace
 }  // namespace dempref

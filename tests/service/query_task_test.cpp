@@ -97,6 +97,37 @@ TEST(QueryTask, UnknownNamesAndSettingsAreRefusedByName) {
   EXPECT_THROW(cache.Get("no_such_domain", nlohmann::json::object()), std::invalid_argument);
 }
 
+TEST(QueryTask, SettingsJsonIsReadStrictlyWithItsPath) {
+  DriverProblem p;
+  p.problem.optimize_scenario = false;
+  p.problem.scenario = p.problem.domain->DefaultScenario();
+  const auto msg = MakeQueryRequest(p.problem, p.options, 5, 9, 3, 1, 2000, 0);
+  const nlohmann::json settings = nlohmann::json::parse(msg.optimizer_settings_json);
+  // The seed and the deadline travel in fields of their own, the threads are the worker's business.
+  EXPECT_FALSE(settings.at("options").contains("seed"));
+  EXPECT_FALSE(settings.at("options").contains("threads"));
+  EXPECT_EQ(settings.at("optimize_scenario"), false);
+  const QueryRequestSpec spec = ParseQueryRequest(msg);
+  EXPECT_FALSE(spec.optimize_scenario);
+  EXPECT_EQ(spec.scenario, p.problem.scenario);
+  auto bad = msg;
+  bad.optimizer_settings_json = R"({"options": {"num_starts": -2}})";
+  EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }),
+            "query_request_t.optimizer_settings_json.options.num_starts must be an integer in [1, 1000000], got -2");
+  bad.optimizer_settings_json = R"({"options": {"seed": 3}})";
+  EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }).rfind(
+                "query_request_t.optimizer_settings_json.options: unknown key \"seed\" (valid keys: optimizer, ", 0),
+            0U);
+  bad.optimizer_settings_json = R"({"optimize_scenario": 1})";
+  EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }),
+            "query_request_t.optimizer_settings_json.optimize_scenario must be true or false, got 1");
+  bad.optimizer_settings_json = "[1]";
+  EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }),
+            "query_request_t.optimizer_settings_json must be a JSON object, got [1]");
+  bad.optimizer_settings_json = "{\"\\u0007bell\": 1}";  // a hostile key is escaped in the message
+  EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }).find('\a'), std::string::npos);
+}
+
 TEST(QueryTask, TaskRefusesASampleSetOfAnotherShape) {
   DriverProblem p;
   const auto spec = ParseQueryRequest(MakeQueryRequest(p.problem, p.options, 5, 9, 3, 1, 2000, 0));

@@ -144,14 +144,22 @@ TEST(DriverDomain, OptionsRoundTripAndBadOptionsNameTheKey) {
   const DriverOptions back = DriverOptions::FromJson(demo.ToJson());
   EXPECT_EQ(back.steps, 50);
   EXPECT_FALSE(back.store_initial_state);
-  try {
-    DriverOptions::FromJson({{"stepz", 3}});
-    FAIL() << "unknown key accepted";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("stepz"), std::string::npos);
-  }
-  EXPECT_THROW(DriverOptions::FromJson({{"steps", 0}}), std::invalid_argument);
-  EXPECT_THROW(DriverOptions::FromJson({{"dt", "fast"}}), std::invalid_argument);
+  auto error_of = [](const nlohmann::json& json) -> std::string {
+    try {
+      DriverOptions::FromJson(json);
+    } catch (const std::invalid_argument& e) {
+      return e.what();
+    }
+    return "(accepted)";
+  };
+  EXPECT_EQ(error_of({{"stepz", 3}}),
+            "driver_options: unknown key \"stepz\", did you mean \"steps\"? (valid keys: steps, store_initial_state, "
+            "dt, friction)");
+  EXPECT_EQ(error_of({{"steps", 0}}), "driver_options.steps must be an integer in [1, 100000], got 0");
+  EXPECT_EQ(error_of({{"steps", 4294967306LL}}), "driver_options.steps must be an integer in [1, 100000], got 4294967306");
+  EXPECT_EQ(error_of({{"dt", "fast"}}), "driver_options.dt must be a number > 0, got \"fast\"");
+  EXPECT_EQ(error_of({{"store_initial_state", 0}}), "driver_options.store_initial_state must be true or false, got 0");
+  EXPECT_EQ(DriverOptions::FromJson(DriverOptions{}.ToJson()).ToJson(), DriverOptions{}.ToJson());
   DriverDomain d(DriverOptions{});
   auto ws = d.MakeWorkspace();
   Eigen::VectorXd phi(4);

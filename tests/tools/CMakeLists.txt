@@ -1,0 +1,6 @@
+# The dempref tool: its JSON input formats (through the library) and the built binary's errors and
+# defaults (run as a process on temporary files; no network).
+dempref_add_test(cli_json_test SOURCES cli_json_test.cpp LIBS dempref_cli_json LABELS tools)
+dempref_add_test(dempref_tool_test SOURCES dempref_tool_test.cpp LIBS nlohmann_json::nlohmann_json LABELS tools)
+target_compile_definitions(dempref_tool_test PRIVATE DEMPREF_TOOL_BIN="$<TARGET_FILE:dempref>")
+add_dependencies(dempref_tool_test dempref)
