@@ -7,10 +7,12 @@
 //   session.sampler.num_samples must be an integer in [1, 10000000], got 1e12
 //   session: unknown key "num_querys", did you mean "num_queries"? (valid keys: domain, ...)
 
+#include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <initializer_list>
 #include <limits>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -130,6 +132,7 @@ inline void CheckKnownKeys(const nlohmann::json& object, const std::string& path
     std::size_t best = 3;  // suggest only a near miss (at most two edits)
     for (const auto& v : valid) {
       list += (list.empty() ? "" : ", ") + v;
+      if (key.size() > 64) continue;  // no typo; and a hostile key costs no quadratic work
       const std::size_t d = json_detail::EditDistance(key, v);
       if (d < best && d < v.size()) {
         best = d;
@@ -238,6 +241,14 @@ E ReadJsonChoice(const nlohmann::json& value, const std::string& path,
     if (n.first == text) return n.second;
   }
   return names.front().second;  // not reached: ReadJsonText accepted one of the names
+}
+
+// (ToString(value), value) for each value: the names of an enum whose ToString gives its JSON text.
+template <class E>
+std::vector<std::pair<std::string, E>> NamesByToString(std::initializer_list<E> values) {
+  std::vector<std::pair<std::string, E>> names;
+  for (E value : values) names.emplace_back(ToString(value), value);
+  return names;
 }
 
 // The field list of an options struct T: declared once, chained, one line per key, e.g.

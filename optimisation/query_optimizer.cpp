@@ -32,14 +32,8 @@ namespace {
 
 // Every local optimiser with its name: the one list the parser and the JSON field list read.
 const std::vector<std::pair<std::string, LocalOptimizer>>& LocalOptimizerNames() {
-  static const std::vector<std::pair<std::string, LocalOptimizer>> names = [] {
-    std::vector<std::pair<std::string, LocalOptimizer>> n;
-    for (auto o : {LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp, LocalOptimizer::kNloptMma,
-                   LocalOptimizer::kIpopt}) {
-      n.emplace_back(ToString(o), o);
-    }
-    return n;
-  }();
+  static const auto names = NamesByToString({LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp,
+                                             LocalOptimizer::kNloptMma, LocalOptimizer::kIpopt});
   return names;
 }
 

@@ -43,20 +43,12 @@ std::string Join(const Answer& a) {
 }  // namespace
 
 const std::vector<std::pair<std::string, AnswerModel>>& AnswerModelNames() {
-  static const std::vector<std::pair<std::string, AnswerModel>> names = [] {
-    std::vector<std::pair<std::string, AnswerModel>> n;
-    for (auto m : {AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair}) n.emplace_back(ToString(m), m);
-    return n;
-  }();
+  static const auto names = NamesByToString({AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair});
   return names;
 }
 
 const std::vector<std::pair<std::string, ObjectiveKind>>& ObjectiveKindNames() {
-  static const std::vector<std::pair<std::string, ObjectiveKind>> names = [] {
-    std::vector<std::pair<std::string, ObjectiveKind>> n;
-    for (auto k : {ObjectiveKind::kInformationGain, ObjectiveKind::kVolumeRemoval}) n.emplace_back(ToString(k), k);
-    return n;
-  }();
+  static const auto names = NamesByToString({ObjectiveKind::kInformationGain, ObjectiveKind::kVolumeRemoval});
   return names;
 }
 
