@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The one list of Debian 12 packages this project needs. Idempotent: installs only what is missing.
+# The one list of Debian 12 packages this project needs, then the web page's npm packages (from
+# their lockfile). Idempotent: installs only what is missing.
 set -euo pipefail
 
 PACKAGES=(
@@ -17,6 +18,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   # private network namespaces for the multiprocess tests and the launcher
   iproute2 util-linux procps
+  # dempref-web: HTTP + server-sent events; the page's npm packages (npm ci); the browser of its tests
+  libcpp-httplib-dev nodejs chromium
 )
 
 missing=()
@@ -25,11 +28,25 @@ for p in "${PACKAGES[@]}"; do
 done
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#PACKAGES[@]} packages present"
-  exit 0
+else
+  echo "install-deps: installing ${missing[*]}"
+  SUDO=""
+  [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+  export DEBIAN_FRONTEND=noninteractive
+  $SUDO apt-get update -qq
+  $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
-echo "install-deps: installing ${missing[*]}"
-SUDO=""
-[ "$(id -u)" -eq 0 ] || SUDO="sudo"
-export DEBIAN_FRONTEND=noninteractive
-$SUDO apt-get update -qq
-$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
+
+# The web page's npm packages (three, sortablejs; playwright-core for its tests), exactly as
+# interface/web/package-lock.json pins them; skipped while node_modules matches the lockfile.
+web="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)/interface/web"
+stamp="$web/node_modules/.dempref-lock.sha256"
+want="$(sha256sum "$web/package-lock.json" | cut -d' ' -f1)"
+if [ "$(cat "$stamp" 2>/dev/null)" = "$want" ]; then
+  echo "install-deps: the page's npm packages match package-lock.json"
+else
+  command -v npm >/dev/null || { echo "install-deps: npm not found (Node.js 20 with npm is needed for the web page)" >&2; exit 2; }
+  echo "install-deps: npm ci in $web"
+  (cd "$web" && npm ci --no-audit --no-fund --loglevel=error)
+  echo "$want" >"$stamp"
+fi
