@@ -272,6 +272,8 @@ nlohmann::json DriverDomain::ViewerJson(const Trajectory& trajectory) const {
           {"dt", options_.dt},
           {"lane_centres", {kDriverLaneCentres[0], kDriverLaneCentres[1], kDriverLaneCentres[2]}},
           {"lane_width", 0.17},
+          // The road's outer edges: the outer lanes' far sides.
+          {"road_edges", {kDriverLaneCentres[0] - 0.085, kDriverLaneCentres[2] + 0.085}},
           {"car_size", {0.1, 0.05}},
           {"agent", agent},
           {"other", other},

@@ -43,6 +43,74 @@ nlohmann::json Vec3Json(const Eigen::Vector3d& v) {
   return nlohmann::json::array({v[0], v[1], v[2]});
 }
 
+// Poses to 0.1 mm (and 1e-4 of a unit quaternion): finer than a viewer draws, and a third of the
+// text of full precision for 150 frames of 11 moving links.
+double Rounded(double v) { return std::round(v * 1e4) / 1e4; }
+
+// [x, y, z, qw, qx, qy, qz] of geom g in the world, from the last kinematics pass.
+nlohmann::json GeomPoseJson(const mjData& d, int g) {
+  mjtNum quat[4];
+  mju_mat2Quat(quat, d.geom_xmat + 9 * g);
+  nlohmann::json pose = nlohmann::json::array();
+  for (int k = 0; k < 3; ++k) pose.push_back(Rounded(d.geom_xpos[3 * g + k]));
+  for (int k = 0; k < 4; ++k) pose.push_back(Rounded(quat[k]));
+  return pose;
+}
+
+// The arm's own primitive geometry as a viewer draws it: every geom of the robot (the bodies under
+// base_link) with its MuJoCo type and size, fixed ones with their pose, and for the links that move
+// (shoulder_pan_link and below) one pose per stored state, in `moving` order.
+nlohmann::json ArmLinksJson(const FetchSimulator& sim, const Eigen::MatrixXd& states) {
+  const mjModel& m = sim.model();
+  const int base = mj_name2id(&m, mjOBJ_BODY, "base_link");
+  const int shoulder = mj_name2id(&m, mjOBJ_BODY, "shoulder_pan_link");
+  if (base < 0 || shoulder < 0) return nullptr;  // a model without the names draws no links
+  MjDataPtr data = sim.MakeData();
+  sim.Reset(data.get());
+  const auto moves = [&](int body) {
+    for (; body > 0; body = m.body_parentid[body]) {
+      if (body == shoulder) return true;
+    }
+    return false;
+  };
+  nlohmann::json links = nlohmann::json::array();
+  std::vector<int> moving;
+  sim.SetArmPose(data.get(), states.row(0).data());
+  for (int g = 0; g < m.ngeom; ++g) {
+    const int body = m.geom_bodyid[g];
+    if (m.body_rootid[body] != base) continue;
+    const int type = m.geom_type[g];
+    if (type != mjGEOM_BOX && type != mjGEOM_CAPSULE) continue;  // the model uses only these
+    const char* name = mj_id2name(&m, mjOBJ_GEOM, g);
+    nlohmann::json link = {
+        {"name", name ? name : ""},
+        {"type", type == mjGEOM_BOX ? "box" : "capsule"},
+        // box: half-sizes; capsule: radius then half-length along the geom's z axis
+        {"size", type == mjGEOM_BOX
+                     ? nlohmann::json::array({m.geom_size[3 * g], m.geom_size[3 * g + 1],
+                                              m.geom_size[3 * g + 2]})
+                     : nlohmann::json::array({m.geom_size[3 * g], m.geom_size[3 * g + 1]})},
+        {"rgba", {m.geom_rgba[4 * g], m.geom_rgba[4 * g + 1], m.geom_rgba[4 * g + 2],
+                  m.geom_rgba[4 * g + 3]}}};
+    if (moves(body)) {
+      link["moving"] = static_cast<int>(moving.size());
+      moving.push_back(g);
+    } else {
+      link["pose"] = GeomPoseJson(*data, g);
+    }
+    links.push_back(std::move(link));
+  }
+  nlohmann::json frames = nlohmann::json::array();
+  for (Eigen::Index r = 0; r < states.rows(); ++r) {
+    const Eigen::VectorXd row = states.row(r).transpose();
+    sim.SetArmPose(data.get(), row.data());
+    nlohmann::json poses = nlohmann::json::array();
+    for (int g : moving) poses.push_back(GeomPoseJson(*data, g));
+    frames.push_back(std::move(poses));
+  }
+  return {{"links", links}, {"frames", frames}};
+}
+
 }  // namespace
 
 bool FetchOptions::IsValid(std::string* why) const {
@@ -398,7 +466,7 @@ nlohmann::json FetchDomain::ViewerJson(const Trajectory& trajectory) const {
   return nlohmann::json{
       {"domain", Name()},     {"scene", scene.name},  {"dt", simulator_->ControlStepSeconds()},
       {"gripper_path", path}, {"arm_joints", joints}, {"joint_names", names},
-      {"boxes", boxes}};
+      {"boxes", boxes},       {"arm", ArmLinksJson(*simulator_, trajectory.states)}};
 }
 
 std::unique_ptr<Domain> MakeFetchDomain(const nlohmann::json& options) {

@@ -189,6 +189,12 @@ void FetchSimulator::Reset(mjData* d) const {
   ThrowIfUnstable(d, "at reset");
 }
 
+void FetchSimulator::SetArmPose(mjData* d, const double* joints) const {
+  d->qpos[torso_qpos_adr_] = torso_lift_;
+  for (int i = 0; i < kArmJoints; ++i) d->qpos[arm_qpos_adr_[i]] = joints[i];
+  mj_kinematics(model_.get(), d);
+}
+
 void FetchSimulator::Step(mjData* d, const double* a) const {
   const mjModel* m = model_.get();
   const double* gp = d->xpos + 3 * gripper_body_;

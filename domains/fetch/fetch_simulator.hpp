@@ -90,6 +90,9 @@ class FetchSimulator {
 
   // The 10-number state: arm joint angles then the grip site's world position.
   void ReadState(const mjData* data, double* state) const;
+  // Puts the torso at its lift and the arm at `joints` (7 angles, state order), then recomputes
+  // positions only (mj_kinematics): how a viewer poses the links of a stored state.
+  void SetArmPose(mjData* data, const double* joints) const;
   // The gripper_link body's world position and quaternion (what the next step's mocap starts from).
   void ReadGripperPose(const mjData* data, double* position, double* quaternion) const;
 

@@ -483,7 +483,31 @@ nlohmann::json LanderDomain::ViewerJson(const Trajectory& trajectory) const {
         b2Mul(body.GetTransform(), b2Vec2(static_cast<float>(x), static_cast<float>(y)));
     return nlohmann::json::array({p.x, p.y});
   };
-  auto add_frame = [&](int row) {
+  // The flames of the engines a step fired, as segments from nozzle to tip in world units (length
+  // grows with power), so the page draws them without knowing the lander's geometry.
+  auto flames = [&](const LanderEngines& e) {
+    nlohmann::json out = nlohmann::json::array();
+    const b2Body& body = world.lander();
+    if (e.main_power > 0.0) {
+      const double length = (8.0 + 16.0 * e.main_power) / C::kScale;
+      out.push_back({{"engine", "main"},
+                     {"power", e.main_power},
+                     {"from", point(body, 0.0, -10.0 / C::kScale)},
+                     {"to", point(body, 0.0, -10.0 / C::kScale - length)}});
+    }
+    if (e.side_power > 0.0) {
+      // The side engine pushes the lander toward +x (body frame) for a positive action, so its
+      // flame leaves on the -x side (LanderWorld::Step).
+      const double x = -e.side_direction * 17.0 / C::kScale;
+      const double length = (4.0 + 10.0 * e.side_power) / C::kScale;
+      out.push_back({{"engine", e.side_direction > 0.0 ? "side_left" : "side_right"},
+                     {"power", e.side_power},
+                     {"from", point(body, x, -3.0 / C::kScale)},
+                     {"to", point(body, x - e.side_direction * length, -3.0 / C::kScale)}});
+    }
+    return out;
+  };
+  auto add_frame = [&](int row, const LanderEngines& engines) {
     nlohmann::json hull = nlohmann::json::array();
     for (const auto& v : C::kLanderPolyPx)
       hull.push_back(point(world.lander(), v[0] / C::kScale, v[1] / C::kScale));
@@ -497,19 +521,22 @@ nlohmann::json LanderDomain::ViewerJson(const Trajectory& trajectory) const {
     }
     frames.push_back({{"lander", hull},
                       {"legs", legs},
-                      {"leg_contact", {states(row, 6) != 0.0, states(row, 7) != 0.0}}});
+                      {"leg_contact", {states(row, 6) != 0.0, states(row, 7) != 0.0}},
+                      {"flames", flames(engines)}});
   };
   world.Step(0.0, 0.0);
   world.Observe(states.row(0).data());
-  add_frame(0);
+  add_frame(0, LanderEngines{});
   const int chunk_steps = options_.steps / options_.chunks;
   LanderTermination termination = LanderTermination::kRunning;
   int n = options_.steps + 1;
   for (int t = 0; t < options_.steps; ++t) {
     const int chunk = t / chunk_steps;
-    world.Step(trajectory.controls[2 * chunk], trajectory.controls[2 * chunk + 1]);
+    const double main_engine = trajectory.controls[2 * chunk];
+    const double side_engine = trajectory.controls[2 * chunk + 1];
+    world.Step(main_engine, side_engine);
     world.Observe(states.row(t + 1).data());
-    add_frame(t + 1);
+    add_frame(t + 1, LanderEngines::FromAction(main_engine, side_engine));
     termination = world.Termination();
     if (termination != LanderTermination::kRunning) {
       n = t + 2;
@@ -521,6 +548,7 @@ nlohmann::json LanderDomain::ViewerJson(const Trajectory& trajectory) const {
   return nlohmann::json{
       {"domain", Name()},
       {"world", {{"width", C::kWorldW}, {"height", C::kWorldH}}},
+      {"dt", 1.0 / C::kFps},
       {"terrain", terrain},
       {"helipad", {{"x1", s.helipad_x1}, {"x2", s.helipad_x2}, {"y", s.helipad_y}}},
       {"termination", LanderTerminationName(termination)},

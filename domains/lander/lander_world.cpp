@@ -143,15 +143,26 @@ LanderWorld::LanderWorld(const LanderScenario& scenario)
 
 LanderWorld::~LanderWorld() = default;
 
+LanderEngines LanderEngines::FromAction(double main_engine, double side_engine) {
+  // gym: np.clip(action, -1, +1).astype(np.float32); NaN never fires an engine.
+  const double a0 = static_cast<float>(std::clamp(main_engine, -1.0, 1.0));
+  const double a1 = static_cast<float>(std::clamp(side_engine, -1.0, 1.0));
+  LanderEngines e;
+  if (a0 > 0.0) e.main_power = (std::clamp(a0, 0.0, 1.0) + 1.0) * 0.5;  // 0.5..1
+  if (std::abs(a1) > 0.5) {
+    e.side_direction = a1 > 0.0 ? 1.0 : -1.0;
+    e.side_power = std::clamp(std::abs(a1), 0.5, 1.0);
+  }
+  return e;
+}
+
 void LanderWorld::Step(double main_engine, double side_engine) {
   const std::size_t d = 2 * static_cast<std::size_t>(env_step_);
   if (d + 1 >= scenario_.dispersion.size()) {
     throw std::out_of_range("LanderWorld::Step: the scenario has dispersion for " +
                             std::to_string(scenario_.dispersion.size() / 2) + " env steps only");
   }
-  // gym: np.clip(action, -1, +1).astype(np.float32); NaN never fires an engine.
-  const double a0 = static_cast<float>(std::clamp(main_engine, -1.0, 1.0));
-  const double a1 = static_cast<float>(std::clamp(side_engine, -1.0, 1.0));
+  const LanderEngines engines = LanderEngines::FromAction(main_engine, side_engine);
   const double d0 = scenario_.dispersion[d];
   const double d1 = scenario_.dispersion[d + 1];
 
@@ -161,8 +172,8 @@ void LanderWorld::Step(double main_engine, double side_engine) {
   const double side_x = -tip_y;
   const double side_y = tip_x;
 
-  if (a0 > 0.0) {
-    const double m_power = (std::clamp(a0, 0.0, 1.0) + 1.0) * 0.5;  // 0.5..1
+  if (engines.main_power > 0.0) {
+    const double m_power = engines.main_power;
     const double ox = tip_x * (4 / C::kScale + 2 * d0) + side_x * d1;
     const double oy = -tip_y * (4 / C::kScale + 2 * d0) - side_y * d1;
     const b2Vec2 position = lander_->GetPosition();
@@ -172,9 +183,9 @@ void LanderWorld::Step(double main_engine, double side_engine) {
         ToB2(-ox * C::kMainEnginePower * m_power, -oy * C::kMainEnginePower * m_power),
         ToB2(px, py), true);
   }
-  if (std::abs(a1) > 0.5) {
-    const double direction = a1 > 0.0 ? 1.0 : -1.0;
-    const double s_power = std::clamp(std::abs(a1), 0.5, 1.0);
+  if (engines.side_power > 0.0) {
+    const double direction = engines.side_direction;
+    const double s_power = engines.side_power;
     const double lever = 3 * d1 + direction * C::kSideEngineAwayPx / C::kScale;
     const double ox = tip_x * d0 + side_x * lever;
     const double oy = -tip_y * d0 - side_y * lever;
