@@ -10,3 +10,17 @@ target_link_libraries(dempref-human PRIVATE dempref::interface dempref::session 
 
 add_executable(dempref-terminal terminal_main.cpp)
 target_link_libraries(dempref-terminal PRIVATE dempref::interface CLI11::CLI11 spdlog::spdlog)
+
+# dempref-web: the interface for a person in a browser (interface/web/: the server, and the page it
+# serves from this source folder; its npm packages come from `npm ci` there, see
+# scripts/install-deps.sh).
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+add_library(dempref_web web/web_state.cpp web/page_query.cpp web/web_server.cpp)
+add_library(dempref::web ALIAS dempref_web)
+target_link_libraries(dempref_web PUBLIC dempref::interface dempref::domains
+  PRIVATE PkgConfig::HTTPLIB spdlog::spdlog fmt::fmt)
+
+add_executable(dempref-web web/web_main.cpp)
+target_compile_definitions(dempref-web PRIVATE
+  DEMPREF_WEB_ASSETS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/web")
+target_link_libraries(dempref-web PRIVATE dempref::web CLI11::CLI11 spdlog::spdlog)

@@ -72,6 +72,7 @@ void InterfaceClient::OnQuery(const dempref_lcm::query_t& msg) {
   q.session_id = msg.session_id;
   q.query_id = msg.query_id;
   q.posterior_version = msg.posterior_version;
+  q.utime = msg.utime;
   q.domain = msg.domain;
   try {
     q.model = AnswerModelFromString(msg.answer_model);

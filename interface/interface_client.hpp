@@ -34,6 +34,7 @@ struct ReceivedQuery {
   int64_t session_id = 0;
   int64_t query_id = -1;
   int64_t posterior_version = -1;
+  int64_t utime = 0;  // query_t's send time, microseconds since the Unix epoch
   std::string domain;
   AnswerModel model = AnswerModel::kRanking;
   Eigen::MatrixXd features;  // num_options x F, display order

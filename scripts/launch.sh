@@ -9,7 +9,11 @@
 #   --workers N         workers to start (default 2)
 #   --threads T         optimisation threads per worker (default 1)
 #   --interface KIND    simulated (dempref-human, default), terminal (dempref-terminal on this
-#                       terminal; the coordinator's output then goes to OUT/coordinator.out) or none
+#                       terminal; the coordinator's output then goes to OUT/coordinator.out), web
+#                       (dempref-web: prints the URL to open; its HTTP socket is bound in the
+#                       namespace the launcher started in, so a browser here reaches it on
+#                       127.0.0.1 while the session's LCM stays in its private namespace) or none
+#   --web-args "A"      extra arguments of dempref-web (e.g. "--listen 127.0.0.1:0" for any port)
 #   --human-args "A"    extra arguments of dempref-human (e.g. "--human noisy --seed 3")
 #   --worker-args "A"   extra arguments of every dempref-worker
 #   --log FILE          record every message of the session with lcm-logger (replay with lcm-logplayer)
@@ -30,6 +34,7 @@ workers=2
 threads=1
 interface=simulated
 human_args=""
+web_args=""
 worker_args=""
 log=""
 url="udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
@@ -41,7 +46,8 @@ while [[ $# -gt 0 ]]; do
   case "$1" in
     --workers) [[ $# -ge 2 ]] || dempref_die "--workers needs a number"; workers="$2"; shift 2 ;;
     --threads) [[ $# -ge 2 ]] || dempref_die "--threads needs a number"; threads="$2"; shift 2 ;;
-    --interface) [[ $# -ge 2 ]] || dempref_die "--interface needs simulated|terminal|none"; interface="$2"; shift 2 ;;
+    --interface) [[ $# -ge 2 ]] || dempref_die "--interface needs simulated|terminal|web|none"; interface="$2"; shift 2 ;;
+    --web-args) [[ $# -ge 2 ]] || dempref_die "--web-args needs a value"; web_args="$2"; shift 2 ;;
     --human-args) [[ $# -ge 2 ]] || dempref_die "--human-args needs a value"; human_args="$2"; shift 2 ;;
     --worker-args) [[ $# -ge 2 ]] || dempref_die "--worker-args needs a value"; worker_args="$2"; shift 2 ;;
     --log) [[ $# -ge 2 ]] || dempref_die "--log needs a file"; log="$2"; shift 2 ;;
@@ -57,18 +63,83 @@ done
 coordinator_args=("$@")
 [[ "$workers" =~ ^[0-9]+$ ]] || dempref_die "--workers $workers: need a number >= 0"
 [[ "$threads" =~ ^[0-9]+$ && "$threads" -ge 1 ]] || dempref_die "--threads $threads: need a number >= 1"
-[[ "$interface" == simulated || "$interface" == terminal || "$interface" == none ]] ||
-  dempref_die "--interface $interface: need simulated, terminal or none"
+[[ "$interface" == simulated || "$interface" == terminal || "$interface" == web || "$interface" == none ]] ||
+  dempref_die "--interface $interface: need simulated, terminal, web or none"
+
+web="$build/interface/dempref-web"
+# dempref-web rolls the options out with the session's domain options: give it the same -c.
+web_config=()
+for ((k = 0; k + 1 < ${#coordinator_args[@]}; k++)); do
+  [[ "${coordinator_args[$k]}" == -c || "${coordinator_args[$k]}" == --config ]] &&
+    web_config=(-c "${coordinator_args[$((k + 1))]}")
+done
+
+# Waits until dempref-web (pid $1) wrote its URL to $2 and prints it; dies if it exits first.
+announce_web() {
+  for _ in $(seq 1 200); do
+    if [[ -s "$2" ]]; then
+      echo "launch.sh: open $(cat "$2") in a browser" >&2
+      return 0
+    fi
+    kill -0 "$1" 2>/dev/null || break
+    sleep 0.05
+  done
+  tail -n 5 "$out/web.log" >&2 || true
+  dempref_die "dempref-web did not start (see $out/web.log)"
+}
 
 if [[ $netns -eq 1 ]] && ! dempref_in_private_netns; then
-  exec "$here/netns/private-net.sh" "$(readlink -f "${BASH_SOURCE[0]}")" "${original_args[@]}"
+  if [[ "$interface" != web ]]; then
+    exec "$here/netns/private-net.sh" "$(readlink -f "${BASH_SOURCE[0]}")" "${original_args[@]}"
+  fi
+  # --interface web: the session runs in its private namespace (this launcher again, in the
+  # background); dempref-web binds its socket here first and then joins that namespace.
+  [[ -x "$web" ]] || dempref_die "$web not found: build the project (scripts/build.sh) or pass --build DIR"
+  [[ -n "$out" ]] || out="$(mktemp -d "${TMPDIR:-/tmp}/dempref-launch.XXXXXX")"
+  mkdir -p "$out"
+  rm -f "$out/session.netns" "$out/web.url"
+  session_pid=""
+  web_pid=""
+  stop_outside() {
+    local rc=$?
+    trap - EXIT INT TERM
+    [[ -n "$session_pid" ]] && kill -TERM "$session_pid" 2>/dev/null && wait "$session_pid" 2>/dev/null
+    [[ -n "$web_pid" ]] && kill -TERM "$web_pid" 2>/dev/null && wait "$web_pid" 2>/dev/null
+    exit "$rc"
+  }
+  trap stop_outside EXIT
+  trap 'exit 130' INT
+  trap 'exit 143' TERM
+  _DEMPREF_WEB_OUTSIDE=1 "$here/netns/private-net.sh" "$(readlink -f "${BASH_SOURCE[0]}")" \
+    --out "$out" "${original_args[@]}" &
+  session_pid=$!
+  # The launcher keeps its pid through private-net.sh's execs; it says when it is inside.
+  for _ in $(seq 1 200); do
+    [[ -s "$out/session.netns" ]] && break
+    kill -0 "$session_pid" 2>/dev/null || break
+    sleep 0.05
+  done
+  [[ -s "$out/session.netns" ]] || dempref_die "the session's namespace did not come up"
+  # shellcheck disable=SC2086  # web_args are words on purpose
+  LCM_DEFAULT_URL="$url" "$web" --netns "/proc/$session_pid/ns/net" --url-file "$out/web.url" \
+    --stats "$out/web.json" "${web_config[@]}" $web_args >"$out/web.out" 2>"$out/web.log" </dev/null &
+  web_pid=$!
+  announce_web "$web_pid" "$out/web.url"
+  status=0
+  wait "$session_pid" || status=$?
+  session_pid=""
+  # dempref-web leaves by itself once its page has shown that the session is done.
+  for _ in $(seq 1 60); do kill -0 "$web_pid" 2>/dev/null || break; sleep 0.1; done
+  exit "$status"
 fi
 
 coordinator="$build/coordinator/dempref-coordinator"
 worker="$build/workers/dempref-worker"
 human="$build/interface/dempref-human"
 terminal="$build/interface/dempref-terminal"
-for exe in "$coordinator" "$worker" "$human" "$terminal"; do
+exes=("$coordinator" "$worker" "$human" "$terminal")
+[[ "$interface" == web ]] && exes+=("$web")
+for exe in "${exes[@]}"; do
   [[ -x "$exe" ]] || dempref_die "$exe not found: build the project (scripts/build.sh) or pass --build DIR"
 done
 if [[ -n "$log" ]]; then
@@ -124,17 +195,35 @@ for ((k = 1; k <= workers; k++)); do
   pids+=("$!")
 done
 coordinator_out=""  # empty: our own stdout
+interface_pid=""
 case "$interface" in
   simulated)
     # shellcheck disable=SC2086
     "$human" --stats "$out/human.json" $human_args 2>"$out/human.log" &
     pids+=("$!")
+    interface_pid=$!
     ;;
   terminal)
     "$terminal" --stats "$out/terminal.json" 0<&0 2>"$out/terminal.log" &
     pids+=("$!")
+    interface_pid=$!
     coordinator_out="$out/coordinator.out"
     echo "launch.sh: the coordinator's output goes to $coordinator_out" >&2
+    ;;
+  web)
+    if [[ -n "${_DEMPREF_WEB_OUTSIDE:-}" ]]; then
+      # The outer launcher starts dempref-web outside and joins it to this namespace.
+      unset _DEMPREF_WEB_OUTSIDE
+      echo "$DEMPREF_NETNS" >"$out/session.netns"
+    else
+      rm -f "$out/web.url"
+      # shellcheck disable=SC2086
+      "$web" --url-file "$out/web.url" --stats "$out/web.json" "${web_config[@]}" $web_args \
+        >"$out/web.out" 2>"$out/web.log" </dev/null &
+      pids+=("$!")
+      interface_pid=$!
+      announce_web "$interface_pid" "$out/web.url"
+    fi
     ;;
 esac
 # In the background, so a TERM to this script stops everything at once (bash runs traps only
@@ -151,8 +240,7 @@ status=0
 wait "$coordinator_pid" || status=$?
 coordinator_pid=""
 # The interface leaves by itself once the session is done; give it a moment to do so.
-if [[ "$interface" != none && ${#pids[@]} -gt 0 ]]; then
-  interface_pid="${pids[$((${#pids[@]} - 1))]}"
+if [[ -n "$interface_pid" ]]; then
   for _ in $(seq 1 30); do kill -0 "$interface_pid" 2>/dev/null || break; sleep 0.1; done
 fi
 echo "launch.sh: coordinator exited with status $status; result in $out/coordinator.json" >&2

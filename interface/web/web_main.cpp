@@ -1,0 +1,236 @@
+// dempref-web: the interface for a person in a browser. Follows one session like dempref-terminal
+// (InterfaceClient: query_t in, answer_t out, resent until answer_ack_t), rolls every option out
+// again with the real domain for the page, and serves the page, its JSON API and an event stream
+// (WebServer). Prints the URL to open; exits 0 once the session is done (after --linger seconds,
+// so open pages see "finished"), or on SIGINT/SIGTERM.
+//
+// --netns PATH binds the HTTP socket first and then moves the process into the network namespace
+// at PATH (/proc/PID/ns/net of a process of the session): the page stays on this namespace's
+// 127.0.0.1 while LCM's multicast stays inside the session's namespace.
+
+#include <fcntl.h>
+#include <poll.h>
+#include <sched.h>
+#include <signal.h>
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <CLI/CLI.hpp>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+
+#include "bus/bus.hpp"
+#include "bus/ids.hpp"
+#include "domains/trajectory_io.hpp"
+#include "interface/interface_client.hpp"
+#include "interface/web/page_query.hpp"
+#include "interface/web/web_server.hpp"
+#include "optimisation/query_optimizer.hpp"
+#include "service/service_common.hpp"
+#include "service/service_flags.hpp"
+
+#ifndef DEMPREF_WEB_ASSETS_DIR
+#define DEMPREF_WEB_ASSETS_DIR "interface/web"
+#endif
+
+namespace dempref {
+namespace {
+
+// "ADDR:PORT" (ADDR may be [v6]); throws std::invalid_argument saying what is wrong.
+void ParseListen(const std::string& text, std::string* host, int* port) {
+  const auto colon = text.rfind(':');
+  if (colon == std::string::npos || colon + 1 == text.size())
+    throw std::invalid_argument("--listen \"" + text + "\": expected ADDR:PORT, e.g. 127.0.0.1:8765");
+  std::string h = text.substr(0, colon);
+  if (h.size() >= 2 && h.front() == '[' && h.back() == ']') h = h.substr(1, h.size() - 2);
+  const std::string p = text.substr(colon + 1);
+  std::size_t used = 0;
+  int value = -1;
+  try {
+    value = std::stoi(p, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used != p.size() || value < 0 || value > 65535)
+    throw std::invalid_argument("--listen \"" + text + "\": the port must be a number 0..65535");
+  if (h.empty()) throw std::invalid_argument("--listen \"" + text + "\": the address is empty");
+  *host = h;
+  *port = value;
+}
+
+// Moves this (still single-threaded) process into the network namespace at `path`, and marks it
+// as inside a namespace made by scripts/netns/ for the bus's network rule.
+void JoinNetns(const std::string& path) {
+  const int fd = open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0)
+    throw std::runtime_error("--netns " + path + ": cannot open it: " + std::strerror(errno));
+  const int rc = setns(fd, CLONE_NEWNET);
+  const int error = errno;
+  close(fd);
+  if (rc != 0) {
+    throw std::runtime_error("--netns " + path + ": cannot join it: " + std::strerror(error) +
+                             " (needs root, or the namespace's own user namespace)");
+  }
+  const std::string netns = std::filesystem::read_symlink("/proc/self/ns/net").string();
+  setenv("DEMPREF_NETNS", netns.c_str(), 1);
+}
+
+nlohmann::json StatusJson(const dempref_lcm::session_status_t& m) {
+  return {{"state", m.state},
+          {"domain", m.domain},
+          {"query_index", m.query_index},
+          {"num_queries", m.num_queries},
+          {"posterior_version", m.posterior_version},
+          {"workers_alive", m.workers_alive},
+          {"m_known", m.m_known},
+          {"m", m.m},
+          {"message", m.message}};
+}
+
+void WriteTextAtomically(const std::string& path, const std::string& text) {
+  const std::string temporary = path + ".tmp";
+  {
+    std::ofstream out(temporary, std::ios::trunc);
+    out << text;
+    if (!out) throw std::runtime_error("cannot write " + temporary);
+  }
+  std::filesystem::rename(temporary, path);
+}
+
+int Main(int argc, char** argv) {
+  CLI::App app{"DemPref web interface: answer queries in a browser"};
+  ServiceFlags service("info");
+  InterfaceClientOptions client_options;
+  WebServerOptions web;
+  web.assets_dir = DEMPREF_WEB_ASSETS_DIR;
+  std::string listen = "127.0.0.1:8765", netns, config, domain, domain_options_text, url_file,
+              stats_path;
+  bool require_token = false, stay = false;
+  double linger_seconds = 2.0;
+  app.add_option("--listen", listen,
+                 "ADDR:PORT of the page (default 127.0.0.1:8765; port 0 = any free one); any "
+                 "address but 127.0.0.1 requires the access token");
+  app.add_flag("--require-token", require_token, "require the access token on 127.0.0.1 too");
+  app.add_option("--assets", web.assets_dir, "the page's folder (default: the source tree's)");
+  app.add_option("--netns", netns,
+                 "after binding the page's socket, join this network namespace "
+                 "(/proc/PID/ns/net of a process of the session)");
+  app.add_option("-c,--config", config,
+                 "session JSON: its domain and domain_options are what the options are rolled out "
+                 "with (as the coordinator does)");
+  app.add_option("--domain", domain, "domain the --domain-options are for (default: -c's)");
+  app.add_option("--domain-options", domain_options_text, "domain options as JSON");
+  app.add_option("--url-file", url_file, "write the page's URL to this file once it serves");
+  app.add_option("--id", client_options.interface_id, "interface id (default host:pid:random)");
+  app.add_option("--linger", linger_seconds, "seconds to keep serving once the session is done")
+      ->check(CLI::NonNegativeNumber);
+  app.add_flag("--stay", stay, "keep serving after the session is done (until stopped)");
+  app.add_option("--stats", stats_path, "JSON stats file written on exit");
+  service.AddTo(app);
+  CLI11_PARSE(app, argc, argv);
+
+  std::map<std::string, nlohmann::json> domain_options;
+  if (!config.empty()) {
+    const nlohmann::json session = ReadJsonFile(config);
+    if (domain.empty() && session.contains("domain") && session["domain"].is_string())
+      domain = session["domain"].get<std::string>();
+    if (session.contains("domain_options")) domain_options[domain.empty() ? "driver" : domain] =
+        session["domain_options"];
+  }
+  if (!domain_options_text.empty()) {
+    nlohmann::json parsed;
+    try {
+      parsed = nlohmann::json::parse(domain_options_text);
+    } catch (const std::exception& e) {
+      throw std::invalid_argument("--domain-options is not JSON: " + std::string(e.what()));
+    }
+    if (!parsed.is_object()) throw std::invalid_argument("--domain-options must be a JSON object");
+    if (domain.empty()) throw std::invalid_argument("--domain-options needs --domain (or -c)");
+    domain_options[domain] = parsed;
+  }
+  for (const auto& [name, options] : domain_options) MakeDomain(name, options);  // fail early
+
+  ParseListen(listen, &web.host, &web.port);
+  if (require_token || web.host != "127.0.0.1") web.token = MakeAccessToken();
+  const bus::BusOptions bus_options = service.Apply("web");
+  // A peer that closes its connection mid-write must not end the process.
+  signal(SIGPIPE, SIG_IGN);
+  WebServer server(web);  // binds here, in the namespace we started in
+  if (!netns.empty()) JoinNetns(netns);
+  std::atomic<bool>& stop = InstallStopSignals();
+  bus::Bus bus(bus_options);
+  InterfaceClient client(&bus, client_options);
+  PageQueryBuilder builder(domain_options);
+
+  client.set_on_query([&](const ReceivedQuery& q) {
+    nlohmann::json page = builder.Build(q);
+    for (const auto& w : page["warnings"]) spdlog::warn("web: query {}: {}", q.query_id, w.get<std::string>());
+    server.Update([&](WebState& s) { s.SetQuery(q, std::move(page)); });
+    spdlog::info("web: showing query {} ({} options)", q.query_id, q.features.rows());
+  });
+  client.set_on_ack([&](int64_t query_id, bool accepted, const std::string& message) {
+    server.Update([&](WebState& s) { s.OnAck(query_id, accepted, message); });
+    spdlog::info("web: answer to query {} {}: {}", query_id, accepted ? "saved" : "refused", message);
+  });
+  const auto status_subscription = bus.Subscribe<dempref_lcm::session_status_t>(
+      [&](const dempref_lcm::session_status_t& m) {
+        server.Update([&](WebState& s) { s.SetSessionStatus(m.session_id, StatusJson(m)); });
+      });
+
+  // The HTTP threads must leave SIGINT/SIGTERM to this thread's poll loop.
+  sigset_t stop_signals, previous;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, &previous);
+  server.Start();
+  pthread_sigmask(SIG_SETMASK, &previous, nullptr);
+  const std::string url = server.Url();
+  if (!url_file.empty()) WriteTextAtomically(url_file, url + "\n");
+  std::printf("dempref-web: open %s\n", url.c_str());
+  std::fflush(stdout);
+  spdlog::info("web: serving {}:{} ({}), session on {}", web.host, server.port(),
+               web.token.empty() ? "no token" : "token required", bus.url());
+
+  double done_since = -1.0;
+  while (!stop.load()) {
+    if (client.session_done()) {
+      server.Update([](WebState& s) { s.SetDone(); });
+      if (done_since < 0.0) done_since = SteadyNow();
+      if (!stay && client.pending_answers() == 0 && SteadyNow() - done_since >= linger_seconds) break;
+    }
+    pollfd fds[2] = {{client.fileno(), POLLIN, 0}, {server.wake_fd(), POLLIN, 0}};
+    ::poll(fds, 2, 100);
+    if (fds[1].revents & POLLIN) server.DrainWake();
+    for (const WebOutgoingAnswer& out : server.TakeOutbox()) {
+      try {
+        client.SendAnswer(out.query, out.answer);
+        spdlog::info("web: query {} answered", out.query.query_id);
+      } catch (const std::exception& e) {
+        server.Update([&](WebState& s) { s.OnSendFailed(out.query.query_id, e.what()); });
+      }
+    }
+    client.Service();
+  }
+  // Give the last answer's acknowledgement a moment.
+  for (int i = 0; i < 20 && client.pending_answers() > 0; ++i) client.Poll(100);
+  bus.Unsubscribe(status_subscription);
+  server.Stop();
+  nlohmann::json stats = client.StatsJson();
+  stats["web"] = server.StatsJson();
+  stats["bus"] = BusCountersJson(bus);
+  WriteStatsFile(stats_path, stats);
+  return 0;
+}
+
+}  // namespace
+}  // namespace dempref
+
+int main(int argc, char** argv) {
+  return dempref::GuardedMain("dempref-web", [&] { return dempref::Main(argc, argv); });
+}
