@@ -14,7 +14,7 @@ target_link_libraries(dempref-terminal PRIVATE dempref::interface CLI11::CLI11 s
 # dempref-web: the interface for a person in a browser (interface/web/: the server, and the page it
 # serves from this source folder; its npm packages come from `npm ci` there, see
 # scripts/install-deps.sh).
-pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
 add_library(dempref_web web/web_state.cpp web/page_query.cpp web/web_server.cpp)
 add_library(dempref::web ALIAS dempref_web)
 target_link_libraries(dempref_web PUBLIC dempref::interface dempref::domains

@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <httplib.h>
+#include <sys/socket.h>
 #include <spdlog/spdlog.h>
 #include <unistd.h>
 
@@ -113,6 +114,12 @@ WebServer::WebServer(WebServerOptions options) : options_(std::move(options)) {
   server_ = std::make_unique<httplib::Server>();
   const int threads = options_.threads;
   server_->new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+  // SO_REUSEADDR only: cpp-httplib's default adds SO_REUSEPORT, with which a second dempref-web
+  // would share the port and the kernel would deal each page's requests out to both.
+  server_->set_socket_options([](int sock) {
+    int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
   server_->set_payload_max_length(options_.max_body_bytes);
   server_->set_keep_alive_timeout(2);
   server_->set_read_timeout(10);
