@@ -124,6 +124,7 @@ function featureTable(q) {
 }
 
 function showQuery(q) {
+  const previous = query && probe.state && probe.state.answers.find((r) => r.query_id === query.query_id);
   query = q;
   $('waiting').hidden = true;
   $('query').hidden = false;
@@ -131,6 +132,7 @@ function showQuery(q) {
   buildViews();
   featureTable(q);
   panel.setQuery(q, colourOf, labelOf);
+  if (previous && previous.status === 'saved') panel.setStatus(`Your answer to query ${previous.query_id + 1} was saved. Here is the next one.`, 'saved');
   if (probe.state && probe.state.answer) panel.setRecorded(probe.state.answer);
   document.body.dataset.queryId = String(q.query_id);
   document.body.dataset.domain = q.domain;

@@ -155,7 +155,8 @@ export class DriverView {
     for (const o of others) this.trail(ctx, T, o.viewer.other, t, '#e8e8e8', true);
     for (const o of this.options) this.trail(ctx, T, o.viewer.agent, t, o.colour, false);
     for (const o of others) {
-      this.car(ctx, T, this.pose(o.viewer.other, t), v.car_size, '#3a3a3c', others.length > 1 ? o.colour : '#ffffff');
+      const owners = this.options.filter((p) => same(p.viewer.other, o.viewer.other));
+      this.car(ctx, T, this.pose(o.viewer.other, t), v.car_size, '#3a3a3c', owners.length === 1 && others.length > 1 ? o.colour : '#ffffff');
     }
     for (const o of this.options) this.car(ctx, T, this.pose(o.viewer.agent, t), v.car_size, o.colour, '#ffffff');
   }

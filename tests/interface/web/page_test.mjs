@@ -1,0 +1,381 @@
+// The web interface in a real browser: headless Chromium (Debian's) driven by playwright-core,
+// against a real session (scripts/launch.sh --interface web: coordinator and worker over real LCM
+// in a private network namespace, dempref-web's page on this namespace's 127.0.0.1).
+//
+//   node page_test.mjs driver|lander|fetch|token [--queries N]
+//
+// Every wait is on an event (a page selector, a process's line or exit); screenshots of each
+// domain's query view go to $DEMPREF_WEB_ARTEFACTS and are checked to be non-blank. Prints the
+// timings it saw (query_t published -> every option drawn; Fetch's frame rate) as JSON lines.
+
+import { spawn } from 'node:child_process';
+import fs from 'node:fs';
+import { createRequire } from 'node:module';
+import os from 'node:os';
+import path from 'node:path';
+
+const source = process.env.DEMPREF_SOURCE_DIR;
+const build = process.env.DEMPREF_BUILD_DIR;
+const artefacts = process.env.DEMPREF_WEB_ARTEFACTS || path.join(build || '.', 'web-artefacts');
+if (!source || !build) {
+  console.error('page_test: set DEMPREF_SOURCE_DIR and DEMPREF_BUILD_DIR');
+  process.exit(2);
+}
+const require = createRequire(path.join(source, 'interface/web/package.json'));
+const { chromium } = require('playwright-core');
+
+const kind = process.argv[2];
+const queriesFlag = process.argv.indexOf('--queries');
+const kQueries = queriesFlag > 0 ? Number(process.argv[queriesFlag + 1]) : null;
+const kFirstQueryMs = 180_000;  // a session's demonstration and first query, on a loaded 2-core machine
+const kStepMs = 90_000;
+
+let failures = 0;
+function check(ok, what) {
+  if (ok) {
+    console.log(`ok: ${what}`);
+  } else {
+    failures += 1;
+    console.log(`FAILED: ${what}`);
+  }
+}
+const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
+
+// ---- processes ---------------------------------------------------------------------------------
+
+const children = [];
+process.on('exit', () => { for (const c of children) if (c.exitCode === null) c.kill('SIGTERM'); });
+
+// Starts a command, collects its output, and resolves `line(re)` when a line matches.
+function start(command, args, name) {
+  // From the source folder: the configs name their files relative to it.
+  const child = spawn(command, args, { cwd: source, stdio: ['ignore', 'pipe', 'pipe'] });
+  children.push(child);
+  const log = fs.createWriteStream(path.join(artefacts, `${name}.log`));
+  const waiters = [];
+  let text = '';
+  const onData = (chunk) => {
+    log.write(chunk);
+    text += chunk.toString();
+    for (const w of [...waiters]) {
+      const m = text.match(w.re);
+      if (m) {
+        waiters.splice(waiters.indexOf(w), 1);
+        w.resolve(m);
+      }
+    }
+  };
+  child.stdout.on('data', onData);
+  child.stderr.on('data', onData);
+  const exited = new Promise((resolve) => child.on('exit', (code, signal) => resolve(code ?? signal)));
+  exited.then((code) => { for (const w of waiters) w.reject(new Error(`${name} exited (${code}) before printing ${w.re}`)); });
+  return {
+    child,
+    exited,
+    line: (re) => new Promise((resolve, reject) => {
+      const m = text.match(re);
+      if (m) resolve(m);
+      else waiters.push({ re, resolve, reject });
+    }),
+    output: () => text,
+  };
+}
+
+// A whole session through the launcher, with dempref-web on any free port.
+async function session(name, coordinatorArgs) {
+  const out = fs.mkdtempSync(path.join(os.tmpdir(), `dempref-web-${name}-`));
+  const launch = start('bash', [path.join(source, 'scripts/launch.sh'), '--build', build, '--workers', '1',
+    '--interface', 'web', '--web-args', '--listen 127.0.0.1:0', '--out', out, '--', ...coordinatorArgs], `${name}-launch`);
+  const [, url] = await launch.line(/launch\.sh: open (\S+) in a browser/);
+  return { url, out, launch };
+}
+
+// ---- the browser -------------------------------------------------------------------------------
+
+async function browser() {
+  return chromium.launch({
+    executablePath: process.env.DEMPREF_CHROMIUM || '/usr/bin/chromium',
+    // This machine's network is closed: without these Chromium's own connections are refused
+    // many at a time (and the sandbox needs privileges a root test run does not give it).
+    args: ['--no-sandbox', '--disable-gpu', '--disable-background-networking', '--disable-component-update',
+      '--disable-sync', '--no-first-run', '--disable-quic'],
+  });
+}
+
+async function openPage(context, url) {
+  const page = await context.newPage();
+  page.on('pageerror', (e) => check(false, `no script error on the page (${e.message})`));
+  page.on('console', (m) => { if (m.type() === 'error') console.log(`page console: ${m.text()}`); });
+  await page.goto(url);
+  return page;
+}
+
+// The query id the page has drawn, once it has drawn one other than `not`.
+async function drawnQuery(page, not = null) {
+  await page.waitForFunction((n) => document.body.dataset.drawn !== undefined && document.body.dataset.drawn !== n,
+    not === null ? null : String(not), { timeout: not === null ? kFirstQueryMs : kStepMs });
+  return Number(await page.evaluate(() => document.body.dataset.drawn));
+}
+
+// Waits until the page's state says the answer to query q is saved (the coordinator acknowledged
+// it); returns that record. The page may already show the next query by then.
+async function saved(page, q) {
+  await page.waitForFunction((id) => (window.dempref.state?.answers || []).some((r) => r.query_id === id && r.status === 'saved'),
+    q, { timeout: kStepMs });
+  return page.evaluate((id) => window.dempref.state.answers.find((r) => r.query_id === id), q);
+}
+
+// Screenshot of the views, kept; non-blank means a real spread of colours, measured in the page
+// itself (the PNG decoded by the browser onto a canvas).
+async function screenshot(page, name) {
+  const file = path.join(artefacts, `${name}.png`);
+  const png = await page.locator('#views').screenshot({ path: file });
+  const stats = await page.evaluate(async (b64) => {
+    const img = new Image();
+    img.src = `data:image/png;base64,${b64}`;
+    await img.decode();
+    const c = document.createElement('canvas');
+    c.width = img.width;
+    c.height = img.height;
+    const ctx = c.getContext('2d');
+    ctx.drawImage(img, 0, 0);
+    const d = ctx.getImageData(0, 0, c.width, c.height).data;
+    let sum = 0;
+    let sum2 = 0;
+    const colours = new Set();
+    for (let i = 0; i < d.length; i += 4) {
+      const y = 0.299 * d[i] + 0.587 * d[i + 1] + 0.114 * d[i + 2];
+      sum += y;
+      sum2 += y * y;
+      colours.add(((d[i] >> 4) << 8) | ((d[i + 1] >> 4) << 4) | (d[i + 2] >> 4));
+    }
+    const n = d.length / 4;
+    return { width: c.width, height: c.height, luminance_sd: Math.sqrt(sum2 / n - (sum / n) ** 2), colours: colours.size };
+  }, png.toString('base64'));
+  console.log(JSON.stringify({ screenshot: file, ...stats }));
+  check(stats.width > 600 && stats.luminance_sd > 15 && stats.colours > 40, `${name}.png is not blank (${JSON.stringify(stats)})`);
+}
+
+// Drags the chip of option i onto the end of the ranking with the mouse, in small steps, as a
+// person does (SortableJS runs on mouse events here: forceFallback).
+async function dragToRanking(page, i) {
+  const chip = await page.locator(`#pool [data-option="${i}"]`).boundingBox();
+  const list = await page.locator('#ranking').boundingBox();
+  const x0 = chip.x + chip.width / 2;
+  const y0 = chip.y + chip.height / 2;
+  const x1 = list.x + list.width - 30;
+  const y1 = list.y + list.height / 2;
+  await page.mouse.move(x0, y0);
+  await page.mouse.down();
+  for (let k = 1; k <= 15; ++k) await page.mouse.move(x0 + ((x1 - x0) * k) / 15, y0 + ((y1 - y0) * k) / 15);
+  await page.mouse.up();
+}
+
+const ranking = (page) => page.$$eval('#ranking .chip', (chips) => chips.map((c) => Number(c.dataset.option)));
+
+async function postAnswer(page, body) {
+  return page.evaluate(async (b) => {
+    const r = await fetch('/api/answer', { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: JSON.stringify(b) });
+    return { status: r.status, body: await r.json() };
+  }, body);
+}
+
+function timings(pages) {
+  return Promise.all(pages.map((p) => p.evaluate(() => window.dempref.timings))).then((all) => all.flat());
+}
+
+function report(list) {
+  for (const t of list) console.log(JSON.stringify({ query_id: t.query_id, published_to_drawn_ms: t.drawn_ms - t.published_ms }));
+}
+
+function readResult(out) {
+  return JSON.parse(fs.readFileSync(path.join(out, 'coordinator.json'), 'utf8'));
+}
+
+function meanMoved(records, k) {
+  const a = records[k - 1].mean;
+  const b = records[k].mean;
+  return Math.hypot(...a.map((x, i) => x - b[i]));
+}
+
+// ---- cases -------------------------------------------------------------------------------------
+
+// Driver: invalid answers cannot be sent; reload and a second tab show the same query; a drag
+// gives exactly that ranking at the coordinator, the keyboard the next one; one answer per query.
+async function driverCase() {
+  const queries = kQueries || 2;
+  const s = await session('driver', ['--domain', 'driver', '--queries', String(queries), '--samples', '2000',
+    '--starts', '2', '--evaluations', '20', '--seed', '3']);
+  const b = await browser();
+  const context = await b.newContext({ viewport: { width: 1280, height: 900 } });
+  const tabA = await openPage(context, s.url);
+  const q0 = await drawnQuery(tabA);
+  check((await tabA.locator('.view').count()) === 3, 'three options side by side');
+  await screenshot(tabA, 'driver-query');
+  await tabA.check('input[value="overlay"]');
+  await tabA.waitForFunction(() => document.querySelectorAll('.view').length === 1);
+  await screenshot(tabA, 'driver-overlay');
+  await tabA.check('input[value="side"]');
+
+  // An incomplete ranking cannot be sent: the button is off, Enter only says what is missing.
+  await dragToRanking(tabA, 1);
+  check(same(await ranking(tabA), [1]), 'a drag puts option 2 first');
+  check(await tabA.locator('#send').isDisabled(), 'send is disabled with 1 of 3 ranked');
+  await tabA.keyboard.press('Enter');
+  await tabA.waitForSelector('#answer-status.error');
+  check((await tabA.textContent('#answer-status')).includes('Rank every option'), 'Enter on an incomplete ranking says so');
+  // The server refuses what the page would never send.
+  const session0 = await tabA.evaluate(() => window.dempref.state.session);
+  const bad = await postAnswer(tabA, { session: session0, query_id: q0, answer: [1, 1, 0] });
+  check(bad.status === 422 && bad.body.error.includes('invalid answer'), `a repeated option is refused (${bad.status} ${bad.body.error})`);
+  const state = await tabA.evaluate(async () => (await fetch('/api/state')).json());
+  check(state.answer === null, 'no answer recorded after the refusals');
+
+  // A reload and a second tab mid-query show the same query.
+  await tabA.reload();
+  check((await drawnQuery(tabA)) === q0, 'the reloaded page shows the same query');
+  check(same(await ranking(tabA), []), 'a reload starts the ranking over');
+  const tabB = await openPage(context, s.url);
+  check((await drawnQuery(tabB)) === q0, 'a second tab shows the same query');
+
+  // Drag all three into 3 > 1 > 2 and send.
+  for (const i of [2, 0, 1]) await dragToRanking(tabA, i);
+  const dragged = await ranking(tabA);
+  check(same(dragged, [2, 0, 1]), `the drags give 3 > 1 > 2 (${dragged})`);
+  check(!(await tabA.locator('#send').isDisabled()), 'send is enabled once all are ranked');
+  await tabA.click('#send');
+  await saved(tabA, q0);
+  const seenInB = await saved(tabB, q0);
+  check(same(seenInB.answer, [2, 0, 1]), 'the second tab learns the answer given in the first');
+  await tabB.waitForFunction((q) => [...document.querySelectorAll('#history li')].some((li) => li.textContent.startsWith(`query ${q + 1}: 3 > 1 > 2 (saved)`)), q0);
+  check(true, 'the second tab lists it as saved');
+  const again = await postAnswer(tabB, { session: session0, query_id: q0, answer: [0, 1, 2] });
+  check(again.status === 409, `a second answer to the query is refused (${again.status} ${again.body.error})`);
+
+  // The next queries by keyboard in the second tab: 1, 3, 2, Enter.
+  let previous = q0;
+  const typed = [];
+  for (let k = 1; k < queries; ++k) {
+    const q = await drawnQuery(tabB, previous);
+    await tabB.keyboard.press('1');
+    await tabB.keyboard.press('3');
+    await tabB.keyboard.press('2');
+    await tabB.keyboard.press('Enter');
+    await saved(tabB, q);
+    typed.push([0, 2, 1]);
+    previous = q;
+  }
+  await tabB.waitForSelector('body[data-done="true"]', { timeout: kStepMs });
+  const code = await s.launch.exited;
+  check(code === 0, `the launcher exits 0 (${code})`);
+  const result = readResult(s.out);
+  const answers = result.records.slice(1).map((r) => r.answer);
+  check(same(answers, [[2, 0, 1], ...typed]), `the coordinator stored exactly the answers given (${JSON.stringify(answers)})`);
+  check(meanMoved(result.records, 1) > 1e-3, `the posterior mean moved with the first answer (${meanMoved(result.records, 1).toFixed(4)})`);
+  check(result.answers.answers_accepted === queries && result.answers.answers_refused === 0,
+    `every answer accepted once (${JSON.stringify(result.answers)})`);
+  const web = JSON.parse(fs.readFileSync(path.join(s.out, 'web.json'), 'utf8'));
+  check(web.answers_sent === queries, `dempref-web sent one answer per query (${web.answers_sent})`);
+  report(await timings([tabA, tabB]).catch(() => []));
+  await b.close();
+}
+
+// Lander, pick-best: click one option, send.
+async function landerCase() {
+  const s = await session('lander', ['-c', path.join(source, 'configs/lander.json'), '--queries', '1', '--demos', '0',
+    '--samples', '2000', '--starts', '2', '--evaluations', '10', '--answer-model', 'pick_best']);
+  const b = await browser();
+  const page = await openPage(await b.newContext({ viewport: { width: 1280, height: 900 } }), s.url);
+  await drawnQuery(page);
+  check((await page.locator('#pick-ui .chip').count()) === 3, 'one button per option');
+  await screenshot(page, 'lander-query');
+  check(await page.locator('#send').isDisabled(), 'nothing picked: send is disabled');
+  await page.click('#pick-ui [data-option="1"]');
+  check((await page.getAttribute('#pick-ui [data-option="1"]', 'aria-pressed')) === 'true', 'the clicked option is picked');
+  await page.click('#send');
+  await saved(page, await drawnQuery(page));
+  await page.waitForSelector('body[data-done="true"]', { timeout: kStepMs });
+  check((await s.launch.exited) === 0, 'the launcher exits 0');
+  const result = readResult(s.out);
+  check(same(result.records[1].answer, [1]), `the coordinator stored the pick (${JSON.stringify(result.records[1].answer)})`);
+  report(await timings([page]));
+  await b.close();
+}
+
+// Fetch in 3D: the view, its frame rate in software rendering, a ranking typed on the keyboard.
+async function fetchCase() {
+  const s = await session('fetch', ['-c', path.join(source, 'configs/fetch.json'), '--queries', '1', '--samples', '2000',
+    '--starts', '2']);
+  const b = await browser();
+  const page = await openPage(await b.newContext({ viewport: { width: 1280, height: 900 } }), s.url);
+  await drawnQuery(page);
+  check((await page.locator('.view canvas').count()) === 3, 'three 3D views');
+  await screenshot(page, 'fetch-query');
+  // Frames the timeline drew (each renders all three views) over 60 animation frames.
+  const fps = await page.evaluate(() => new Promise((resolve) => {
+    const f0 = window.dempref.frames;
+    const t0 = performance.now();
+    let n = 0;
+    const tick = () => {
+      if (++n < 60) requestAnimationFrame(tick);
+      else resolve(((window.dempref.frames - f0) * 1000) / (performance.now() - t0));
+    };
+    requestAnimationFrame(tick);
+  }));
+  console.log(JSON.stringify({ fetch_frames_per_second: fps, views: 3 }));
+  await page.check('input[value="overlay"]');
+  await page.waitForFunction(() => document.querySelectorAll('.view').length === 1);
+  await screenshot(page, 'fetch-overlay');
+  for (const key of ['3', '1', '2', 'Enter']) await page.keyboard.press(key);
+  await saved(page, await drawnQuery(page));
+  await page.waitForSelector('body[data-done="true"]', { timeout: kStepMs });
+  check((await s.launch.exited) === 0, 'the launcher exits 0');
+  const result = readResult(s.out);
+  check(same(result.records[1].answer, [2, 0, 1]), `the coordinator stored the typed ranking (${JSON.stringify(result.records[1].answer)})`);
+  report(await timings([page]));
+  await b.close();
+}
+
+// The access token: refused when missing or wrong, on the page and on the API; the right one works
+// for the page, its module imports (by the cookie it sets) and its event stream.
+async function tokenCase() {
+  const web = start(path.join(build, 'interface/dempref-web'),
+    ['--url', 'memq://', '--listen', '127.0.0.1:0', '--require-token', '--assets', path.join(source, 'interface/web')], 'token-web');
+  const [, url] = await web.line(/dempref-web: open (\S+)/);
+  const token = new URL(url).searchParams.get('token');
+  check(/^[0-9a-f]{32}$/.test(token), 'the URL carries a 32-digit token');
+  const b = await browser();
+  const good = await openPage(await b.newContext(), url);
+  await good.waitForSelector('body[data-connected="true"]', { timeout: kStepMs });
+  check(true, 'with the token the page loads its modules and opens its event stream');
+  const api = await good.evaluate(async () => (await fetch('/api/state')).status);
+  check(api === 200, 'the API answers the page that has the token');
+  const strangers = await b.newContext();
+  const stranger = await strangers.newPage();
+  const base = url.replace(/\?.*$/, '');
+  for (const [what, target] of [['no token', base], ['a wrong token', `${base}?token=${'0'.repeat(32)}`],
+    ['a wrong token on the API', `${base}api/state?token=${token.replace(/.$/, (c) => (c === '0' ? '1' : '0'))}`]]) {
+    const r = await stranger.goto(target);
+    check(r.status() === 403, `${what} gets 403 (${r.status()})`);
+  }
+  await b.close();
+  web.child.kill('SIGTERM');
+  check((await web.exited) === 0, 'dempref-web stops cleanly on SIGTERM');
+}
+
+// ---- main --------------------------------------------------------------------------------------
+
+const cases = { driver: driverCase, lander: landerCase, fetch: fetchCase, token: tokenCase };
+if (!cases[kind]) {
+  console.error(`page_test: unknown case "${kind}" (${Object.keys(cases).join(', ')})`);
+  process.exit(2);
+}
+fs.mkdirSync(artefacts, { recursive: true });
+try {
+  await cases[kind]();
+} catch (e) {
+  failures += 1;
+  console.log(`FAILED: ${e.stack || e}`);
+}
+console.log(`${failures === 0 ? 1 : 0} passed, ${failures === 0 ? 0 : 1} failed`);
+process.exit(failures === 0 ? 0 : 1);
