@@ -43,16 +43,21 @@ async function postAnswer(answer) {
 
 function layout() { return document.querySelector('input[name="layout"]:checked').value; }
 
-function makeView(canvas, options, shared) {
+function makeView(frame, options, shared) {
+  if (query.domain === 'fetch') {
+    return new FetchView(frame, options, { tint: options.length > 1, peers: shared.peers, all: shared.all });
+  }
+  const canvas = document.createElement('canvas');
+  frame.append(canvas);
   switch (query.domain) {
     case 'driver': return new DriverView(canvas, options, shared.all);
     case 'lander': return new LanderView(canvas, options);
-    case 'fetch': return new FetchView(canvas, options, { tint: options.length > 1, peers: shared.peers, all: shared.all });
     default: return null;
   }
 }
 
 function buildViews() {
+  timeline.setViews([], 0);  // gives the old views' renderers back first
   const box = $('views');
   box.replaceChildren();
   box.classList.toggle('overlay', layout() === 'overlay');
@@ -84,11 +89,9 @@ function buildViews() {
       }
       frame.append(legend);
     }
-    const canvas = document.createElement('canvas');
-    frame.append(canvas);
     box.append(frame);
     try {
-      const view = makeView(canvas, group, shared);
+      const view = makeView(frame, group, shared);
       if (view) views.push(view);
     } catch (e) {
       showWarnings([`cannot draw ${group.map((g) => g.label).join(', ')}: ${e.message}`]);
@@ -138,7 +141,10 @@ function showQuery(q) {
   document.body.dataset.domain = q.domain;
   // "Drawn" is the frame after every view drew its first picture.
   requestAnimationFrame(() => requestAnimationFrame(() => {
-    probe.timings.push({ query_id: q.query_id, published_ms: q.published_utime / 1000, drawn_ms: Date.now() });
+    probe.timings.push({
+      query_id: q.query_id, published_ms: q.published_utime / 1000, received_ms: q.received_utime / 1000,
+      ready_ms: q.ready_utime / 1000, fetched_ms: q.fetched_ms, drawn_ms: Date.now(),
+    });
     document.body.dataset.drawn = String(q.query_id);
   }));
 }
@@ -181,7 +187,10 @@ async function onState(s) {
     loading = true;
     try {
       const q = await (await fetch('/api/query')).json();
-      if (q) showQuery(q);
+      if (q) {
+        q.fetched_ms = Date.now();
+        showQuery(q);
+      }
     } finally {
       loading = false;
     }

@@ -44,18 +44,50 @@ function setPose(object, pose) {
   object.quaternion.set(pose[4], pose[5], pose[6], pose[3]);  // MuJoCo: w, x, y, z
 }
 
+// Renderers (each with its canvas and WebGL context) outlive their views: a new query reuses them,
+// so the shaders compiled for the last one (seconds in software rendering) are not compiled again.
+const pool = [];
+
+function acquireRenderer() {
+  const free = pool.find((r) => !r.busy);
+  if (free) {
+    free.busy = true;
+    return free;
+  }
+  const canvas = document.createElement('canvas');
+  const renderer = new THREE.WebGLRenderer({ canvas, antialias: true });
+  renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+  const entry = { canvas, renderer, busy: true };
+  pool.push(entry);
+  return entry;
+}
+
+// Materials are kept too: disposing one frees its compiled program, which the next query would
+// then compile again.
+const materials = new Map();
+function material(kind, params) {
+  const key = `${kind} ${JSON.stringify(params)}`;
+  if (!materials.has(key)) {
+    materials.set(key, kind === 'basic' ? new THREE.MeshBasicMaterial(params) : new THREE.MeshStandardMaterial(params));
+  }
+  return materials.get(key);
+}
+
 const scratchA = new THREE.Quaternion();
 const scratchB = new THREE.Quaternion();
 
 export class FetchView {
-  // options: [{index, colour, label, viewer}]; tint: draw each arm in its option's colour (overlay)
-  constructor(canvas, options, { tint = false, peers = null, all = options } = {}) {
+  // frame: the element the view's canvas goes into; options: [{index, colour, label, viewer}];
+  // tint: draw each arm in its option's colour (overlay); all: every option of the query.
+  constructor(frame, options, { tint = false, peers = null, all = options } = {}) {
+    this.slot = acquireRenderer();
+    const canvas = this.slot.canvas;
+    frame.append(canvas);
     this.canvas = canvas;
     this.options = options;
     this.dt = options[0].viewer.dt;
     this.duration = Math.max(...options.map((o) => Math.max(0, o.viewer.gripper_path.length - 1) * this.dt));
-    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: true });
-    this.renderer.setPixelRatio(Math.min(window.devicePixelRatio || 1, 2));
+    this.renderer = this.slot.renderer;
     this.scene = new THREE.Scene();
     this.scene.background = new THREE.Color('#e9edf2');
     this.camera = new THREE.PerspectiveCamera(kFovDegrees, 1, 0.05, 30);
@@ -89,17 +121,16 @@ export class FetchView {
   }
 
   buildScene(v) {
-    const floor = new THREE.Mesh(new THREE.PlaneGeometry(2.2, 2.0),
-      new THREE.MeshStandardMaterial({ color: '#b9bec6', roughness: 1 }));
+    const floor = new THREE.Mesh(new THREE.PlaneGeometry(2.2, 2.0), material('standard', { color: '#b9bec6', roughness: 1 }));
     floor.position.set(0.85, 0.75, 0);
     this.scene.add(floor);
     const colours = { table: '#d8cbb3', obstacle: '#5c6bc0', goal: '#e53935' };
     for (const b of v.boxes) {
-      const material = new THREE.MeshStandardMaterial({
+      const look = material('standard', {
         color: colours[b.name] || '#999999', roughness: 0.8,
         transparent: b.name === 'obstacle', opacity: b.name === 'obstacle' ? 0.8 : 1,
       });
-      const mesh = new THREE.Mesh(new THREE.BoxGeometry(2 * b.half_size[0], 2 * b.half_size[1], 2 * b.half_size[2]), material);
+      const mesh = new THREE.Mesh(new THREE.BoxGeometry(2 * b.half_size[0], 2 * b.half_size[1], 2 * b.half_size[2]), look);
       mesh.position.set(b.center[0], b.center[1], b.center[2]);
       this.scene.add(mesh);
     }
@@ -114,11 +145,11 @@ export class FetchView {
         if (link.pose && !withFixedLinks) continue;
         const [r, g, b, a] = link.rgba;
         const tinted = tint && !link.pose;
-        const material = new THREE.MeshStandardMaterial({
-          color: tinted ? option.colour : new THREE.Color(r, g, b), roughness: 0.6, metalness: 0.1,
+        const look = material('standard', {
+          color: tinted ? option.colour : `#${new THREE.Color(r, g, b).getHexString()}`, roughness: 0.6, metalness: 0.1,
           transparent: tinted || a < 1, opacity: tinted ? 0.75 : a,
         });
-        const mesh = new THREE.Mesh(linkGeometry(link), material);
+        const mesh = new THREE.Mesh(linkGeometry(link), look);
         if (link.pose) setPose(mesh, link.pose);
         else moving[link.moving] = mesh;
         group.add(mesh);
@@ -131,11 +162,10 @@ export class FetchView {
     if (path.length >= 2) {
       const curve = new THREE.CatmullRomCurve3(path);
       const tube = new THREE.Mesh(new THREE.TubeGeometry(curve, Math.min(300, 2 * path.length), 0.006, 6),
-        new THREE.MeshBasicMaterial({ color: option.colour }));
+        material('basic', { color: option.colour }));
       this.scene.add(tube);
     }
-    const ball = new THREE.Mesh(new THREE.SphereGeometry(0.025, 16, 12),
-      new THREE.MeshStandardMaterial({ color: option.colour }));
+    const ball = new THREE.Mesh(new THREE.SphereGeometry(0.025, 16, 12), material('standard', { color: option.colour }));
     this.scene.add(ball);
     return { frames: arm ? arm.frames : [], moving, path, ball };
   }
@@ -171,8 +201,9 @@ export class FetchView {
 
   dispose() {
     this.controls.dispose();
-    this.renderer.dispose();
-    this.renderer.forceContextLoss();
+    this.scene.traverse((o) => o.geometry?.dispose());
+    this.slot.canvas.remove();
+    this.slot.busy = false;
     const k = this.peers.indexOf(this);
     if (k >= 0) this.peers.splice(k, 1);
   }

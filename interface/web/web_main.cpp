@@ -168,7 +168,11 @@ int Main(int argc, char** argv) {
   PageQueryBuilder builder(domain_options);
 
   client.set_on_query([&](const ReceivedQuery& q) {
+    const int64_t received = bus::NowUtime();
     nlohmann::json page = builder.Build(q);
+    // Where the time between query_t and the drawn page goes (the page adds its own stamps).
+    page["received_utime"] = received;
+    page["ready_utime"] = bus::NowUtime();
     for (const auto& w : page["warnings"]) spdlog::warn("web: query {}: {}", q.query_id, w.get<std::string>());
     server.Update([&](WebState& s) { s.SetQuery(q, std::move(page)); });
     spdlog::info("web: showing query {} ({} options)", q.query_id, q.features.rows());

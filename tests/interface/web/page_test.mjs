@@ -2,7 +2,7 @@
 // against a real session (scripts/launch.sh --interface web: coordinator and worker over real LCM
 // in a private network namespace, dempref-web's page on this namespace's 127.0.0.1).
 //
-//   node page_test.mjs driver|lander|fetch|token [--queries N]
+//   node page_test.mjs driver|lander|fetch|token|measure [--queries N] [--domain D]
 //
 // Every wait is on an event (a page selector, a process's line or exit); screenshots of each
 // domain's query view go to $DEMPREF_WEB_ARTEFACTS and are checked to be non-blank. Prints the
@@ -363,9 +363,53 @@ async function tokenCase() {
   check((await web.exited) === 0, 'dempref-web stops cleanly on SIGTERM');
 }
 
+// The measurement (not a test: no timing is asserted): one page in the foreground answers every
+// query by keyboard the moment it is drawn; prints p50/p95 of query_t published -> all options
+// drawn over every query but the first (the page opened after that one was published).
+//   node page_test.mjs measure --queries 20 [--domain fetch]
+async function measureCase() {
+  const queries = kQueries || 20;
+  const domainFlag = process.argv.indexOf('--domain');
+  const domain = domainFlag > 0 ? process.argv[domainFlag + 1] : 'driver';
+  const args = domain === 'driver'
+    ? ['--domain', 'driver', '--evaluations', '20']
+    : ['-c', path.join(source, `configs/${domain}.json`), '--demos', '0'];
+  const s = await session(`measure-${domain}`, [...args, '--queries', String(queries), '--samples', '2000', '--starts', '2']);
+  const b = await browser();
+  const page = await openPage(await b.newContext({ viewport: { width: 1280, height: 900 } }), s.url);
+  let previous = null;
+  for (let k = 0; k < queries; ++k) {
+    const q = await drawnQuery(page, previous);
+    const n = await page.evaluate(() => window.dempref.state.query.num_options);
+    for (let i = 1; i <= n; ++i) await page.keyboard.press(String(i));
+    await page.keyboard.press('Enter');
+    await saved(page, q);
+    previous = q;
+  }
+  const seen = (await timings([page])).slice(1);
+  const percentiles = (values) => {
+    const v = [...values].sort((x, y) => x - y);
+    const at = (p) => Math.round(v[Math.min(v.length - 1, Math.floor(p * v.length))]);
+    return { p50_ms: at(0.5), p95_ms: at(0.95) };
+  };
+  console.log(JSON.stringify({
+    domain,
+    queries: seen.length,
+    published_to_drawn: percentiles(seen.map((t) => t.drawn_ms - t.published_ms)),
+    // the parts: LCM to dempref-web; its rollouts and geometry; to the page (event, GET, parse);
+    // building and drawing the views
+    published_to_received: percentiles(seen.map((t) => t.received_ms - t.published_ms)),
+    received_to_ready: percentiles(seen.map((t) => t.ready_ms - t.received_ms)),
+    ready_to_fetched: percentiles(seen.map((t) => t.fetched_ms - t.ready_ms)),
+    fetched_to_drawn: percentiles(seen.map((t) => t.drawn_ms - t.fetched_ms)),
+  }));
+  check((await s.launch.exited) === 0, 'the launcher exits 0');
+  await b.close();
+}
+
 // ---- main --------------------------------------------------------------------------------------
 
-const cases = { driver: driverCase, lander: landerCase, fetch: fetchCase, token: tokenCase };
+const cases = { driver: driverCase, lander: landerCase, fetch: fetchCase, token: tokenCase, measure: measureCase };
 if (!cases[kind]) {
   console.error(`page_test: unknown case "${kind}" (${Object.keys(cases).join(', ')})`);
   process.exit(2);
