@@ -6,6 +6,7 @@ import { Timeline } from './timeline.js';
 import { DriverView, LanderView } from './draw2d.js';
 import { FetchView } from './fetch3d.js';
 import { AnswerPanel } from './answer.js';
+import { renderLearning } from './learning.js';
 
 // Okabe–Ito: colours told apart with every common colour blindness; option i keeps colour i.
 const kColours = ['#0072B2', '#E69F00', '#009E73', '#CC79A7', '#D55E00', '#56B4E9', '#8c6d1f', '#000000'];
@@ -135,7 +136,7 @@ function showQuery(q) {
   buildViews();
   featureTable(q);
   panel.setQuery(q, colourOf, labelOf);
-  if (previous && previous.status === 'saved') panel.setStatus(`Your answer to query ${previous.query_id + 1} was saved. Here is the next one.`, 'saved');
+  if (previous && previous.status === 'saved') panel.setStatus(`Your answer to query ${previous.query_id} was saved. Here is the next one.`, 'saved');
   if (probe.state && probe.state.answer) panel.setRecorded(probe.state.answer);
   document.body.dataset.queryId = String(q.query_id);
   document.body.dataset.domain = q.domain;
@@ -163,12 +164,13 @@ function statusText(s) {
   return parts.join(' · ') || 'Waiting for the session…';
 }
 
+// Queries are named by their id, as the coordinator numbers them (its iteration: 1 for the first).
 function showHistory(s) {
   const list = $('history');
   $('history-box').hidden = !s.answers.length;
   list.replaceChildren(...s.answers.map((r) => {
     const li = document.createElement('li');
-    li.textContent = `query ${r.query_id + 1}: ${r.answer.map((i) => i + 1).join(' > ')} (${r.status})`;
+    li.textContent = `query ${r.query_id}: ${r.answer.map((i) => i + 1).join(' > ')} (${r.status})`;
     return li;
   }));
 }
@@ -178,6 +180,8 @@ async function onState(s) {
   $('status').textContent = statusText(s);
   document.body.dataset.done = String(s.done);
   showHistory(s);
+  renderLearning({ box: $('learning'), posterior: $('posterior-table'), m: $('m-line'), latency: $('latency-line'), workers: $('workers-table') },
+    s.learning, (query && query.feature_names) || []);
   if (s.done) {
     $('waiting-text').textContent = 'The session is finished. Thank you!';
     if (!s.query) $('waiting').hidden = false;

@@ -28,6 +28,8 @@
 #include "bus/ids.hpp"
 #include "domains/trajectory_io.hpp"
 #include "interface/interface_client.hpp"
+#include "bus/sample_set.hpp"
+#include "interface/web/learning_view.hpp"
 #include "interface/web/page_query.hpp"
 #include "interface/web/web_server.hpp"
 #include "optimisation/query_optimizer.hpp"
@@ -166,6 +168,17 @@ int Main(int argc, char** argv) {
   bus::Bus bus(bus_options);
   InterfaceClient client(&bus, client_options);
   PageQueryBuilder builder(domain_options);
+  LearningView learning;
+  const auto show_learning = [&] {
+    server.Update([&](WebState& s) { s.SetLearning(learning.Json(SteadyNow())); });
+  };
+  // Listens to the search sets the coordinator sends the workers (never asks for resends: a
+  // version that misses a chunk is just not shown).
+  bus::SampleSetReceiver samples(&bus);
+  samples.SetOnComplete([&](std::shared_ptr<const bus::SampleSet> set) {
+    learning.OnSampleSet(set->session_id, set->posterior_version, set->samples);
+    show_learning();
+  });
 
   client.set_on_query([&](const ReceivedQuery& q) {
     const int64_t received = bus::NowUtime();
@@ -175,15 +188,28 @@ int Main(int argc, char** argv) {
     page["ready_utime"] = bus::NowUtime();
     for (const auto& w : page["warnings"]) spdlog::warn("web: query {}: {}", q.query_id, w.get<std::string>());
     server.Update([&](WebState& s) { s.SetQuery(q, std::move(page)); });
+    learning.OnQuery(q.session_id, q.query_id, q.utime);
+    show_learning();
     spdlog::info("web: showing query {} ({} options)", q.query_id, q.features.rows());
   });
   client.set_on_ack([&](int64_t query_id, bool accepted, const std::string& message) {
     server.Update([&](WebState& s) { s.OnAck(query_id, accepted, message); });
+    if (accepted) {
+      learning.OnAnswerSaved(query_id, bus::NowUtime());
+      show_learning();
+    }
     spdlog::info("web: answer to query {} {}: {}", query_id, accepted ? "saved" : "refused", message);
   });
   const auto status_subscription = bus.Subscribe<dempref_lcm::session_status_t>(
       [&](const dempref_lcm::session_status_t& m) {
         server.Update([&](WebState& s) { s.SetSessionStatus(m.session_id, StatusJson(m)); });
+        learning.OnStatus(m);
+        show_learning();
+      });
+  const auto heartbeat_subscription = bus.Subscribe<dempref_lcm::worker_heartbeat_t>(
+      [&](const dempref_lcm::worker_heartbeat_t& m) {
+        learning.OnHeartbeat(m, SteadyNow());
+        show_learning();
       });
 
   // The HTTP threads must leave SIGINT/SIGTERM to this thread's poll loop.
@@ -224,6 +250,7 @@ int Main(int argc, char** argv) {
   // Give the last answer's acknowledgement a moment.
   for (int i = 0; i < 20 && client.pending_answers() > 0; ++i) client.Poll(100);
   bus.Unsubscribe(status_subscription);
+  bus.Unsubscribe(heartbeat_subscription);
   server.Stop();
   nlohmann::json stats = client.StatsJson();
   stats["web"] = server.StatsJson();

@@ -37,6 +37,7 @@ constexpr AssetFile kAssetFiles[] = {
     {"/draw2d.js", "draw2d.js", kJs},
     {"/fetch3d.js", "fetch3d.js", kJs},
     {"/answer.js", "answer.js", kJs},
+    {"/learning.js", "learning.js", kJs},
     {"/vendor/three.module.js", "node_modules/three/build/three.module.js", kJs},
     {"/vendor/three.core.js", "node_modules/three/build/three.core.js", kJs},
     {"/vendor/OrbitControls.js", "node_modules/three/examples/jsm/controls/OrbitControls.js", kJs},

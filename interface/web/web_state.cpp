@@ -82,6 +82,12 @@ void WebState::SetSessionStatus(int64_t session_id, nlohmann::json status) {
   ++version_;
 }
 
+void WebState::SetLearning(nlohmann::json learning) {
+  if (learning == learning_) return;
+  learning_ = std::move(learning);
+  ++version_;
+}
+
 void WebState::SetDone() {
   if (done_) return;
   done_ = true;
@@ -147,7 +153,8 @@ WebPostVerdict WebState::PostAnswer(const std::string& body) {
 }
 
 nlohmann::json WebState::StateJson() const {
-  nlohmann::json state = {{"version", version_}, {"done", done_}, {"status", status_}};
+  nlohmann::json state = {
+      {"version", version_}, {"done", done_}, {"status", status_}, {"learning", learning_}};
   if (query_) {
     state["session"] = bus::Hex(query_->session_id);
     state["query"] = {{"query_id", query_->query_id},

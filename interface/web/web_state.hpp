@@ -59,6 +59,8 @@ class WebState {
   void SetSessionStatus(int64_t session_id, nlohmann::json status);
   // The session said it is done: no query is open any more.
   void SetDone();
+  // The "learned so far" panel (LearningView::Json), passed through to the page.
+  void SetLearning(nlohmann::json learning);
 
   // Checks a posted answer (the request body) against the open query: JSON, its fields, the
   // session and query it names, the answer model's rules, and that this query has no answer yet.
@@ -82,6 +84,7 @@ class WebState {
   std::string page_query_text_ = "null";
   std::deque<WebAnswerRecord> answers_;  // oldest first
   nlohmann::json status_;                // null until the session reports
+  nlohmann::json learning_;              // null until something is learned
   bool done_ = false;
   int64_t version_ = 0;
 };

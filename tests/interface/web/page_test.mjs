@@ -247,7 +247,7 @@ async function driverCase() {
   await saved(tabA, q0);
   const seenInB = await saved(tabB, q0);
   check(same(seenInB.answer, [2, 0, 1]), 'the second tab learns the answer given in the first');
-  await tabB.waitForFunction((q) => [...document.querySelectorAll('#history li')].some((li) => li.textContent.startsWith(`query ${q + 1}: 3 > 1 > 2 (saved)`)), q0);
+  await tabB.waitForFunction((q) => [...document.querySelectorAll('#history li')].some((li) => li.textContent.startsWith(`query ${q}: 3 > 1 > 2 (saved)`)), q0);
   check(true, 'the second tab lists it as saved');
   const again = await postAnswer(tabB, { session: session0, query_id: q0, answer: [0, 1, 2] });
   check(again.status === 409, `a second answer to the query is refused (${again.status} ${again.body.error})`);
@@ -265,6 +265,11 @@ async function driverCase() {
     typed.push([0, 2, 1]);
     previous = q;
   }
+  // What the robot has learned: a row per feature and the worker, from the bus.
+  await tabB.waitForFunction(() => document.querySelectorAll('#posterior-table tr').length === 5 &&
+    document.querySelectorAll('#workers-table tr').length === 2, null, { timeout: kStepMs });
+  check(true, 'the learning panel shows the posterior per feature and the worker');
+  await tabB.locator('#learning').screenshot({ path: path.join(artefacts, 'driver-learning.png') });
   await tabB.waitForSelector('body[data-done="true"]', { timeout: kStepMs });
   const code = await s.launch.exited;
   check(code === 0, `the launcher exits 0 (${code})`);
