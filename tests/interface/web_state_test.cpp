@@ -78,6 +78,15 @@ TEST(WebState, BadPostsGetAClearErrorAndPublishNothing) {
         << c.body << " -> " << v.body.dump();
     EXPECT_FALSE(v.publish.has_value()) << c.body;
   }
+  // Whatever the bytes, a verdict and never a crash: deep nesting, binary, huge numbers.
+  const std::string hostile[] = {std::string(60000, '[') + std::string(60000, ']'), std::string(60000, '['),
+                                 std::string("\0\xff\xfe{", 4), Post(7, 3, "[1e999, 0, 1]"),
+                                 Post(7, 3, "[18446744073709551615, 0, 1]"), ""};
+  for (const std::string& body : hostile) {
+    const WebPostVerdict v = s.PostAnswer(body);
+    EXPECT_EQ(v.http_status, 400) << body.substr(0, 40);
+    EXPECT_FALSE(v.publish.has_value());
+  }
   EXPECT_TRUE(s.StateJson()["answer"].is_null());
   EXPECT_EQ(s.PostAnswer(Post(7, 3, "[1, 2, 0]")).http_status, 202);  // still open
 }
