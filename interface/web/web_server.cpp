@@ -303,6 +303,10 @@ void WebServer::Route() {
   s.Get("/api/state", [this](const httplib::Request&, httplib::Response& res) {
     res.set_content(Read([](const WebState& st) { return st.StateJson().dump(); }), kJson);
   });
+  s.Get("/api/result", [this](const httplib::Request&, httplib::Response& res) {
+    res.set_header("Content-Disposition", "attachment; filename=\"dempref-result.json\"");
+    res.set_content(Read([](const WebState& st) { return st.ResultJson().dump(1); }), kJson);
+  });
   s.Get("/api/query", [this](const httplib::Request&, httplib::Response& res) {
     res.set_content(Read([](const WebState& st) { return st.PageQueryText(); }), kJson);
   });

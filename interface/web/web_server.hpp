@@ -8,6 +8,7 @@
 //   GET  /api/query   the open query with every option's geometry
 //   GET  /api/events  server-sent events: "state" with the state on every change
 //   POST /api/answer  {"session", "query_id", "answer": [indices, best first]}; validated again
+//   GET  /api/result  the download: every answered query with its features, what was learned
 //
 // Security: 127.0.0.1 by default, and then the Host header must name the loopback (no DNS
 // rebinding). With a token (required for any other address) every request must carry it: as

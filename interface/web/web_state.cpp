@@ -142,7 +142,16 @@ WebPostVerdict WebState::PostAnswer(const std::string& body) {
   } catch (const std::invalid_argument& e) {
     return Reply(422, std::string("invalid answer: ") + e.what());
   }
-  answers_.push_back(WebAnswerRecord{query_id, answer, WebAnswerStatus::kSending, ""});
+  nlohmann::json asked = {{"domain", query_->domain},
+                          {"answer_model", ToString(query_->model)},
+                          {"posterior_version", query_->posterior_version},
+                          {"features", nlohmann::json::array()}};
+  for (Eigen::Index r = 0; r < query_->features.rows(); ++r) {
+    nlohmann::json row = nlohmann::json::array();
+    for (Eigen::Index c = 0; c < query_->features.cols(); ++c) row.push_back(query_->features(r, c));
+    asked["features"].push_back(std::move(row));
+  }
+  answers_.push_back(WebAnswerRecord{query_id, answer, WebAnswerStatus::kSending, "", std::move(asked)});
   while (answers_.size() > kMaxHistory) answers_.pop_front();
   ++version_;
   WebPostVerdict v;
@@ -150,6 +159,27 @@ WebPostVerdict WebState::PostAnswer(const std::string& body) {
   v.body = {{"recorded", RecordJson(answers_.back())}};
   v.publish = std::move(answer);
   return v;
+}
+
+nlohmann::json WebState::ResultJson() const {
+  nlohmann::json queries = nlohmann::json::array();
+  for (const WebAnswerRecord& r : answers_) {
+    nlohmann::json q = r.query;
+    q["query_id"] = r.query_id;
+    q["answer"] = r.answer;
+    q["status"] = ToString(r.status);
+    queries.push_back(std::move(q));
+  }
+  nlohmann::json feature_names = nullptr;
+  if (page_query_text_ != "null") {
+    const nlohmann::json page = nlohmann::json::parse(page_query_text_, nullptr, false);
+    if (page.is_object() && page.contains("feature_names")) feature_names = page["feature_names"];
+  }
+  return {{"session", query_ ? nlohmann::json(bus::Hex(query_->session_id)) : nlohmann::json(nullptr)},
+          {"done", done_},
+          {"feature_names", feature_names},
+          {"queries", queries},
+          {"learning", learning_}};
 }
 
 nlohmann::json WebState::StateJson() const {

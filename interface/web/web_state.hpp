@@ -32,6 +32,7 @@ struct WebAnswerRecord {
   Answer answer;  // option indices, best first (display order)
   WebAnswerStatus status = WebAnswerStatus::kSending;
   std::string message;
+  nlohmann::json query;  // what was asked: domain, answer model, the options' features
 };
 
 // The verdict on one posted answer: the HTTP status and JSON body to reply with, and the answer to
@@ -68,6 +69,9 @@ class WebState {
 
   // The small state every page follows (GET /api/state and each server-sent event).
   nlohmann::json StateJson() const;
+  // GET /api/result, the page's download: the session, every query answered here with its
+  // options' features and the answer, and the learning panel's figures.
+  nlohmann::json ResultJson() const;
   // GET /api/query: the open (or last) query with its geometry; "null" before the first query.
   const std::string& PageQueryText() const { return page_query_text_; }
   // Bumped on every change, so followers know when to send the state again.

@@ -46,6 +46,13 @@ TEST(WebState, TheFirstValidAnswerIsPublishedAndEveryLaterOneRefused) {
   EXPECT_EQ(s.StateJson()["answer"]["status"], "sending");
   s.OnAck(1, true, "stored");
   EXPECT_EQ(s.StateJson()["answer"]["status"], "saved");
+  const nlohmann::json result = s.ResultJson();
+  EXPECT_EQ(result["session"], bus::Hex(7));
+  ASSERT_EQ(result["queries"].size(), 1u);
+  EXPECT_EQ(result["queries"][0]["answer"], nlohmann::json({2, 0, 1}));
+  EXPECT_EQ(result["queries"][0]["status"], "saved");
+  EXPECT_EQ(result["queries"][0]["features"].size(), 3u);
+  EXPECT_EQ(result["queries"][0]["features"][2][3].get<double>(), s.query()->features(2, 3));
   EXPECT_EQ(s.PostAnswer(Post(7, 1, "[2, 0, 1]")).http_status, 409);
 }
 

@@ -269,6 +269,13 @@ async function driverCase() {
   await tabB.waitForFunction(() => document.querySelectorAll('#posterior-table tr').length === 5 &&
     document.querySelectorAll('#workers-table tr').length === 2, null, { timeout: kStepMs });
   check(true, 'the learning panel shows the posterior per feature and the worker');
+  const download = await tabB.evaluate(async () => {
+    const r = await fetch(document.getElementById('download').href);
+    return { disposition: r.headers.get('Content-Disposition'), body: await r.json() };
+  });
+  check(download.disposition.includes('attachment') && same(download.body.queries.map((q) => q.answer), [[2, 0, 1], ...typed]) &&
+    download.body.queries.every((q) => q.features.length === 3 && q.status === 'saved') && download.body.feature_names.length === 4,
+  'the download holds every answer with its options\' features');
   await tabB.locator('#learning').screenshot({ path: path.join(artefacts, 'driver-learning.png') });
   await tabB.waitForSelector('body[data-done="true"]', { timeout: kStepMs });
   const code = await s.launch.exited;
