@@ -138,6 +138,7 @@ function showQuery(q) {
   panel.setQuery(q, colourOf, labelOf);
   if (previous && previous.status === 'saved') panel.setStatus(`Your answer to query ${previous.query_id} was saved. Here is the next one.`, 'saved');
   if (probe.state && probe.state.answer) panel.setRecorded(probe.state.answer);
+  showLearning();  // with this query's feature names
   document.body.dataset.queryId = String(q.query_id);
   document.body.dataset.domain = q.domain;
   // "Drawn" is the frame after every view drew its first picture.
@@ -165,6 +166,14 @@ function statusText(s) {
 }
 
 // Queries are named by their id, as the coordinator numbers them (its iteration: 1 for the first).
+function showLearning() {
+  if (!probe.state) return;
+  renderLearning({ box: $('learning'), posterior: $('posterior-table'), m: $('m-line'), latency: $('latency-line'), workers: $('workers-table') },
+    probe.state.learning, (query && query.feature_names) || []);
+}
+// The heartbeats' ages move on between states.
+setInterval(showLearning, 1000);
+
 function showHistory(s) {
   const list = $('history');
   $('history-box').hidden = !s.answers.length;
@@ -180,8 +189,7 @@ async function onState(s) {
   $('status').textContent = statusText(s);
   document.body.dataset.done = String(s.done);
   showHistory(s);
-  renderLearning({ box: $('learning'), posterior: $('posterior-table'), m: $('m-line'), latency: $('latency-line'), workers: $('workers-table') },
-    s.learning, (query && query.feature_names) || []);
+  showLearning();
   if (s.done) {
     $('waiting-text').textContent = 'The session is finished. Thank you!';
     if (!s.query) $('waiting').hidden = false;

@@ -23,6 +23,13 @@ function bar(mean, sd) {
   return track;
 }
 
+// How long ago each worker was heard, and whether it counts as lost, as of now (this machine's
+// clock, the one dempref-web stamped the heartbeats with).
+function heard(w, lostSeconds) {
+  const ago = Math.max(0, (Date.now() - w.heard_utime / 1000) / 1000);
+  return { ago, lost: w.lost || ago > lostSeconds };
+}
+
 export function renderLearning(el, learning, featureNames) {
   el.box.hidden = !learning;
   if (!learning) return;
@@ -55,11 +62,12 @@ export function renderLearning(el, learning, featureNames) {
     for (const h of ['worker', 'host', 'threads', 'state', 'starts running', 'last heartbeat']) head.append(cell('th', h));
     el.workers.append(head);
     for (const w of learning.workers) {
+      const { ago, lost } = heard(w, learning.worker_lost_seconds);
       const tr = document.createElement('tr');
-      tr.className = w.lost ? 'lost' : w.busy ? 'busy' : 'idle';
+      tr.className = lost ? 'lost' : w.busy ? 'busy' : 'idle';
       tr.append(cell('td', w.id), cell('td', w.host), cell('td', String(w.threads)),
-        cell('td', w.lost ? 'lost' : w.busy ? `busy: ${w.status}` : w.status || 'idle'),
-        cell('td', String(w.starts_in_progress)), cell('td', `${w.heard_seconds_ago.toFixed(1)} s ago`));
+        cell('td', lost ? 'lost' : w.busy ? `busy: ${w.status}` : w.status || 'idle'),
+        cell('td', String(w.starts_in_progress)), cell('td', `${ago.toFixed(1)} s ago`));
       el.workers.append(tr);
     }
   }

@@ -16,7 +16,7 @@ void LearningView::Adopt(int64_t session_id) {
   saved_.clear();
 }
 
-void LearningView::OnHeartbeat(const dempref_lcm::worker_heartbeat_t& beat, double now_seconds) {
+void LearningView::OnHeartbeat(const dempref_lcm::worker_heartbeat_t& beat, int64_t now_utime) {
   // Workers of another session are not this session's; a worker not serving one yet is shown.
   if (beat.session_id != 0 && session_id_ != 0 && beat.session_id != session_id_) return;
   Worker& w = workers_[beat.worker_id];
@@ -25,7 +25,7 @@ void LearningView::OnHeartbeat(const dempref_lcm::worker_heartbeat_t& beat, doub
   w.status = beat.status;
   w.request_id = beat.request_id;
   w.starts_in_progress = beat.starts_in_progress;
-  w.heard = now_seconds;
+  w.heard = now_utime;
   if (workers_.size() > 256) {  // bounded under a flood of made-up worker ids: forget the oldest
     auto oldest = std::min_element(workers_.begin(), workers_.end(),
                                    [](const auto& a, const auto& b) { return a.second.heard < b.second.heard; });
@@ -69,7 +69,7 @@ void LearningView::OnAnswerSaved(int64_t query_id, int64_t saved_utime) {
   if (saved_.size() > kMaxHistory) saved_.erase(saved_.begin());
 }
 
-nlohmann::json LearningView::Json(double now_seconds) const {
+nlohmann::json LearningView::Json(int64_t now_utime) const {
   nlohmann::json posterior = nlohmann::json::array();
   for (const Posterior& p : posteriors_)
     posterior.push_back({{"version", p.version}, {"mean", VectorToJson(p.mean)}, {"sd", VectorToJson(p.sd)}});
@@ -85,17 +85,20 @@ nlohmann::json LearningView::Json(double now_seconds) const {
   }
   nlohmann::json workers = nlohmann::json::array();
   for (const auto& [id, w] : workers_) {
-    const double ago = now_seconds - w.heard;
     workers.push_back({{"id", id},
                        {"host", w.host},
                        {"threads", w.threads},
                        {"status", w.status},
-                       {"busy", w.request_id >= 0},
+                       {"busy", w.starts_in_progress > 0},
                        {"starts_in_progress", w.starts_in_progress},
-                       {"heard_seconds_ago", std::round(ago * 10.0) / 10.0},
-                       {"lost", ago > kWorkerLostSeconds}});
+                       {"heard_utime", w.heard},
+                       {"lost", (now_utime - w.heard) * 1e-6 > kWorkerLostSeconds}});
   }
-  return {{"posterior", posterior}, {"m", m}, {"latency", latency}, {"workers", workers}};
+  return {{"posterior", posterior},
+          {"m", m},
+          {"latency", latency},
+          {"workers", workers},
+          {"worker_lost_seconds", kWorkerLostSeconds}};
 }
 
 }  // namespace dempref

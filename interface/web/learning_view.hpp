@@ -23,7 +23,9 @@ class LearningView {
   // Posterior versions and queries kept for the panel (the newest).
   static constexpr std::size_t kMaxHistory = 500;
 
-  void OnHeartbeat(const dempref_lcm::worker_heartbeat_t& beat, double now_seconds);
+  // now_utime: when it was heard, microseconds since the Unix epoch on this machine's clock (the
+  // page says how long ago from it).
+  void OnHeartbeat(const dempref_lcm::worker_heartbeat_t& beat, int64_t now_utime);
   // A complete posterior sample set (one w per row) of session_id's posterior_version.
   void OnSampleSet(int64_t session_id, int64_t posterior_version, const Eigen::MatrixXd& samples);
   // session_status_t: m after query_index answers, when known.
@@ -34,8 +36,8 @@ class LearningView {
 
   // {"posterior": [{version, mean (normalised, as the session reports it), sd}], "m": [{answers,
   // m}], "latency": [{query_id, seconds}], "workers": [{id, host, threads, status, busy,
-  // starts_in_progress, heard_seconds_ago, lost}]}
-  nlohmann::json Json(double now_seconds) const;
+  // starts_in_progress, heard_utime, lost}], "worker_lost_seconds"}. busy: running starts now.
+  nlohmann::json Json(int64_t now_utime) const;
 
  private:
   void Adopt(int64_t session_id);
@@ -46,7 +48,7 @@ class LearningView {
     std::string status;
     int64_t request_id = -1;
     int starts_in_progress = 0;
-    double heard = 0.0;
+    int64_t heard = 0;  // utime
   };
   struct Posterior {
     int64_t version = -1;

@@ -170,7 +170,7 @@ int Main(int argc, char** argv) {
   PageQueryBuilder builder(domain_options);
   LearningView learning;
   const auto show_learning = [&] {
-    server.Update([&](WebState& s) { s.SetLearning(learning.Json(SteadyNow())); });
+    server.Update([&](WebState& s) { s.SetLearning(learning.Json(bus::NowUtime())); });
   };
   // Listens to the search sets the coordinator sends the workers (never asks for resends: a
   // version that misses a chunk is just not shown).
@@ -208,7 +208,7 @@ int Main(int argc, char** argv) {
       });
   const auto heartbeat_subscription = bus.Subscribe<dempref_lcm::worker_heartbeat_t>(
       [&](const dempref_lcm::worker_heartbeat_t& m) {
-        learning.OnHeartbeat(m, SteadyNow());
+        learning.OnHeartbeat(m, bus::NowUtime());
         show_learning();
       });
 

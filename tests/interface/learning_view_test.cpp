@@ -72,17 +72,18 @@ TEST(LearningView, MAfterEachAnswerAndTheWaitForEachQuery) {
 TEST(LearningView, WorkersBusyIdleAndLost) {
   LearningView v;
   v.OnQuery(5, 0, 0);
-  v.OnHeartbeat(Beat("a", 5, 3), 10.0);
-  v.OnHeartbeat(Beat("b", 0, -1), 11.0);  // not serving a session yet: shown
-  v.OnHeartbeat(Beat("c", 6, -1), 11.0);  // another session's: not shown
-  nlohmann::json workers = v.Json(12.0)["workers"];
+  v.OnHeartbeat(Beat("a", 5, 3), 10'000'000);
+  v.OnHeartbeat(Beat("b", 0, -1), 11'000'000);  // not serving a session yet: shown
+  v.OnHeartbeat(Beat("c", 6, -1), 11'000'000);  // another session's: not shown
+  nlohmann::json workers = v.Json(12'000'000)["workers"];
   ASSERT_EQ(workers.size(), 2u);
   EXPECT_EQ(workers[0]["id"], "a");
   EXPECT_TRUE(workers[0]["busy"].get<bool>());
   EXPECT_EQ(workers[0]["starts_in_progress"], 2);
   EXPECT_FALSE(workers[1]["busy"].get<bool>());
   EXPECT_FALSE(workers[0]["lost"].get<bool>());
-  workers = v.Json(10.0 + LearningView::kWorkerLostSeconds + 0.5)["workers"];
+  EXPECT_EQ(workers[0]["heard_utime"], 10'000'000);
+  workers = v.Json(10'000'000 + static_cast<int64_t>((LearningView::kWorkerLostSeconds + 0.5) * 1e6))["workers"];
   EXPECT_TRUE(workers[0]["lost"].get<bool>());
   EXPECT_FALSE(workers[1]["lost"].get<bool>());
 }
