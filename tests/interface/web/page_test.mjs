@@ -81,9 +81,13 @@ function start(command, args, name) {
   };
 }
 
+// The sessions' folders (logs, results): removed when the case passes, kept (and named) if not.
+const outs = [];
+
 // A whole session through the launcher, with dempref-web on any free port.
 async function session(name, coordinatorArgs) {
   const out = fs.mkdtempSync(path.join(os.tmpdir(), `dempref-web-${name}-`));
+  outs.push(out);
   const launch = start('bash', [path.join(source, 'scripts/launch.sh'), '--build', build, '--workers', '1',
     '--interface', 'web', '--web-args', '--listen 127.0.0.1:0', '--out', out, '--', ...coordinatorArgs], `${name}-launch`);
   const [, url] = await launch.line(/launch\.sh: open (\S+) in a browser/);
@@ -432,6 +436,10 @@ try {
 } catch (e) {
   failures += 1;
   console.log(`FAILED: ${e.stack || e}`);
+}
+for (const out of outs) {
+  if (failures === 0) fs.rmSync(out, { recursive: true, force: true });
+  else console.log(`the session's logs and result: ${out}`);
 }
 console.log(`${failures === 0 ? 1 : 0} passed, ${failures === 0 ? 0 : 1} failed`);
 process.exit(failures === 0 ? 0 : 1);
