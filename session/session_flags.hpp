@@ -36,8 +36,12 @@ class SessionFlags {
       bool skip = false;
       for (const auto& w : without) skip = skip || w == flag.spec->name;
       if (skip) continue;
-      flag.option = flag.spec->kind == Kind::kSwitch ? app->add_flag(flag.spec->name, flag.spec->help)
-                                                     : app->add_option(flag.spec->name, flag.value, flag.spec->help);
+      if (flag.spec->kind == Kind::kSwitch) {
+        flag.option = app->add_flag(flag.spec->name, flag.spec->help);
+      } else {
+        flag.option = app->add_option(flag.spec->name, flag.value, flag.spec->help)
+                          ->type_name(flag.spec->kind == Kind::kInteger ? "INT" : "TEXT");
+      }
     }
   }
 
@@ -82,7 +86,7 @@ class SessionFlags {
   const std::string& config() const { return config_; }
 
  private:
-  enum class Kind { kNumber, kText, kSwitch };
+  enum class Kind { kInteger, kText, kSwitch };  // kInteger: read as a JSON number (1000, 1e3)
   struct Spec {
     std::string name;                 // "--samples"
     std::string pointer;              // the session JSON key it sets, "/sampler/num_samples"
@@ -105,21 +109,21 @@ class SessionFlags {
          "driver, lander or fetch; one other than the config's also drops the config's domain_options, w_true and "
          "demonstrations_path",
          {}},
-        {"--queries", "/num_queries", Kind::kNumber, "number of queries", {}},
-        {"--demos", "/num_demonstrations", Kind::kNumber,
+        {"--queries", "/num_queries", Kind::kInteger, "number of queries", {}},
+        {"--demos", "/num_demonstrations", Kind::kInteger,
          "number of simulated demonstrations (0: none); drops the config's demonstrations_path",
          {"demonstrations_path"}},
-        {"--options", "/num_options", Kind::kNumber, "options per query", {}},
-        {"--answer-model", "/answer_model", Kind::kText, "ranking, pick_best or approx_pair", {}},
-        {"--objective", "/objective", Kind::kText, "information_gain or volume_removal", {}},
+        {"--options", "/num_options", Kind::kInteger, "options per query", {}},
+        {"--answer-model", "/answer_model", Kind::kText, "ranking (the default), pick_best or approx_pair", {}},
+        {"--objective", "/objective", Kind::kText, "information_gain (the default) or volume_removal", {}},
         {"--human", "/human", Kind::kText, "optimal or noisy (simulated person)", {}},
         {"--no-ic", "/iterated_correction", Kind::kSwitch, "turn iterated correction off", {}},
-        {"--samples", "/sampler/num_samples", Kind::kNumber, "posterior samples", {}},
-        {"--starts", "/optimizer/num_starts", Kind::kNumber, "optimisation starts per query", {}},
-        {"--evaluations", "/optimizer/max_evaluations_per_start", Kind::kNumber,
+        {"--samples", "/sampler/num_samples", Kind::kInteger, "posterior samples", {}},
+        {"--starts", "/optimizer/num_starts", Kind::kInteger, "optimisation starts per query", {}},
+        {"--evaluations", "/optimizer/max_evaluations_per_start", Kind::kInteger,
          "max objective evaluations per start", {}},
-        {"--threads", "/optimizer/threads", Kind::kNumber, "optimisation threads in this process", {}},
-        {"--seed", "/seed", Kind::kNumber, "session seed", {}},
+        {"--threads", "/optimizer/threads", Kind::kInteger, "optimisation threads in this process", {}},
+        {"--seed", "/seed", Kind::kInteger, "session seed", {}},
         {"--csv", "/csv_path", Kind::kText, "per-iteration CSV to write", {}},
         {"--answers", "/answers_path", Kind::kText, "append every answer to this JSON-lines journal", {}},
     };
@@ -134,7 +138,7 @@ class SessionFlags {
         return false;  // --no-ic is the one switch: it turns iterated correction off
       case Kind::kText:
         return flag.value;
-      case Kind::kNumber:
+      case Kind::kInteger:
         break;
     }
     const nlohmann::json number = nlohmann::json::parse(flag.value, nullptr, false);
