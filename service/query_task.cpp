@@ -11,15 +11,6 @@
 namespace dempref {
 namespace {
 
-std::string Clip(const std::string& text, std::size_t max) {
-  std::string out;
-  for (char c : text.substr(0, max)) {
-    const auto u = static_cast<unsigned char>(c);
-    out += (u >= 0x20 && u < 0x7f) || c == '\n' || c == '\t' ? c : '?';
-  }
-  return out;
-}
-
 }  // namespace
 
 namespace {
