@@ -188,8 +188,8 @@ std::string SanitizeText(std::string_view text, std::size_t max_bytes, TextRule 
   return out;
 }
 
-bool IsValidText(std::string_view text, std::size_t min_bytes, std::size_t max_bytes,
-                 TextRule rule, std::string* why) {
+bool IsValidText(std::string_view text, std::size_t min_bytes, std::size_t max_bytes, TextRule rule,
+                 std::string* why) {
   auto fail = [&](std::string problem) {
     if (why != nullptr) *why = std::move(problem);
     return false;

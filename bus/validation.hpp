@@ -14,10 +14,10 @@
 namespace dempref::bus {
 
 // Limits shared by the checks (and by senders that want to stay inside them).
-inline constexpr int kMaxIdLength = 128;                    // worker_id, interface_id
-inline constexpr int kMaxHostLength = 255;                  // worker_heartbeat_t.host
-inline constexpr int kMaxNameLength = 64;                   // domain, optimizer, objective, state
-inline constexpr int kMaxTextLength = 4096;                 // status and message texts
+inline constexpr int kMaxIdLength = 128;      // worker_id, interface_id
+inline constexpr int kMaxHostLength = 255;    // worker_heartbeat_t.host
+inline constexpr int kMaxNameLength = 64;     // domain, optimizer, objective, state
+inline constexpr int kMaxTextLength = 4096;   // status and message texts
 inline constexpr int kMaxExcerptLength = 64;  // hostile text quoted in a log line or an error
 inline constexpr int kMaxSettingsJsonBytes = 1 << 20;       // domain / optimizer options JSON
 inline constexpr int kMaxTrajectoriesJsonBytes = 16 << 20;  // query_t.trajectories_json
@@ -52,8 +52,8 @@ std::string SanitizeText(std::string_view text, std::size_t max_bytes, TextRule 
 
 // The check SanitizeText() satisfies: length in [min_bytes, max_bytes] and only allowed bytes.
 // False with *why (when not null) saying what is wrong, e.g. "control character 0x1b at byte 3".
-bool IsValidText(std::string_view text, std::size_t min_bytes, std::size_t max_bytes,
-                 TextRule rule, std::string* why);
+bool IsValidText(std::string_view text, std::size_t min_bytes, std::size_t max_bytes, TextRule rule,
+                 std::string* why);
 
 bool IsValid(const dempref_lcm::worker_heartbeat_t& msg, std::string* why);
 // Also recomputes chunk_checksum, so a corrupted chunk is caught here.

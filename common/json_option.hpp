@@ -153,8 +153,12 @@ struct Interval {
   bool hi_open = true;  // false with hi = inf: infinity is allowed (in code; JSON cannot say it)
 
   static Interval Any() { return {}; }
-  static Interval AtLeast(double lo) { return {lo, std::numeric_limits<double>::infinity(), false, true}; }
-  static Interval Above(double lo) { return {lo, std::numeric_limits<double>::infinity(), true, true}; }
+  static Interval AtLeast(double lo) {
+    return {lo, std::numeric_limits<double>::infinity(), false, true};
+  }
+  static Interval Above(double lo) {
+    return {lo, std::numeric_limits<double>::infinity(), true, true};
+  }
   static Interval Closed(double lo, double hi) { return {lo, hi, false, false}; }
   static Interval AboveUpTo(double lo, double hi) { return {lo, hi, true, false}; }
   Interval OrInfinite() const { return {lo, hi, lo_open, false}; }
@@ -223,9 +227,10 @@ inline std::string ReadJsonText(const nlohmann::json& value, const std::string& 
   bool ok = value.is_string() && allowed.empty();
   for (const auto& a : allowed) ok = ok || (value.is_string() && value.get<std::string>() == a);
   if (!ok) {
-    throw std::invalid_argument(path + " must be " +
-                                (allowed.empty() ? "a string" : "one of " + json_detail::QuotedList(allowed)) +
-                                ", got " + JsonWritten(value));
+    throw std::invalid_argument(
+        path + " must be " +
+        (allowed.empty() ? "a string" : "one of " + json_detail::QuotedList(allowed)) + ", got " +
+        JsonWritten(value));
   }
   return value.get<std::string>();
 }
@@ -286,7 +291,8 @@ class JsonFields {
         [access, lo, hi, key](const T& t) -> std::string {
           const M x = std::invoke(access, t);
           if (lo <= x && x <= hi) return "";
-          return key + " must be " + json_detail::IntegerRangeText(lo, hi) + ", got " + std::to_string(x);
+          return key + " must be " + json_detail::IntegerRangeText(lo, hi) + ", got " +
+                 std::to_string(x);
         });
   }
 
@@ -304,7 +310,9 @@ class JsonFields {
         },
         [access, range, key](const T& t) -> std::string {
           const double x = std::invoke(access, t);
-          return range.Contains(x) ? "" : key + " must be " + range.Text() + ", got " + ShortestNumber(x);
+          return range.Contains(x)
+                     ? ""
+                     : key + " must be " + range.Text() + ", got " + ShortestNumber(x);
         });
   }
 
@@ -332,7 +340,8 @@ class JsonFields {
           for (const auto& a : allowed) {
             if (a == std::invoke(access, t)) return "";
           }
-          return key + " must be one of " + json_detail::QuotedList(allowed) + ", got " + JsonWritten(std::invoke(access, t));
+          return key + " must be one of " + json_detail::QuotedList(allowed) + ", got " +
+                 JsonWritten(std::invoke(access, t));
         });
   }
 

@@ -30,7 +30,8 @@ class ParallelLoop final : public Executor::Job {
  public:
   using Invoke = void (*)(void* body, int item, int lane);
 
-  ParallelLoop(int count, Invoke invoke, void* body) : count_(count), invoke_(invoke), body_(body) {}
+  ParallelLoop(int count, Invoke invoke, void* body)
+      : count_(count), invoke_(invoke), body_(body) {}
 
   // Runs every item on up to `lanes` lanes of `executor`; returns the lanes that took part.
   int Execute(Executor& executor, int lanes);
@@ -46,8 +47,8 @@ class ParallelLoop final : public Executor::Job {
   std::atomic<int> next_lane_{1};
   std::mutex mutex_;
   std::condition_variable helper_done_;
-  int helpers_done_ = 0;       // guarded by mutex_
-  std::exception_ptr error_;   // guarded by mutex_
+  int helpers_done_ = 0;      // guarded by mutex_
+  std::exception_ptr error_;  // guarded by mutex_
 };
 
 }  // namespace internal

@@ -16,15 +16,14 @@ double RelativeDifference(double a, double b) {
 
 }  // namespace
 
-CandidateScorer::CandidateScorer(const QueryProblem& problem,
-                                 const Eigen::MatrixXd& search_samples,
+CandidateScorer::CandidateScorer(const QueryProblem& problem, const Eigen::MatrixXd& search_samples,
                                  double objective_tolerance)
     : problem_(problem), objective_tolerance_(objective_tolerance) {
   // The workers search on the set sent (the thinned one) and report their objective on it.
   if (search_samples.rows() != problem.objective->samples().rows()) {
     const QueryObjective& full = *problem.objective;
-    search_objective_ = std::make_unique<QueryObjective>(
-        full.kind(), full.model(), full.beta(), full.num_options(), &search_samples);
+    search_objective_ = std::make_unique<QueryObjective>(full.kind(), full.model(), full.beta(),
+                                                         full.num_options(), &search_samples);
     search_problem_ = problem;
     search_problem_.objective = search_objective_.get();
   }
@@ -59,9 +58,8 @@ std::vector<CandidateScore> CandidateScorer::ScoreRound(int lanes,
   std::vector<CandidateScore> scores(n);
   ParallelFor(static_cast<int>(n), static_cast<int>(n), [&](int i, int lane) {
     const UnscoredCandidate& c = round[static_cast<std::size_t>(i)];
-    scores[static_cast<std::size_t>(i)] =
-        ScoreOne(c, (*results)[static_cast<std::size_t>(c.start)],
-                 lanes_[static_cast<std::size_t>(lane)]);
+    scores[static_cast<std::size_t>(i)] = ScoreOne(c, (*results)[static_cast<std::size_t>(c.start)],
+                                                   lanes_[static_cast<std::size_t>(lane)]);
   });
   for (const CandidateScore& s : scores)
     Apply(s, (*results)[static_cast<std::size_t>(s.candidate.start)]);

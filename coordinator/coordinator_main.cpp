@@ -13,12 +13,12 @@
 #include "bus/ids.hpp"
 #include "coordinator/distributed_query_generator.hpp"
 #include "coordinator/lcm_answer_source.hpp"
-#include "session/session.hpp"
-#include "session/session_flags.hpp"
 #include "coordinator/status_publisher.hpp"
 #include "domains/trajectory_io.hpp"
 #include "service/service_common.hpp"
 #include "service/service_flags.hpp"
+#include "session/session.hpp"
+#include "session/session_flags.hpp"
 
 namespace dempref {
 namespace {
@@ -80,9 +80,9 @@ int Main(int argc, char** argv) {
       "coordinator: session {} on {} (prefix '{}'): {} on {}, {} queries of {} options, {} "
       "samples, "
       "{} starts",
-      bus::Hex(session_id), bus.url(), bus_options.channel_prefix,
-      ToString(options.objective), options.domain, options.num_queries, options.num_options,
-      options.sampler.num_samples, options.optimizer.num_starts);
+      bus::Hex(session_id), bus.url(), bus_options.channel_prefix, ToString(options.objective),
+      options.domain, options.num_queries, options.num_options, options.sampler.num_samples,
+      options.optimizer.num_starts);
   StatusPublisher status(&bus, session_id, options.domain, options.num_queries);
 
   std::unique_ptr<DistributedQueryGenerator> distributed;

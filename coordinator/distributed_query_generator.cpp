@@ -173,15 +173,15 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
     }
     case WorkerRegistry::SeqVerdict::kStale:
       Drop(bus::kWorkRequestChannel, "stale_seq",
-           "request_seq " + std::to_string(msg.request_seq) + " from " + msg.worker_id +
-               " after " + std::to_string(registry_.Find(msg.worker_id)->last_seq));
+           "request_seq " + std::to_string(msg.request_seq) + " from " + msg.worker_id + " after " +
+               std::to_string(registry_.Find(msg.worker_id)->last_seq));
       return;
     case WorkerRegistry::SeqVerdict::kNew:
       break;
   }
-  const StartScheduler::Grant granted = scheduler_.GrantTo(
-      msg.worker_id, msg.max_starts, now,
-      [&](const std::string& id) { return registry_.IsAvailable(id, now); });
+  const StartScheduler::Grant granted =
+      scheduler_.GrantTo(msg.worker_id, msg.max_starts, now,
+                         [&](const std::string& id) { return registry_.IsAvailable(id, now); });
   dempref_lcm::work_grant_t grant{};
   grant.utime = bus::NowUtime();
   grant.session_id = session_id_;
@@ -261,8 +261,7 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   Record(std::move(result), msg.worker_id);
 }
 
-void DistributedQueryGenerator::CountGiveBacks(
-    const std::vector<StartScheduler::GivenBack>& back) {
+void DistributedQueryGenerator::CountGiveBacks(const std::vector<StartScheduler::GivenBack>& back) {
   if (back.empty()) return;
   Request& r = *active_;
   for (const StartScheduler::GivenBack& b : back) {
@@ -346,7 +345,8 @@ void DistributedQueryGenerator::RunInProcess(const std::vector<int>& starts,
   // RunStart's deadline is on its own clock (SteadyNow), whatever clock_ is.
   const double deadline =
       std::isfinite(options.deadline_seconds) ? SteadyNow() + options.deadline_seconds : kInfinity;
-  const int threads = options_.in_process_threads > 0 ? options_.in_process_threads : options.threads;
+  const int threads =
+      options_.in_process_threads > 0 ? options_.in_process_threads : options.threads;
   std::vector<StartResult> results(starts.size());
   ParallelFor(threads, static_cast<int>(starts.size()), [&](int i, int) {
     const auto k = static_cast<std::size_t>(i);
@@ -389,7 +389,8 @@ void DistributedQueryGenerator::BeginRequest(const QueryProblem& problem,
   r.options.deadline_seconds = std::min(options.deadline_seconds, options_.deadline_seconds);
   scheduler_.Begin(options.num_starts, t0);
   r.results.resize(static_cast<std::size_t>(options.num_starts));
-  r.scorer = std::make_unique<CandidateScorer>(problem, sent_samples_, options_.objective_tolerance);
+  r.scorer =
+      std::make_unique<CandidateScorer>(problem, sent_samples_, options_.objective_tolerance);
   problem.Bounds(&r.lower, &r.upper);
   r.deadline =
       std::isfinite(r.options.deadline_seconds) ? t0 + r.options.deadline_seconds : kInfinity;
@@ -401,9 +402,9 @@ void DistributedQueryGenerator::BeginRequest(const QueryProblem& problem,
   // The set sent is already the search set: the workers search on all of it.
   QueryOptimizerOptions wire_options = r.options;
   wire_options.search_samples = 0;
-  r.msg = MakeQueryRequest(problem, wire_options, session_id_, r.request_id, posterior_version,
-                           sender_.checksum(), static_cast<int>(sent_samples_.rows()),
-                           deadline_utime);
+  r.msg =
+      MakeQueryRequest(problem, wire_options, session_id_, r.request_id, posterior_version,
+                       sender_.checksum(), static_cast<int>(sent_samples_.rows()), deadline_utime);
   r.report.request_id = r.request_id;
   r.report.posterior_version = posterior_version;
   r.report.total_starts = options.num_starts;

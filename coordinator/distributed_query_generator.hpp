@@ -114,8 +114,8 @@ struct DistributedQueryGeneratorStats {
   int64_t candidates_accepted = 0;
   int64_t candidates_dropped = 0;
   int64_t objective_mismatches = 0;
-  int64_t feature_mismatches = 0;    // a simulated candidate's features differed from the worker's
-  int64_t candidates_simulated = 0;  // candidates the coordinator simulated to check them
+  int64_t feature_mismatches = 0;     // a simulated candidate's features differed from the worker's
+  int64_t candidates_simulated = 0;   // candidates the coordinator simulated to check them
   int64_t largest_scoring_round = 0;  // most candidates scored at once (one per thread)
   int64_t workers_seen = 0;
   std::map<std::string, int64_t> starts_by_worker;
@@ -167,11 +167,11 @@ class DistributedQueryGenerator : public QueryGenerator {
     int64_t posterior_version = -1;
     dempref_lcm::query_request_t msg;
     const QueryProblem* problem = nullptr;
-    QueryOptimizerOptions options;              // deadline_seconds: the one that applies
-    std::vector<StartResult> results;           // by start index; x empty = not done or failed
+    QueryOptimizerOptions options;     // deadline_seconds: the one that applies
+    std::vector<StartResult> results;  // by start index; x empty = not done or failed
     std::unique_ptr<CandidateScorer> scorer;
-    Eigen::VectorXd lower, upper;               // the problem's bounds, for the candidates
-    double deadline = 0.0;                      // on clock_ (infinity = none)
+    Eigen::VectorXd lower, upper;  // the problem's bounds, for the candidates
+    double deadline = 0.0;         // on clock_ (infinity = none)
     double last_publish = 0.0;
     double no_worker_since = -1.0;
     QueryReport report;

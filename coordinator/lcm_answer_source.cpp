@@ -91,9 +91,9 @@ void LcmAnswerSource::Ack(const dempref_lcm::answer_t& msg, bool accepted,
 void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
   if (msg.session_id != session_id_) {
     ++stats_.answers_other_session;
-    bus_->CountDrop(bus::kAnswerChannel, "other_session",
-                    fmt::format("answer of session {} from {}",
-                                bus::Hex(msg.session_id), msg.interface_id));
+    bus_->CountDrop(
+        bus::kAnswerChannel, "other_session",
+        fmt::format("answer of session {} from {}", bus::Hex(msg.session_id), msg.interface_id));
     return;
   }
   if (answered_.count(msg.query_id) > 0) {

@@ -70,8 +70,8 @@ std::vector<StartScheduler::GivenBack> StartScheduler::Reap(double now,
   return back;
 }
 
-std::vector<StartScheduler::GivenBack> StartScheduler::TakeBackNotHeld(
-    const std::string& worker_id, double now) {
+std::vector<StartScheduler::GivenBack> StartScheduler::TakeBackNotHeld(const std::string& worker_id,
+                                                                       double now) {
   std::vector<int> due;
   for (const auto& [start, held] : outstanding_) {
     if (held.worker == worker_id && now - held.since > options_.not_held_seconds)

@@ -66,8 +66,7 @@ int WorkerRegistry::CountOnThisHost(const std::vector<std::string>& holders) con
 }
 
 WorkerRegistry::SeqVerdict WorkerRegistry::CheckSeq(const std::string& worker_id,
-                                                    int64_t request_seq,
-                                                    int64_t request_id) const {
+                                                    int64_t request_seq, int64_t request_id) const {
   const Entry* w = Find(worker_id);
   if (w == nullptr) return SeqVerdict::kNew;
   if (request_seq == w->last_seq && w->last_grant && w->last_grant->request_id == request_id)

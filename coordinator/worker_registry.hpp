@@ -29,8 +29,8 @@ class WorkerRegistry {
   };
   // What one heartbeat changed.
   struct HeartbeatResult {
-    bool joined = false;     // the worker was not known
-    std::string forgotten;   // not empty: the stalest worker, forgotten to make room for it
+    bool joined = false;    // the worker was not known
+    std::string forgotten;  // not empty: the stalest worker, forgotten to make room for it
   };
   // A work request's request_seq against the worker's last answered one.
   enum class SeqVerdict {
@@ -64,8 +64,7 @@ class WorkerRegistry {
   int CountOnThisHost(const std::vector<std::string>& holders) const;
 
   // Classifies a work request for query request request_id (the worker must be known).
-  SeqVerdict CheckSeq(const std::string& worker_id, int64_t request_seq,
-                      int64_t request_id) const;
+  SeqVerdict CheckSeq(const std::string& worker_id, int64_t request_seq, int64_t request_id) const;
   // The grant that answered the worker's request grant.request_seq (no-op for an unknown one).
   void RecordGrant(const std::string& worker_id, const dempref_lcm::work_grant_t& grant);
 

@@ -1,7 +1,7 @@
 #pragma once
 // The interface every domain implements: an immutable model (constants, bounds, features) plus a
-// per-thread workspace it creates (MuJoCo's mjModel/mjData split). The sampler, objectives, optimisers
-// and sessions see domains only through this interface.
+// per-thread workspace it creates (MuJoCo's mjModel/mjData split). The sampler, objectives,
+// optimisers and sessions see domains only through this interface.
 
 #include <Eigen/Core>
 #include <memory>
@@ -41,7 +41,8 @@ class Domain {
   virtual int FeatureDim() const = 0;
   virtual std::vector<std::string> FeatureNames() const = 0;
   // Continuous scenario variables shared by all options of one query and optimised with them
-  // (Driver: both cars' initial states and the other car's controls). Zero where the scenario is fixed.
+  // (Driver: both cars' initial states and the other car's controls). Zero where the scenario is
+  // fixed.
   virtual int ScenarioDim() const = 0;
   // Decision variables of one trajectory (piecewise-constant chunks flattened chunk-major).
   virtual int ControlDim() const = 0;
@@ -59,9 +60,9 @@ class Domain {
   virtual void Features(DomainWorkspace& workspace, const ConstVecRef& scenario,
                         const ConstVecRef& controls, VecRef features) const = 0;
 
-  // Φ and its Jacobians: d_scenario is FeatureDim x ScenarioDim, d_controls FeatureDim x ControlDim.
-  // Every size is checked here, once for all domains (std::invalid_argument naming the argument,
-  // its size and the size wanted), before the domain's DoFeaturesAndJacobians runs.
+  // Φ and its Jacobians: d_scenario is FeatureDim x ScenarioDim, d_controls FeatureDim x
+  // ControlDim. Every size is checked here, once for all domains (std::invalid_argument naming the
+  // argument, its size and the size wanted), before the domain's DoFeaturesAndJacobians runs.
   void FeaturesAndJacobians(DomainWorkspace& workspace, const ConstVecRef& scenario,
                             const ConstVecRef& controls, VecRef features, MatRef d_scenario,
                             MatRef d_controls) const;
@@ -111,7 +112,8 @@ std::string ReadDomainName(const nlohmann::json& value, const std::string& path)
 // Reads `options` as domain `name`'s options without building the domain (no model is loaded);
 // throws std::invalid_argument naming an unknown name, or the bad key under `path`
 // ("session.domain_options.steps must be ...").
-void CheckDomainOptions(const std::string& name, const nlohmann::json& options, const std::string& path);
+void CheckDomainOptions(const std::string& name, const nlohmann::json& options,
+                        const std::string& path);
 
 // The true weight each domain's simulated experiments use (reference facts §2-4), normalised.
 // Throws std::invalid_argument for a name MakeDomain does not know, listing the known ones.

@@ -22,8 +22,8 @@ const nlohmann::json& Field(const nlohmann::json& json, const char* key, const s
 
 void CheckSize(const std::string& where, const char* field, Eigen::Index got, int want) {
   if (got != want) {
-    throw Bad(where, std::string(field) + " has " + std::to_string(got) + " values, the domain needs " +
-                         std::to_string(want));
+    throw Bad(where, std::string(field) + " has " + std::to_string(got) +
+                         " values, the domain needs " + std::to_string(want));
   }
 }
 
@@ -61,7 +61,8 @@ Eigen::MatrixXd MatrixFromJson(const nlohmann::json& json, const std::string& wh
     if (r == 0) m.resize(static_cast<Eigen::Index>(json.size()), row.size());
     if (row.size() != m.cols()) {
       throw Bad(where + "[" + std::to_string(r) + "]", "row has " + std::to_string(row.size()) +
-                                                           " values, row 0 has " + std::to_string(m.cols()));
+                                                           " values, row 0 has " +
+                                                           std::to_string(m.cols()));
     }
     m.row(static_cast<Eigen::Index>(r)) = row.transpose();
   }
@@ -93,14 +94,15 @@ Trajectory TrajectoryFromJson(const nlohmann::json& json, const std::string& whe
 
 void ValidateTrajectory(const Domain& domain, const Trajectory& t, const std::string& where) {
   if (t.domain != domain.Name()) {
-    throw Bad(where, "trajectory is for domain \"" + t.domain + "\", expected \"" + domain.Name() + "\"");
+    throw Bad(where,
+              "trajectory is for domain \"" + t.domain + "\", expected \"" + domain.Name() + "\"");
   }
   CheckSize(where, "scenario", t.scenario.size(), domain.ScenarioDim());
   CheckSize(where, "controls", t.controls.size(), domain.ControlDim());
   CheckSize(where, "features", t.features.size(), domain.FeatureDim());
   if (t.states.size() > 0 && t.states.cols() != domain.StateDim()) {
-    throw Bad(where, "states have " + std::to_string(t.states.cols()) + " columns, the domain has " +
-                         std::to_string(domain.StateDim()));
+    throw Bad(where, "states have " + std::to_string(t.states.cols()) +
+                         " columns, the domain has " + std::to_string(domain.StateDim()));
   }
   if (!t.scenario.allFinite() || !t.controls.allFinite() || !t.features.allFinite() ||
       !t.states.allFinite()) {

@@ -15,9 +15,11 @@ Trajectory TrajectoryFromJson(const nlohmann::json& json, const std::string& whe
 
 // Checks sizes against the domain (scenario, controls, features) and that every number is finite.
 // Throws std::invalid_argument naming `where` and the field.
-void ValidateTrajectory(const Domain& domain, const Trajectory& trajectory, const std::string& where);
+void ValidateTrajectory(const Domain& domain, const Trajectory& trajectory,
+                        const std::string& where);
 
-// A demonstrations file: {"domain": name, "domain_options": {...}, "demonstrations": [trajectory...]}.
+// A demonstrations file: {"domain": name, "domain_options": {...}, "demonstrations":
+// [trajectory...]}.
 struct DemonstrationSet {
   std::string domain;
   nlohmann::json domain_options;

@@ -13,12 +13,12 @@
 #include <thread>
 
 #include "bus/bus.hpp"
-#include "session/session.hpp"
+#include "interface/interface_client.hpp"
 #include "learning/simulated_human.hpp"
 #include "optimisation/random.hpp"
-#include "interface/interface_client.hpp"
 #include "service/service_common.hpp"
 #include "service/service_flags.hpp"
+#include "session/session.hpp"
 
 namespace dempref {
 namespace {

@@ -337,10 +337,10 @@ std::string FormatQuery(const ReceivedQuery& query) {
   out += "\n";
   for (Eigen::Index c = 0; c < query.features.cols(); ++c) {
     // Names come off the wire: one printable line that fits the column.
-    out += fmt::format("  {:<{}}",
-                       bus::SanitizeText(names[static_cast<std::size_t>(c)], kNameWidth,
-                                         bus::TextRule::kDisplay),
-                       kNameWidth);
+    out += fmt::format(
+        "  {:<{}}",
+        bus::SanitizeText(names[static_cast<std::size_t>(c)], kNameWidth, bus::TextRule::kDisplay),
+        kNameWidth);
     for (Eigen::Index r = 0; r < query.features.rows(); ++r)
       out += fmt::format("{:>12.4g}", query.features(r, c));
     out += "\n";

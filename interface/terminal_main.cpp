@@ -15,8 +15,8 @@
 #include <string>
 
 #include "bus/bus.hpp"
-#include "optimisation/query_optimizer.hpp"
 #include "interface/interface_client.hpp"
+#include "optimisation/query_optimizer.hpp"
 #include "service/service_common.hpp"
 #include "service/service_flags.hpp"
 
@@ -55,10 +55,10 @@ int Main(int argc, char** argv) {
   bool shown = false;
   client.set_on_query([&](const ReceivedQuery& q) { queries.push_back(q); });
   client.set_on_ack([&](int64_t query_id, bool accepted, const std::string& message) {
-    Say(accepted ? "(answer to query " + std::to_string(query_id) + " stored)\n"
-                 : "(answer to query " + std::to_string(query_id) + " refused: " +
-                       bus::SanitizeText(message, bus::kMaxTextLength, bus::TextRule::kDisplay) +
-                       ")\n");
+    Say(accepted
+            ? "(answer to query " + std::to_string(query_id) + " stored)\n"
+            : "(answer to query " + std::to_string(query_id) + " refused: " +
+                  bus::SanitizeText(message, bus::kMaxTextLength, bus::TextRule::kDisplay) + ")\n");
   });
   Say("Waiting for queries (session on " + bus.url() + ")...\n");
   std::string input;

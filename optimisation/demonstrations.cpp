@@ -16,16 +16,22 @@ namespace {
 
 void CheckWeight(const Domain& domain, const Eigen::VectorXd& w) {
   if (w.size() != domain.FeatureDim() || !w.allFinite() || w.norm() == 0.0) {
-    throw std::invalid_argument("demonstration: the true weight needs " + std::to_string(domain.FeatureDim()) +
+    throw std::invalid_argument("demonstration: the true weight needs " +
+                                std::to_string(domain.FeatureDim()) +
                                 " finite values, not all zero");
   }
 }
 
 // Maximises f(controls) = w·Φ(scenario, controls) − cost·‖controls‖² from x0 with bounded L-BFGS.
 struct RewardProblem {
-  RewardProblem(const Domain& d, DomainWorkspace& ws, const Eigen::VectorXd& s, Eigen::VectorXd weight,
-                double cost, int max_evals)
-      : domain(d), workspace(ws), scenario(s), w(std::move(weight)), control_cost(cost), max_evaluations(max_evals) {}
+  RewardProblem(const Domain& d, DomainWorkspace& ws, const Eigen::VectorXd& s,
+                Eigen::VectorXd weight, double cost, int max_evals)
+      : domain(d),
+        workspace(ws),
+        scenario(s),
+        w(std::move(weight)),
+        control_cost(cost),
+        max_evaluations(max_evals) {}
   const Domain& domain;
   DomainWorkspace& workspace;
   const Eigen::VectorXd& scenario;
@@ -135,10 +141,11 @@ Trajectory DriverMpcDemonstration(const DriverDomain& demo_domain, const Eigen::
   for (int t = 0; t < executed; ++t) {
     // The other car's controls over the plan (zero past the end of the demonstration).
     Eigen::VectorXd other_plan = Eigen::VectorXd::Zero(2 * options.horizon);
-    for (int k = 0; k < options.horizon && t + k < steps; ++k) other_plan.segment<2>(2 * k) = other_controls.segment<2>(2 * (t + k));
+    for (int k = 0; k < options.horizon && t + k < steps; ++k)
+      other_plan.segment<2>(2 * k) = other_controls.segment<2>(2 * (t + k));
     const Eigen::VectorXd plan_scenario = planner.MakeScenario(agent, other, other_plan);
-    RewardProblem problem(planner, *plan_workspace, plan_scenario, w_true.normalized(), options.control_cost,
-                          options.max_evaluations);
+    RewardProblem problem(planner, *plan_workspace, plan_scenario, w_true.normalized(),
+                          options.control_cost, options.max_evaluations);
     double value = 0.0;
     plan = problem.Maximize(plan, &value);
     const Eigen::Vector2d u = plan.head<2>();
@@ -163,7 +170,8 @@ Trajectory OptimizedDemonstration(const Domain& domain, const Eigen::VectorXd& w
   const int n = domain.ControlDim();
   Eigen::VectorXd lo(n), hi(n);
   domain.ControlBounds(lo, hi);
-  std::vector<double> values(static_cast<size_t>(options.num_starts), -std::numeric_limits<double>::infinity());
+  std::vector<double> values(static_cast<size_t>(options.num_starts),
+                             -std::numeric_limits<double>::infinity());
   std::vector<Eigen::VectorXd> solutions(static_cast<size_t>(options.num_starts));
   // One workspace per lane, made on first use by that lane.
   std::vector<std::unique_ptr<DomainWorkspace>> workspaces(

@@ -12,9 +12,9 @@
 namespace dempref {
 
 struct MpcOptions {
-  int horizon = 5;                 // planned steps (the reference's 5)
-  double control_cost = 0.01;      // weight of ‖u‖² per planned step
-  int max_evaluations = 200;       // per MPC step
+  int horizon = 5;             // planned steps (the reference's 5)
+  double control_cost = 0.01;  // weight of ‖u‖² per planned step
+  int max_evaluations = 200;   // per MPC step
   bool IsValid(std::string* why) const;
 };
 
@@ -25,14 +25,15 @@ Trajectory DriverMpcDemonstration(const DriverDomain& demo_domain, const Eigen::
                                   const MpcOptions& options = {});
 
 struct DemonstrationOptions {
-  int num_starts = 20;             // random restarts (the reference used 100; costly on physics domains)
-  int max_evaluations = 200;       // per start (the reference allowed 1000)
+  int num_starts = 20;        // random restarts (the reference used 100; costly on physics domains)
+  int max_evaluations = 200;  // per start (the reference allowed 1000)
   int threads = 1;
   std::uint64_t seed = 0;
   bool IsValid(std::string* why) const;
 };
 
-// The best of num_starts local maximisations of w·Φ over the controls, in the domain's default scenario.
+// The best of num_starts local maximisations of w·Φ over the controls, in the domain's default
+// scenario.
 Trajectory OptimizedDemonstration(const Domain& domain, const Eigen::VectorXd& w_true,
                                   const DemonstrationOptions& options = {});
 

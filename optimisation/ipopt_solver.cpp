@@ -1,8 +1,8 @@
 #include "optimisation/ipopt_solver.hpp"
 
+#include <cmath>
 #include <coin/IpIpoptApplication.hpp>
 #include <coin/IpTNLP.hpp>
-#include <cmath>
 #include <mutex>
 #include <stdexcept>
 
@@ -32,11 +32,13 @@ class Unlocked {
 // The query as an Ipopt NLP with bounds only: minimise −f.
 class BoundedProblem : public Ipopt::TNLP {
  public:
-  BoundedProblem(const IpoptCallbacks& callbacks, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
-                 const Eigen::VectorXd& x0, std::unique_lock<std::mutex>& lock)
+  BoundedProblem(const IpoptCallbacks& callbacks, const Eigen::VectorXd& lower,
+                 const Eigen::VectorXd& upper, const Eigen::VectorXd& x0,
+                 std::unique_lock<std::mutex>& lock)
       : callbacks_(callbacks), lower_(lower), upper_(upper), x0_(x0), lock_(lock) {}
 
-  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& style) override {
+  bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag,
+                    IndexStyleEnum& style) override {
     n = static_cast<Index>(x0_.size());
     m = 0;
     nnz_jac_g = 0;
@@ -51,7 +53,8 @@ class BoundedProblem : public Ipopt::TNLP {
     }
     return true;
   }
-  bool get_starting_point(Index n, bool, Number* x, bool, Number*, Number*, Index, bool, Number*) override {
+  bool get_starting_point(Index n, bool, Number* x, bool, Number*, Number*, Index, bool,
+                          Number*) override {
     for (Index i = 0; i < n; ++i) x[i] = x0_[i];
     return true;
   }
@@ -67,14 +70,16 @@ class BoundedProblem : public Ipopt::TNLP {
     return std::isfinite(v);
   }
   bool eval_g(Index, const Number*, bool, Index, Number*) override { return true; }
-  bool eval_jac_g(Index, const Number*, bool, Index, Index, Index*, Index*, Number*) override { return true; }
-  bool intermediate_callback(Ipopt::AlgorithmMode, Index, Number, Number, Number, Number, Number, Number,
-                             Number, Number, Index, const Ipopt::IpoptData*,
+  bool eval_jac_g(Index, const Number*, bool, Index, Index, Index*, Index*, Number*) override {
+    return true;
+  }
+  bool intermediate_callback(Ipopt::AlgorithmMode, Index, Number, Number, Number, Number, Number,
+                             Number, Number, Number, Index, const Ipopt::IpoptData*,
                              Ipopt::IpoptCalculatedQuantities*) override {
     return !callbacks_.should_stop();
   }
-  void finalize_solution(Ipopt::SolverReturn, Index, const Number*, const Number*, const Number*, Index,
-                         const Number*, const Number*, Number, const Ipopt::IpoptData*,
+  void finalize_solution(Ipopt::SolverReturn, Index, const Number*, const Number*, const Number*,
+                         Index, const Number*, const Number*, Number, const Ipopt::IpoptData*,
                          Ipopt::IpoptCalculatedQuantities*) override {}
 
  private:

@@ -8,8 +8,8 @@
 #include <thread>
 
 #include "common/json_option.hpp"
-#include "optimisation/ipopt_solver.hpp"
 #include "common/parallel_for.hpp"
+#include "optimisation/ipopt_solver.hpp"
 #include "optimisation/random.hpp"
 
 namespace dempref {
@@ -20,10 +20,14 @@ double SteadyNow() {
 
 std::string ToString(LocalOptimizer optimizer) {
   switch (optimizer) {
-    case LocalOptimizer::kNloptLbfgs: return "lbfgs";
-    case LocalOptimizer::kNloptSlsqp: return "slsqp";
-    case LocalOptimizer::kNloptMma: return "mma";
-    case LocalOptimizer::kIpopt: return "ipopt";
+    case LocalOptimizer::kNloptLbfgs:
+      return "lbfgs";
+    case LocalOptimizer::kNloptSlsqp:
+      return "slsqp";
+    case LocalOptimizer::kNloptMma:
+      return "mma";
+    case LocalOptimizer::kIpopt:
+      return "ipopt";
   }
   return "?";
 }
@@ -32,8 +36,9 @@ namespace {
 
 // Every local optimiser with its name: the one list the parser and the JSON field list read.
 const std::vector<std::pair<std::string, LocalOptimizer>>& LocalOptimizerNames() {
-  static const auto names = NamesByToString({LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp,
-                                             LocalOptimizer::kNloptMma, LocalOptimizer::kIpopt});
+  static const auto names =
+      NamesByToString({LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp,
+                       LocalOptimizer::kNloptMma, LocalOptimizer::kIpopt});
   return names;
 }
 
@@ -50,10 +55,14 @@ LocalOptimizer LocalOptimizerFromString(const std::string& text) {
 
 std::string ToString(StartStatus status) {
   switch (status) {
-    case StartStatus::kConverged: return "converged";
-    case StartStatus::kEvaluationLimit: return "evaluation_limit";
-    case StartStatus::kDeadline: return "deadline";
-    case StartStatus::kFailed: return "failed";
+    case StartStatus::kConverged:
+      return "converged";
+    case StartStatus::kEvaluationLimit:
+      return "evaluation_limit";
+    case StartStatus::kDeadline:
+      return "deadline";
+    case StartStatus::kFailed:
+      return "failed";
   }
   return "?";
 }
@@ -81,9 +90,12 @@ bool QueryOptimizerOptions::IsValid(std::string* why) const {
   return QueryOptimizerOptionsFields().Check(*this, why);
 }
 
-nlohmann::json QueryOptimizerOptions::ToJson() const { return QueryOptimizerOptionsFields().ToJson(*this); }
+nlohmann::json QueryOptimizerOptions::ToJson() const {
+  return QueryOptimizerOptionsFields().ToJson(*this);
+}
 
-QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json, const std::string& path) {
+QueryOptimizerOptions QueryOptimizerOptions::FromJson(const nlohmann::json& json,
+                                                      const std::string& path) {
   return QueryOptimizerOptionsFields().FromJson(json, path);
 }
 
@@ -103,7 +115,8 @@ bool QueryProblem::IsValid(std::string* why) const {
   if (!domain || !objective) return fail("query problem needs a domain and an objective");
   if (objective->feature_dim() != domain->FeatureDim()) {
     return fail("the objective's samples have " + std::to_string(objective->feature_dim()) +
-                " dimensions, the domain has " + std::to_string(domain->FeatureDim()) + " features");
+                " dimensions, the domain has " + std::to_string(domain->FeatureDim()) +
+                " features");
   }
   if (fixed_options.rows() > 0 && fixed_options.cols() != domain->FeatureDim()) {
     return fail("fixed options have " + std::to_string(fixed_options.cols()) + " features, need " +
@@ -133,7 +146,8 @@ Eigen::VectorXd QueryProblem::ScenarioOf(const Eigen::Ref<const Eigen::VectorXd>
   return scenario.size() == domain->ScenarioDim() ? scenario : domain->DefaultScenario();
 }
 
-Eigen::VectorXd QueryProblem::ControlsOf(const Eigen::Ref<const Eigen::VectorXd>& x, int new_option) const {
+Eigen::VectorXd QueryProblem::ControlsOf(const Eigen::Ref<const Eigen::VectorXd>& x,
+                                         int new_option) const {
   return x.segment(ScenarioVariables() + new_option * domain->ControlDim(), domain->ControlDim());
 }
 
@@ -141,7 +155,8 @@ QueryEvaluator::QueryEvaluator(const QueryProblem& problem)
     : problem_(problem), domain_workspace_(problem.domain->MakeWorkspace()) {
   const int f = problem.domain->FeatureDim(), n = problem.objective->num_options();
   options_.resize(n, f);
-  if (problem.fixed_options.rows() > 0) options_.topRows(problem.fixed_options.rows()) = problem.fixed_options;
+  if (problem.fixed_options.rows() > 0)
+    options_.topRows(problem.fixed_options.rows()) = problem.fixed_options;
   d_options_.resize(n, f);
   d_scenario_.assign(static_cast<size_t>(problem.NumNew()),
                      Eigen::MatrixXd::Zero(f, problem.domain->ScenarioDim()));
@@ -151,7 +166,8 @@ QueryEvaluator::QueryEvaluator(const QueryProblem& problem)
   scenario_ = problem.ScenarioOf(Eigen::VectorXd::Zero(problem.NumVariables()));
 }
 
-double QueryEvaluator::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x, Eigen::VectorXd* gradient) {
+double QueryEvaluator::Evaluate(const Eigen::Ref<const Eigen::VectorXd>& x,
+                                Eigen::VectorXd* gradient) {
   ++evaluations_;
   const Domain& domain = *problem_.domain;
   const int s = problem_.ScenarioVariables(), c = domain.ControlDim();
@@ -189,24 +205,25 @@ Eigen::MatrixXd QueryEvaluator::NewFeatures(const Eigen::Ref<const Eigen::Vector
 double QueryEvaluator::Score(const Eigen::Ref<const Eigen::MatrixXd>& new_features) {
   const int k = static_cast<int>(problem_.fixed_options.rows());
   if (new_features.rows() != problem_.NumNew() || new_features.cols() != options_.cols()) {
-    throw std::invalid_argument("QueryEvaluator::Score: features are " +
-                                std::to_string(new_features.rows()) + " x " +
-                                std::to_string(new_features.cols()) + ", need " +
-                                std::to_string(problem_.NumNew()) + " x " +
-                                std::to_string(options_.cols()));
+    throw std::invalid_argument(
+        "QueryEvaluator::Score: features are " + std::to_string(new_features.rows()) + " x " +
+        std::to_string(new_features.cols()) + ", need " + std::to_string(problem_.NumNew()) +
+        " x " + std::to_string(options_.cols()));
   }
   options_.bottomRows(options_.rows() - k) = new_features;
   return problem_.objective->Evaluate(options_, objective_workspace_, nullptr);
 }
 
-Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index, int candidate) {
+Eigen::VectorXd StartingPoint(const QueryProblem& problem, std::uint64_t seed, int start_index,
+                              int candidate) {
   Eigen::VectorXd lower, upper;
   problem.Bounds(&lower, &upper);
   std::uint64_t stream = MixSeed(seed, static_cast<std::uint64_t>(start_index));
   if (candidate > 0) stream = MixSeed(stream, static_cast<std::uint64_t>(candidate));
   SplitMix64 rng(stream);
   Eigen::VectorXd x(lower.size());
-  for (Eigen::Index i = 0; i < x.size(); ++i) x[i] = lower[i] + (upper[i] - lower[i]) * rng.Uniform();
+  for (Eigen::Index i = 0; i < x.size(); ++i)
+    x[i] = lower[i] + (upper[i] - lower[i]) * rng.Uniform();
   return x;
 }
 
@@ -241,7 +258,8 @@ class StartContext {
   // True when the next evaluation is the last one the budget allows: no solver step can follow it,
   // so nothing would read its gradient.
   bool NextIsLastEvaluation() const {
-    return evaluator_.evaluations() - screening_evaluations_ + 1 >= options_.max_evaluations_per_start;
+    return evaluator_.evaluations() - screening_evaluations_ + 1 >=
+           options_.max_evaluations_per_start;
   }
   // The budget's last evaluation, value only: the gradient handed back is zero, and the start
   // counts as ended by its evaluation limit (a solver that takes the zero gradient for convergence
@@ -274,7 +292,8 @@ class StartContext {
     return value;
   }
 
-  StartResult Result(int start_index, StartStatus solver_status, double seconds, std::string message) const {
+  StartResult Result(int start_index, StartStatus solver_status, double seconds,
+                     std::string message) const {
     StartResult r;
     r.start_index = start_index;
     r.status = stopped_by_deadline_    ? StartStatus::kDeadline
@@ -291,7 +310,8 @@ class StartContext {
   }
 
   // Scores the start's candidate points by value and returns the best one (the first on ties).
-  Eigen::VectorXd Screen(const QueryProblem& problem, std::uint64_t seed, int start_index, int candidates) {
+  Eigen::VectorXd Screen(const QueryProblem& problem, std::uint64_t seed, int start_index,
+                         int candidates) {
     Eigen::VectorXd best = StartingPoint(problem, seed, start_index);
     if (candidates <= 1) return best;
     double best_value = ValueAndGradient(best, nullptr);
@@ -347,9 +367,12 @@ double NloptObjective(unsigned n, const double* x, double* grad, void* data) {
 
 nlopt::algorithm NloptAlgorithm(LocalOptimizer optimizer) {
   switch (optimizer) {
-    case LocalOptimizer::kNloptSlsqp: return nlopt::LD_SLSQP;
-    case LocalOptimizer::kNloptMma: return nlopt::LD_MMA;
-    default: return nlopt::LD_LBFGS;
+    case LocalOptimizer::kNloptSlsqp:
+      return nlopt::LD_SLSQP;
+    case LocalOptimizer::kNloptMma:
+      return nlopt::LD_MMA;
+    default:
+      return nlopt::LD_LBFGS;
   }
 }
 
@@ -369,7 +392,8 @@ StartStatus RunNlopt(StartContext& ctx, const QueryOptimizerOptions& options, Ei
   try {
     const nlopt::result result = opt.optimize(x, value);
     *message = "nlopt result " + std::to_string(static_cast<int>(result));
-    return result == nlopt::MAXEVAL_REACHED ? StartStatus::kEvaluationLimit : StartStatus::kConverged;
+    return result == nlopt::MAXEVAL_REACHED ? StartStatus::kEvaluationLimit
+                                            : StartStatus::kConverged;
   } catch (const nlopt::forced_stop&) {
     *message = "stopped";
     return StartStatus::kConverged;  // Result() turns this into the deadline or evaluation status
@@ -394,23 +418,24 @@ Eigen::MatrixXd ThinSamples(const Eigen::MatrixXd& samples, int count) {
 
 namespace {
 
-StartResult RunStartOn(const QueryProblem& problem, const QueryOptimizerOptions& options, int start_index,
-                       double deadline, const std::atomic<bool>* stop) {
+StartResult RunStartOn(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                       int start_index, double deadline, const std::atomic<bool>* stop) {
   const double t0 = SteadyNow();
   StartContext ctx(problem, options, deadline, stop);
-  const Eigen::VectorXd x0 = ctx.Screen(problem, options.seed, start_index, options.start_candidates);
+  const Eigen::VectorXd x0 =
+      ctx.Screen(problem, options.seed, start_index, options.start_candidates);
   std::string message;
   StartStatus status;
   if (options.optimizer == LocalOptimizer::kIpopt) {
     IpoptCallbacks callbacks;
     callbacks.should_stop = [&ctx]() { return ctx.ShouldStop(); };
-    callbacks.value_and_gradient = [&ctx](const Eigen::Ref<const Eigen::VectorXd>& x, double* grad) {
-      return ctx.ValueAndGradient(x, grad);
-    };
-    status = MaximizeWithIpopt(callbacks, ctx.lower(), ctx.upper(), x0, options.max_evaluations_per_start,
-                               options.relative_tolerance, &message)
-                 ? StartStatus::kConverged
-                 : StartStatus::kFailed;
+    callbacks.value_and_gradient = [&ctx](const Eigen::Ref<const Eigen::VectorXd>& x,
+                                          double* grad) { return ctx.ValueAndGradient(x, grad); };
+    status =
+        MaximizeWithIpopt(callbacks, ctx.lower(), ctx.upper(), x0,
+                          options.max_evaluations_per_start, options.relative_tolerance, &message)
+            ? StartStatus::kConverged
+            : StartStatus::kFailed;
   } else {
     status = RunNlopt(ctx, options, x0, &message);
   }
@@ -425,8 +450,8 @@ StartResult RunStartOn(const QueryProblem& problem, const QueryOptimizerOptions&
 
 }  // namespace
 
-StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& options, int start_index,
-                     double deadline, const std::atomic<bool>* stop) {
+StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                     int start_index, double deadline, const std::atomic<bool>* stop) {
   const Eigen::MatrixXd& samples = problem.objective->samples();
   if (options.search_samples <= 0 || options.search_samples >= samples.rows()) {
     return RunStartOn(problem, options, start_index, deadline, stop);
@@ -447,7 +472,8 @@ StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& o
   return result;
 }
 
-QueryOptimizerSummary OptimizeQuery(const QueryProblem& problem, const QueryOptimizerOptions& options) {
+QueryOptimizerSummary OptimizeQuery(const QueryProblem& problem,
+                                    const QueryOptimizerOptions& options) {
   std::string why;
   if (!problem.IsValid(&why)) throw std::invalid_argument("query problem: " + why);
   if (!options.IsValid(&why)) throw std::invalid_argument("optimizer options: " + why);
@@ -469,7 +495,8 @@ QueryOptimizerSummary OptimizeQuery(const QueryProblem& problem, const QueryOpti
     ++summary.starts_done;
     summary.evaluations += r.evaluations;
     summary.deadline_hit |= r.status == StartStatus::kDeadline;
-    if (r.x.size() > 0 && (summary.best.x.size() == 0 || r.value > summary.best.value)) summary.best = r;
+    if (r.x.size() > 0 && (summary.best.x.size() == 0 || r.value > summary.best.value))
+      summary.best = r;
     summary.starts.push_back(std::move(r));
   }
   summary.deadline_hit |= summary.starts_done < summary.starts_requested;

@@ -34,7 +34,7 @@ enum class GradientMode {
 struct QueryOptimizerOptions {
   LocalOptimizer optimizer = LocalOptimizer::kNloptLbfgs;
   GradientMode gradient = GradientMode::kAnalytic;
-  int num_starts = 4;                 // independent random starts
+  int num_starts = 4;                   // independent random starts
   int max_evaluations_per_start = 200;  // local-solver evaluations (screening not included)
   // Random points scored (value only, no derivatives) per start; the best becomes the start's
   // initial point. Cheap where derivatives cost many rollouts (Lander, Fetch).
@@ -43,17 +43,19 @@ struct QueryOptimizerOptions {
   // is always re-scored on the full set. The chain is autocorrelated (its effective sample size is
   // a few thousand of 50,000), so a thinned set is nearly as informative and many times cheaper.
   int search_samples = 5000;
-  double relative_tolerance = 1e-5;   // on x and on the objective, per start
+  double relative_tolerance = 1e-5;  // on x and on the objective, per start
   double deadline_seconds = std::numeric_limits<double>::infinity();  // for all starts together
-  int threads = 1;                    // starts run in parallel on this many threads
+  int threads = 1;  // starts run in parallel on this many threads
   std::uint64_t seed = 0;
 
-  // Every value within its field's range (QueryOptimizerOptionsFields); `why` names the first that is not.
+  // Every value within its field's range (QueryOptimizerOptionsFields); `why` names the first that
+  // is not.
   bool IsValid(std::string* why) const;
   nlohmann::json ToJson() const;  // every key (deadline_seconds only when finite)
   // Missing keys keep their defaults; unknown keys and bad values are errors that name the key
   // under `path` ("session.optimizer.num_starts must be ...").
-  static QueryOptimizerOptions FromJson(const nlohmann::json& json, const std::string& path = "optimizer");
+  static QueryOptimizerOptions FromJson(const nlohmann::json& json,
+                                        const std::string& path = "optimizer");
 };
 
 // The JSON keys of QueryOptimizerOptions with their types and ranges (the README's "optimizer").
@@ -63,13 +65,13 @@ const JsonFields<QueryOptimizerOptions>& QueryOptimizerOptionsFields();
 struct QueryProblem {
   const Domain* domain = nullptr;
   const QueryObjective* objective = nullptr;
-  Eigen::MatrixXd fixed_options;     // k x F rows, shown first; may have zero rows
-  bool optimize_scenario = true;     // ignored where domain->ScenarioDim() == 0
-  Eigen::VectorXd scenario;          // used when the scenario is not optimised (defaults if empty)
+  Eigen::MatrixXd fixed_options;  // k x F rows, shown first; may have zero rows
+  bool optimize_scenario = true;  // ignored where domain->ScenarioDim() == 0
+  Eigen::VectorXd scenario;       // used when the scenario is not optimised (defaults if empty)
 
   int NumNew() const { return objective->num_options() - static_cast<int>(fixed_options.rows()); }
-  int ScenarioVariables() const;     // scenario variables in x (0 when fixed)
-  int NumVariables() const;          // x = [scenario variables, controls of new option 1, 2, ...]
+  int ScenarioVariables() const;  // scenario variables in x (0 when fixed)
+  int NumVariables() const;       // x = [scenario variables, controls of new option 1, 2, ...]
   bool IsValid(std::string* why) const;
   void Bounds(Eigen::VectorXd* lower, Eigen::VectorXd* upper) const;
   Eigen::VectorXd ScenarioOf(const Eigen::Ref<const Eigen::VectorXd>& x) const;
@@ -125,11 +127,11 @@ Eigen::MatrixXd ThinSamples(const Eigen::MatrixXd& samples, int count);
 
 // Runs one start. `stop` (may be null) ends it early when set; `deadline` is a steady-clock time in
 // seconds since epoch of std::chrono::steady_clock (infinity for none).
-StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& options, int start_index,
-                     double deadline, const std::atomic<bool>* stop = nullptr);
+StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                     int start_index, double deadline, const std::atomic<bool>* stop = nullptr);
 
 struct QueryOptimizerSummary {
-  StartResult best;              // the best start (highest value; ties go to the lower index)
+  StartResult best;  // the best start (highest value; ties go to the lower index)
   int starts_done = 0;
   int starts_requested = 0;
   long evaluations = 0;
@@ -140,7 +142,8 @@ struct QueryOptimizerSummary {
 
 // Runs options.num_starts starts on options.threads threads. Throws std::invalid_argument on an
 // invalid problem or options.
-QueryOptimizerSummary OptimizeQuery(const QueryProblem& problem, const QueryOptimizerOptions& options);
+QueryOptimizerSummary OptimizeQuery(const QueryProblem& problem,
+                                    const QueryOptimizerOptions& options);
 
 // Steady-clock seconds now, the clock deadlines are measured on.
 double SteadyNow();

@@ -9,9 +9,7 @@
 #include "domains/trajectory_io.hpp"
 
 namespace dempref {
-namespace {
-
-}  // namespace
+namespace {}  // namespace
 
 namespace {
 
@@ -35,7 +33,9 @@ const JsonFields<WireSettings>& WireSettingsFields() {
               [](const nlohmann::json& v, const std::string& path, WireSettings* out) {
                 out->scenario = VectorFromJson(v, path);
               },
-              [](const WireSettings& w) { return w.scenario.size() > 0 ? VectorToJson(w.scenario) : nlohmann::json(); });
+              [](const WireSettings& w) {
+                return w.scenario.size() > 0 ? VectorToJson(w.scenario) : nlohmann::json();
+              });
   return fields;
 }
 

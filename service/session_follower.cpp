@@ -17,9 +17,9 @@ void SessionFollower::DropOther(int64_t session_id, std::string_view channel,
                                 std::string_view what) const {
   if (!hooks_.on_other_session) return;
   const int64_t current = tracker_.current();
-  hooks_.on_other_session(channel, fmt::format("{} of session {} while serving {}", what,
-                                               bus::Hex(session_id),
-                                               current == 0 ? "none" : bus::Hex(current)));
+  hooks_.on_other_session(
+      channel, fmt::format("{} of session {} while serving {}", what, bus::Hex(session_id),
+                           current == 0 ? "none" : bus::Hex(current)));
 }
 
 bool SessionFollower::Offer(int64_t session_id, double now, std::string_view channel,
@@ -51,8 +51,7 @@ bool SessionFollower::OfferStatus(const dempref_lcm::session_status_t& msg, doub
   return true;
 }
 
-bool SessionFollower::Accept(int64_t session_id, std::string_view channel,
-                             std::string_view what) {
+bool SessionFollower::Accept(int64_t session_id, std::string_view channel, std::string_view what) {
   if (tracker_.IsCurrent(session_id)) return true;
   DropOther(session_id, channel, what);
   return false;

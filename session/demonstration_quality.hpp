@@ -11,8 +11,8 @@
 namespace dempref {
 
 struct DemonstrationScore {
-  int index = 0;      // position in the input list
-  double m = 0.0;     // E[cos(w, w_true)] of the demonstration-only posterior
+  int index = 0;   // position in the input list
+  double m = 0.0;  // E[cos(w, w_true)] of the demonstration-only posterior
 };
 
 struct DemonstrationSelection {

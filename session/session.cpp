@@ -37,12 +37,14 @@ std::string Join(const Eigen::VectorXd& v) {
 }  // namespace
 
 const std::vector<std::pair<std::string, AnswerModel>>& AnswerModelNames() {
-  static const auto names = NamesByToString({AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair});
+  static const auto names =
+      NamesByToString({AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair});
   return names;
 }
 
 const std::vector<std::pair<std::string, ObjectiveKind>>& ObjectiveKindNames() {
-  static const auto names = NamesByToString({ObjectiveKind::kInformationGain, ObjectiveKind::kVolumeRemoval});
+  static const auto names =
+      NamesByToString({ObjectiveKind::kInformationGain, ObjectiveKind::kVolumeRemoval});
   return names;
 }
 
@@ -60,7 +62,9 @@ const JsonFields<SessionOptions>& SessionOptionsFields() {
       JsonFields<O>("session")
           .Custom(
               "domain",
-              [](const nlohmann::json& v, const std::string& path, O* o) { o->domain = ReadDomainName(v, path); },
+              [](const nlohmann::json& v, const std::string& path, O* o) {
+                o->domain = ReadDomainName(v, path);
+              },
               [](const O& o) { return nlohmann::json(o.domain); },
               [](const O& o) -> std::string {
                 try {
@@ -79,9 +83,12 @@ const JsonFields<SessionOptions>& SessionOptionsFields() {
                   throw std::invalid_argument(path + " must not be empty or all zero");
                 }
               },
-              [](const O& o) { return o.w_true.size() > 0 ? VectorToJson(o.w_true) : nlohmann::json(); },
+              [](const O& o) {
+                return o.w_true.size() > 0 ? VectorToJson(o.w_true) : nlohmann::json();
+              },
               [](const O& o) -> std::string {
-                if (o.w_true.size() == 0 || (o.w_true.allFinite() && o.w_true.norm() > 0.0)) return "";
+                if (o.w_true.size() == 0 || (o.w_true.allFinite() && o.w_true.norm() > 0.0))
+                  return "";
                 return "w_true must be finite and not all zero";
               })
           .Integer("num_demonstrations", &O::num_demonstrations, 0, 100000)
@@ -98,9 +105,12 @@ const JsonFields<SessionOptions>& SessionOptionsFields() {
           .Nested("sampler", &O::sampler, SessionSamplerFields())
           // The session seed sets every query's optimiser seed.
           .Nested("optimizer", &O::optimizer, QueryOptimizerOptionsFields().Without({"seed"}))
-          .Integer("demonstration_starts", [](auto& o) -> auto& { return o.demonstrations.num_starts; }, 1, 100000)
-          .Integer("demonstration_evaluations", [](auto& o) -> auto& { return o.demonstrations.max_evaluations; }, 1,
-                   100000000)
+          .Integer(
+              "demonstration_starts", [](auto& o) -> auto& { return o.demonstrations.num_starts; },
+              1, 100000)
+          .Integer(
+              "demonstration_evaluations",
+              [](auto& o) -> auto& { return o.demonstrations.max_evaluations; }, 1, 100000000)
           .Integer("seed", &O::seed)
           .Text("csv_path", &O::csv_path)
           .Text("answers_path", &O::answers_path);
@@ -114,7 +124,8 @@ bool SessionOptions::IsValid(std::string* why) const {
     return false;
   };
   if (answer_model == AnswerModel::kApproxPair && num_options != 2) {
-    return fail("the approx_pair answer model needs num_options = 2, got " + std::to_string(num_options));
+    return fail("the approx_pair answer model needs num_options = 2, got " +
+                std::to_string(num_options));
   }
   std::string sub;
   if (!sampler.IsValid(&sub)) return fail("sampler: " + sub);
@@ -143,8 +154,11 @@ namespace {
 // A simulated person behind the AnswerSource interface.
 class SimulatedAnswerSource : public AnswerSource {
  public:
-  explicit SimulatedAnswerSource(std::unique_ptr<SimulatedHuman> human) : human_(std::move(human)) {}
-  Answer Ask(const ShownQuery& query) override { return human_->Respond(query.features, query.model); }
+  explicit SimulatedAnswerSource(std::unique_ptr<SimulatedHuman> human)
+      : human_(std::move(human)) {}
+  Answer Ask(const ShownQuery& query) override {
+    return human_->Respond(query.features, query.model);
+  }
 
  private:
   std::unique_ptr<SimulatedHuman> human_;
@@ -155,8 +169,8 @@ class SimulatedAnswerSource : public AnswerSource {
 std::unique_ptr<AnswerSource> MakeSimulatedAnswerSource(const SessionOptions& options,
                                                         const Eigen::VectorXd& w_true) {
   if (options.human == "noisy") {
-    return std::make_unique<SimulatedAnswerSource>(
-        std::make_unique<NoisyHuman>(w_true, options.human_beta, MixSeed(options.seed, kHumanStream)));
+    return std::make_unique<SimulatedAnswerSource>(std::make_unique<NoisyHuman>(
+        w_true, options.human_beta, MixSeed(options.seed, kHumanStream)));
   }
   return std::make_unique<SimulatedAnswerSource>(std::make_unique<OptimalHuman>(w_true));
 }
@@ -165,13 +179,16 @@ Session::Session(SessionOptions options, QueryGenerator* generator, AnswerSource
     : options_(std::move(options)), generator_(generator), answers_(answers) {
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument("session: " + why);
-  if (!generator_ || !answers_) throw std::invalid_argument("session: needs a query generator and an answer source");
+  if (!generator_ || !answers_)
+    throw std::invalid_argument("session: needs a query generator and an answer source");
   domain_ = MakeDomain(options_.domain, options_.domain_options);
   workspace_ = domain_->MakeWorkspace();
-  w_true_ = options_.w_true.size() > 0 ? options_.w_true.normalized() : DefaultTrueWeight(options_.domain);
+  w_true_ = options_.w_true.size() > 0 ? options_.w_true.normalized()
+                                       : DefaultTrueWeight(options_.domain);
   if (w_true_.size() != domain_->FeatureDim()) {
-    throw std::invalid_argument("session: w_true has " + std::to_string(w_true_.size()) + " values, the domain has " +
-                                std::to_string(domain_->FeatureDim()) + " features");
+    throw std::invalid_argument("session: w_true has " + std::to_string(w_true_.size()) +
+                                " values, the domain has " + std::to_string(domain_->FeatureDim()) +
+                                " features");
   }
   posterior_ = PosteriorModel(domain_->FeatureDim());
   posterior_.beta_demo = options_.beta_demo;
@@ -180,7 +197,8 @@ Session::Session(SessionOptions options, QueryGenerator* generator, AnswerSource
 
 void Session::Resample(IterationRecord* record) {
   SamplerOptions sampler = options_.sampler;
-  sampler.seed = MixSeed(options_.seed, kSamplerStream + static_cast<std::uint64_t>(record->iteration));
+  sampler.seed =
+      MixSeed(options_.seed, kSamplerStream + static_cast<std::uint64_t>(record->iteration));
   SamplerSummary summary;
   samples_ = SamplePosterior(posterior_, sampler, &summary);
   const PosteriorSummary s = SummarizeSamples(samples_);
@@ -199,11 +217,12 @@ const IterationRecord& Session::Start() {
     DemonstrationSet set = LoadDemonstrations(options_.demonstrations_path);
     const auto demo_domain = MakeDomain(set.domain, set.domain_options);
     if (set.domain != options_.domain) {
-      throw std::invalid_argument(options_.demonstrations_path + ": demonstrations are for \"" + set.domain +
-                                  "\", the session is on \"" + options_.domain + "\"");
+      throw std::invalid_argument(options_.demonstrations_path + ": demonstrations are for \"" +
+                                  set.domain + "\", the session is on \"" + options_.domain + "\"");
     }
     for (size_t i = 0; i < set.demonstrations.size(); ++i) {
-      const std::string where = options_.demonstrations_path + ".demonstrations[" + std::to_string(i) + "]";
+      const std::string where =
+          options_.demonstrations_path + ".demonstrations[" + std::to_string(i) + "]";
       ValidateTrajectory(*demo_domain, set.demonstrations[i], where);
       demonstrations_.push_back(set.demonstrations[i]);
     }
@@ -218,7 +237,8 @@ const IterationRecord& Session::Start() {
   incumbents_.clear();
   for (const auto& d : demonstrations_) {
     posterior_.AddDemonstration(d.features);
-    if (options_.iterated_correction) incumbents_.push_back(domain_->IncumbentFromDemonstration(*workspace_, d));
+    if (options_.iterated_correction)
+      incumbents_.push_back(domain_->IncumbentFromDemonstration(*workspace_, d));
   }
   IterationRecord record;
   record.iteration = 0;
@@ -227,7 +247,8 @@ const IterationRecord& Session::Start() {
   if (!options_.csv_path.empty()) {
     std::ofstream out(options_.csv_path, std::ios::trunc);
     if (!out) throw std::runtime_error(options_.csv_path + ": cannot open for writing");
-    out << "iteration,m,mean,variance,acceptance_rate,effective_sample_size,sample_seconds,query_seconds,"
+    out << "iteration,m,mean,variance,acceptance_rate,effective_sample_size,sample_seconds,query_"
+           "seconds,"
            "objective,evaluations,starts_done,answer\n";
   }
   AppendCsv(records_.back());
@@ -263,7 +284,8 @@ const IterationRecord& Session::Step() {
   if (slot >= 0) shown.options.push_back(incumbents_[static_cast<size_t>(slot)]);
   const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
   for (int j = 0; j < problem.NumNew(); ++j) {
-    shown.options.push_back(domain_->Rollout(*workspace_, scenario, problem.ControlsOf(result.best.x, j)));
+    shown.options.push_back(
+        domain_->Rollout(*workspace_, scenario, problem.ControlsOf(result.best.x, j)));
   }
   shown.features.resize(static_cast<Eigen::Index>(shown.options.size()), domain_->FeatureDim());
   for (size_t i = 0; i < shown.options.size(); ++i) {
@@ -276,8 +298,10 @@ const IterationRecord& Session::Step() {
   posterior_.AddAnswer({shown.features, answer, options_.answer_model});
   if (options_.iterated_correction) {
     const Trajectory& chosen = shown.options[static_cast<size_t>(answer.front())];
-    if (slot >= 0) incumbents_[static_cast<size_t>(slot)] = chosen;
-    else incumbents_.push_back(chosen);  // no demonstration: the first pick becomes the stored one
+    if (slot >= 0)
+      incumbents_[static_cast<size_t>(slot)] = chosen;
+    else
+      incumbents_.push_back(chosen);  // no demonstration: the first pick becomes the stored one
   }
 
   IterationRecord record;
@@ -307,9 +331,9 @@ void Session::AppendCsv(const IterationRecord& r) const {
   std::ofstream out(options_.csv_path, std::ios::app);
   if (!out) throw std::runtime_error(options_.csv_path + ": cannot open for appending");
   out << r.iteration << ',' << Number(r.m) << ',' << Join(r.mean) << ',' << Join(r.variance) << ','
-      << Number(r.acceptance_rate) << ',' << Number(r.effective_sample_size) << ',' << Number(r.sample_seconds)
-      << ',' << Number(r.query_seconds) << ',' << Number(r.objective) << ',' << r.evaluations << ','
-      << r.starts_done << ',' << FormatAnswer(r.answer, ';') << '\n';
+      << Number(r.acceptance_rate) << ',' << Number(r.effective_sample_size) << ','
+      << Number(r.sample_seconds) << ',' << Number(r.query_seconds) << ',' << Number(r.objective)
+      << ',' << r.evaluations << ',' << r.starts_done << ',' << FormatAnswer(r.answer, ';') << '\n';
 }
 
 void Session::JournalAnswer(const ShownQuery& query, const Answer& answer) const {

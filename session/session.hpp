@@ -26,11 +26,11 @@ constexpr int kMaxQueryOptions = 7;
 struct SessionOptions {
   std::string domain = "driver";
   nlohmann::json domain_options = nlohmann::json::object();  // the query-horizon domain's options
-  Eigen::VectorXd w_true;            // the simulated person's weight; empty = the domain's default
+  Eigen::VectorXd w_true;  // the simulated person's weight; empty = the domain's default
   int num_demonstrations = 1;
-  std::string demonstrations_path;   // load demonstrations from this file instead of simulating them
+  std::string demonstrations_path;  // load demonstrations from this file instead of simulating them
   int num_queries = 10;
-  int num_options = 3;               // options shown per query, the incumbent included
+  int num_options = 3;  // options shown per query, the incumbent included
   AnswerModel answer_model = AnswerModel::kRanking;
   // Information gain by default: the volume-removal maximum is reached by identical options (every
   // answer then has probability 1/n), which multi-start optimisation finds; measured on Driver it
@@ -39,14 +39,14 @@ struct SessionOptions {
   bool iterated_correction = true;
   double beta_demo = 0.1;
   double beta_pref = 5.0;
-  std::string human = "optimal";     // "optimal" or "noisy" (simulated people)
-  double human_beta = 5.0;           // the noisy person's rationality
+  std::string human = "optimal";  // "optimal" or "noisy" (simulated people)
+  double human_beta = 5.0;        // the noisy person's rationality
   SamplerOptions sampler;
   QueryOptimizerOptions optimizer;
   DemonstrationOptions demonstrations;
   std::uint64_t seed = 0;
-  std::string csv_path;              // per-iteration records; empty = none
-  std::string answers_path;          // every answer appended as it arrives (JSON lines); empty = none
+  std::string csv_path;      // per-iteration records; empty = none
+  std::string answers_path;  // every answer appended as it arrives (JSON lines); empty = none
 
   // Every value in its field's range (SessionOptionsFields) and the rules between fields.
   bool IsValid(std::string* why) const;
@@ -70,15 +70,16 @@ struct ShownQuery {
   int query_index = 0;
   int posterior_version = 0;
   AnswerModel model = AnswerModel::kRanking;
-  std::vector<Trajectory> options;   // option i is trajectories[i]
-  Eigen::MatrixXd features;          // one row per option
+  std::vector<Trajectory> options;  // option i is trajectories[i]
+  Eigen::MatrixXd features;         // one row per option
 };
 
 // Where queries are optimised: in this process, or by workers over LCM.
 class QueryGenerator {
  public:
   virtual ~QueryGenerator() = default;
-  virtual QueryOptimizerSummary Generate(const QueryProblem& problem, const QueryOptimizerOptions& options,
+  virtual QueryOptimizerSummary Generate(const QueryProblem& problem,
+                                         const QueryOptimizerOptions& options,
                                          int posterior_version) = 0;
 };
 
@@ -100,13 +101,13 @@ std::unique_ptr<AnswerSource> MakeSimulatedAnswerSource(const SessionOptions& op
                                                         const Eigen::VectorXd& w_true);
 
 struct IterationRecord {
-  int iteration = 0;                 // 0 = after the demonstrations, k = after k answers
-  double m = 0.0;                    // E[cos(w, w_true)]
+  int iteration = 0;  // 0 = after the demonstrations, k = after k answers
+  double m = 0.0;     // E[cos(w, w_true)]
   Eigen::VectorXd mean, variance;
   double acceptance_rate = 0.0;
   double effective_sample_size = 0.0;
   double sample_seconds = 0.0;
-  double query_seconds = 0.0;        // optimisation wall time of the query answered in this iteration
+  double query_seconds = 0.0;  // optimisation wall time of the query answered in this iteration
   double objective = 0.0;
   long evaluations = 0;
   int starts_done = 0;

@@ -31,7 +31,8 @@ class SessionFlags {
   // Registers -c/--config and every flag on `app` (a subcommand or the main app) except those
   // named in `without` (flags a command has no use for, which it then refuses).
   void AddTo(CLI::App* app, const std::vector<std::string>& without = {}) {
-    app->add_option("-c,--config", config_, "session JSON (see the README); flags given win over it");
+    app->add_option("-c,--config", config_,
+                    "session JSON (see the README); flags given win over it");
     for (Flag& flag : flags_) {
       bool skip = false;
       for (const auto& w : without) skip = skip || w == flag.spec->name;
@@ -54,11 +55,13 @@ class SessionFlags {
       const nlohmann::json value = FlagValue(flag);
       const bool changes_domain =
           flag.spec->pointer == "/domain" &&
-          value != (json.contains("domain") ? json["domain"] : nlohmann::json(SessionOptions{}.domain));
+          value !=
+              (json.contains("domain") ? json["domain"] : nlohmann::json(SessionOptions{}.domain));
       for (const auto& key : changes_domain ? kDomainKeys : flag.spec->drops) json.erase(key);
       const nlohmann::json::json_pointer pointer(flag.spec->pointer);
       const auto parent = pointer.parent_pointer();
-      if (!parent.empty() && json.contains(parent)) ExpectJsonObject(json[parent], config_ + ":" + parent.to_string());
+      if (!parent.empty() && json.contains(parent))
+        ExpectJsonObject(json[parent], config_ + ":" + parent.to_string());
       json[pointer] = value;
     }
     return json;
@@ -75,7 +78,8 @@ class SessionFlags {
       for (const Flag& flag : flags_) {
         std::string path = SessionOptionsFields().owner() + flag.spec->pointer;
         for (char& c : path) c = c == '/' ? '.' : c;
-        const bool names_it = message.rfind(path + " ", 0) == 0 || message.rfind(path + ":", 0) == 0;
+        const bool names_it =
+            message.rfind(path + " ", 0) == 0 || message.rfind(path + ":", 0) == 0;
         if (Given(flag) && names_it) throw std::invalid_argument(flag.spec->name + ": " + message);
       }
       if (!config_.empty()) throw std::invalid_argument(config_ + ": " + message);
@@ -88,11 +92,11 @@ class SessionFlags {
  private:
   enum class Kind { kInteger, kText, kSwitch };  // kInteger: read as a JSON number (1000, 1e3)
   struct Spec {
-    std::string name;                 // "--samples"
-    std::string pointer;              // the session JSON key it sets, "/sampler/num_samples"
+    std::string name;     // "--samples"
+    std::string pointer;  // the session JSON key it sets, "/sampler/num_samples"
     Kind kind;
     std::string help;
-    std::vector<std::string> drops;   // config keys that would undo the flag
+    std::vector<std::string> drops;  // config keys that would undo the flag
   };
   struct Flag {
     const Spec* spec;
@@ -101,31 +105,56 @@ class SessionFlags {
   };
 
   // The keys of a session config that describe its domain.
-  inline static const std::vector<std::string> kDomainKeys = {"domain_options", "w_true", "demonstrations_path"};
+  inline static const std::vector<std::string> kDomainKeys = {"domain_options", "w_true",
+                                                              "demonstrations_path"};
 
   static const std::vector<Spec>& Specs() {
     static const std::vector<Spec> specs = {
-        {"--domain", "/domain", Kind::kText,
-         "driver, lander or fetch; one other than the config's also drops the config's domain_options, w_true and "
+        {"--domain",
+         "/domain",
+         Kind::kText,
+         "driver, lander or fetch; one other than the config's also drops the config's "
+         "domain_options, w_true and "
          "demonstrations_path",
          {}},
         {"--queries", "/num_queries", Kind::kInteger, "number of queries", {}},
-        {"--demos", "/num_demonstrations", Kind::kInteger,
+        {"--demos",
+         "/num_demonstrations",
+         Kind::kInteger,
          "number of simulated demonstrations (0: none); drops the config's demonstrations_path",
          {"demonstrations_path"}},
         {"--options", "/num_options", Kind::kInteger, "options per query", {}},
-        {"--answer-model", "/answer_model", Kind::kText, "ranking (the default), pick_best or approx_pair", {}},
-        {"--objective", "/objective", Kind::kText, "information_gain (the default) or volume_removal", {}},
+        {"--answer-model",
+         "/answer_model",
+         Kind::kText,
+         "ranking (the default), pick_best or approx_pair",
+         {}},
+        {"--objective",
+         "/objective",
+         Kind::kText,
+         "information_gain (the default) or volume_removal",
+         {}},
         {"--human", "/human", Kind::kText, "optimal or noisy (simulated person)", {}},
         {"--no-ic", "/iterated_correction", Kind::kSwitch, "turn iterated correction off", {}},
         {"--samples", "/sampler/num_samples", Kind::kInteger, "posterior samples", {}},
         {"--starts", "/optimizer/num_starts", Kind::kInteger, "optimisation starts per query", {}},
-        {"--evaluations", "/optimizer/max_evaluations_per_start", Kind::kInteger,
-         "max objective evaluations per start", {}},
-        {"--threads", "/optimizer/threads", Kind::kInteger, "optimisation threads in this process", {}},
+        {"--evaluations",
+         "/optimizer/max_evaluations_per_start",
+         Kind::kInteger,
+         "max objective evaluations per start",
+         {}},
+        {"--threads",
+         "/optimizer/threads",
+         Kind::kInteger,
+         "optimisation threads in this process",
+         {}},
         {"--seed", "/seed", Kind::kInteger, "session seed", {}},
         {"--csv", "/csv_path", Kind::kText, "per-iteration CSV to write", {}},
-        {"--answers", "/answers_path", Kind::kText, "append every answer to this JSON-lines journal", {}},
+        {"--answers",
+         "/answers_path",
+         Kind::kText,
+         "append every answer to this JSON-lines journal",
+         {}},
     };
     return specs;
   }
@@ -143,7 +172,8 @@ class SessionFlags {
     }
     const nlohmann::json number = nlohmann::json::parse(flag.value, nullptr, false);
     if (!number.is_number()) {
-      throw std::invalid_argument(flag.spec->name + ": expected a number, got \"" + flag.value + "\"");
+      throw std::invalid_argument(flag.spec->name + ": expected a number, got \"" + flag.value +
+                                  "\"");
     }
     return number;
   }

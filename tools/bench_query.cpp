@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <cstdio>
 
-#include "session/session.hpp"
 #include "learning/sampler.hpp"
+#include "session/session.hpp"
 
 namespace dempref {
 namespace {
@@ -23,8 +23,8 @@ double Percentile(std::vector<double> v, double p) {
 int Main(int argc, char** argv) {
   CLI::App app{"Benchmark of one query optimisation in this process"};
   std::string domain_name = "driver", optimizer = "lbfgs", objective_name = "information_gain";
-  int samples = 50000, starts = 4, repeats = 7, threads = 1, options = 3, evaluations = 60, candidates = 1,
-      search_samples = 0;
+  int samples = 50000, starts = 4, repeats = 7, threads = 1, options = 3, evaluations = 60,
+      candidates = 1, search_samples = 0;
   std::string demonstrations;
   bool baseline = false;
   app.add_option("--domain", domain_name, "driver, lander or fetch");
@@ -32,7 +32,8 @@ int Main(int argc, char** argv) {
   app.add_option("--starts", starts, "starts per query");
   app.add_option("--evaluations", evaluations, "max evaluations per start");
   app.add_option("--candidates", candidates, "random candidates screened per start");
-  app.add_option("--search-samples", search_samples, "thinned samples the local search uses (0 = all)");
+  app.add_option("--search-samples", search_samples,
+                 "thinned samples the local search uses (0 = all)");
   app.add_option("--demonstrations", demonstrations, "demonstrations file (default: simulate one)");
   app.add_option("--repeats", repeats, "queries to time");
   app.add_option("--threads", threads, "threads");
@@ -64,11 +65,13 @@ int Main(int argc, char** argv) {
   Session session(so, &generator, human.get());
   session.Start();
 
-  const QueryObjective objective(so.objective, so.answer_model, so.beta_pref, so.num_options, &session.samples());
+  const QueryObjective objective(so.objective, so.answer_model, so.beta_pref, so.num_options,
+                                 &session.samples());
   QueryProblem problem;
   problem.domain = &session.domain();
   problem.objective = &objective;
-  if (!session.incumbents().empty()) problem.fixed_options = session.incumbents()[0].features.transpose();
+  if (!session.incumbents().empty())
+    problem.fixed_options = session.incumbents()[0].features.transpose();
 
   std::vector<double> seconds, values;
   long total_evaluations = 0;
@@ -80,13 +83,16 @@ int Main(int argc, char** argv) {
     values.push_back(s.best.value);
     total_evaluations += s.evaluations;
   }
-  std::printf("bench_query domain=%s objective=%s samples=%d options=%d starts=%d threads=%d optimizer=%s gradient=%s\n",
-              domain_name.c_str(), objective_name.c_str(), samples, options, so.optimizer.num_starts, threads, optimizer.c_str(),
-              baseline ? "finite_difference(objective)" : "analytic");
-  std::printf("  seconds per query: median %.4f  p95 %.4f  (repeats %d)\n", Percentile(seconds, 0.5),
-              Percentile(seconds, 0.95), repeats);
+  std::printf(
+      "bench_query domain=%s objective=%s samples=%d options=%d starts=%d threads=%d optimizer=%s "
+      "gradient=%s\n",
+      domain_name.c_str(), objective_name.c_str(), samples, options, so.optimizer.num_starts,
+      threads, optimizer.c_str(), baseline ? "finite_difference(objective)" : "analytic");
+  std::printf("  seconds per query: median %.4f  p95 %.4f  (repeats %d)\n",
+              Percentile(seconds, 0.5), Percentile(seconds, 0.95), repeats);
   std::printf("  objective: median %.5f  min %.5f  max %.5f\n", Percentile(values, 0.5),
-              *std::min_element(values.begin(), values.end()), *std::max_element(values.begin(), values.end()));
+              *std::min_element(values.begin(), values.end()),
+              *std::max_element(values.begin(), values.end()));
   std::printf("  evaluations per query: %.1f (candidates per start %d, search samples %d)\n",
               static_cast<double>(total_evaluations) / repeats, so.optimizer.start_candidates,
               so.optimizer.search_samples);

@@ -14,11 +14,11 @@
 #include "bus/bus.hpp"
 #include "bus/ids.hpp"
 #include "coordinator/distributed_query_generator.hpp"
-#include "session/session.hpp"
 #include "coordinator/status_publisher.hpp"
 #include "domains/trajectory_io.hpp"
 #include "service/service_common.hpp"
 #include "service/service_flags.hpp"
+#include "session/session.hpp"
 
 namespace dempref {
 namespace {
@@ -202,8 +202,9 @@ int Main(int argc, char** argv) {
       out["distributed_one_worker"] = one.Json();
       const auto median = [](std::vector<double> v) { return Percentile(std::move(v), 0.5); };
       const double speedup = median(one.seconds) / median(s.seconds);
-      std::printf("    %d workers vs 1 on the same starts: %.2fx (median of per-query ratios %.2fx)\n",
-                  workers, speedup, median(ratios));
+      std::printf(
+          "    %d workers vs 1 on the same starts: %.2fx (median of per-query ratios %.2fx)\n",
+          workers, speedup, median(ratios));
       out["speedup_vs_one_worker"] = speedup;
       out["median_per_query_speedup"] = median(ratios);
     }

@@ -19,14 +19,15 @@ struct SpecInput {
 
 // What a trajectory may hold, as `dempref evaluate` writes it (TrajectoryToJson plus the names of
 // the features and the viewer's geometry).
-const std::vector<std::string> kTrajectoryKeys = {"domain", "scenario", "controls", "states",
+const std::vector<std::string> kTrajectoryKeys = {"domain",   "scenario",      "controls", "states",
                                                   "features", "feature_names", "viewer"};
-const std::vector<std::string> kQueryOnlyKeys = {"num_options", "answer_model", "objective", "incumbent",
-                                                 "optimizer"};
+const std::vector<std::string> kQueryOnlyKeys = {"num_options", "answer_model", "objective",
+                                                 "incumbent", "optimizer"};
 
 JsonFields<SpecInput>::Reader ArrayReader(nlohmann::json SpecInput::*member) {
   return [member](const nlohmann::json& v, const std::string& path, SpecInput* out) {
-    if (!v.is_array()) throw std::invalid_argument(path + " must be an array, got " + JsonWritten(v));
+    if (!v.is_array())
+      throw std::invalid_argument(path + " must be an array, got " + JsonWritten(v));
     out->*member = v;
   };
 }
@@ -43,26 +44,39 @@ const JsonFields<SpecInput>& QueryInputFields() {
                 out->query.domain = ReadDomainName(v, path);
               },
               NotWritten)
-          .Object("domain_options", [](auto& s) -> auto& { return s.query.domain_options; })
+          .Object(
+              "domain_options", [](auto& s) -> auto& { return s.query.domain_options; })
           .Custom("demonstrations", ArrayReader(&SpecInput::demonstrations), NotWritten)
           .Custom("queries", ArrayReader(&SpecInput::queries), NotWritten)
-          .Number("beta_demo", [](auto& s) -> auto& { return s.query.posterior.model.beta_demo; },
-                  Interval::AtLeast(0.0))
-          .Number("beta_pref", [](auto& s) -> auto& { return s.query.posterior.model.beta_pref; },
-                  Interval::Above(0.0))
-          .Nested("sampler", [](auto& s) -> auto& { return s.query.posterior.sampler; },
-                  JsonFields<SamplerOptions>(SessionSamplerFields()).Integer("seed", &SamplerOptions::seed))
+          .Number(
+              "beta_demo", [](auto& s) -> auto& { return s.query.posterior.model.beta_demo; },
+              Interval::AtLeast(0.0))
+          .Number(
+              "beta_pref", [](auto& s) -> auto& { return s.query.posterior.model.beta_pref; },
+              Interval::Above(0.0))
+          .Nested(
+              "sampler", [](auto& s) -> auto& { return s.query.posterior.sampler; },
+              JsonFields<SamplerOptions>(SessionSamplerFields())
+                  .Integer("seed", &SamplerOptions::seed))
           .Custom(
               "w_true",
               [](const nlohmann::json& v, const std::string& path, SpecInput* out) {
                 out->query.posterior.w_true = VectorFromJson(v, path);
               },
               NotWritten)
-          .Integer("num_options", [](auto& s) -> auto& { return s.query.num_options; }, 2, kMaxQueryOptions)
-          .Choice("answer_model", [](auto& s) -> auto& { return s.query.answer_model; }, AnswerModelNames())
-          .Choice("objective", [](auto& s) -> auto& { return s.query.objective; }, ObjectiveKindNames())
-          .Object("incumbent", [](auto& s) -> auto& { return s.query.incumbent; })
-          .Nested("optimizer", [](auto& s) -> auto& { return s.query.optimizer; }, QueryOptimizerOptionsFields());
+          .Integer(
+              "num_options", [](auto& s) -> auto& { return s.query.num_options; }, 2,
+              kMaxQueryOptions)
+          .Choice(
+              "answer_model", [](auto& s) -> auto& { return s.query.answer_model; },
+              AnswerModelNames())
+          .Choice(
+              "objective", [](auto& s) -> auto& { return s.query.objective; }, ObjectiveKindNames())
+          .Object(
+              "incumbent", [](auto& s) -> auto& { return s.query.incumbent; })
+          .Nested(
+              "optimizer", [](auto& s) -> auto& { return s.query.optimizer; },
+              QueryOptimizerOptionsFields());
   return fields;
 }
 
@@ -76,8 +90,10 @@ void BuildPosterior(SpecInput* in, const std::string& where) {
   PosteriorSpec& spec = in->query.posterior;
   int dim = in->feature_dim;
   if (dim == 0) {
-    if (in->query.domain.empty()) throw std::invalid_argument(where + ": needs \"feature_dim\" or \"domain\"");
-    CheckDomainOptions(in->query.domain, in->query.domain_options, JsonPath(where, "domain_options"));
+    if (in->query.domain.empty())
+      throw std::invalid_argument(where + ": needs \"feature_dim\" or \"domain\"");
+    CheckDomainOptions(in->query.domain, in->query.domain_options,
+                       JsonPath(where, "domain_options"));
     dim = MakeDomain(in->query.domain, in->query.domain_options)->FeatureDim();
   }
   PosteriorModel model(dim);
@@ -92,8 +108,8 @@ void BuildPosterior(SpecInput* in, const std::string& where) {
     if (!demo.contains("features")) throw std::invalid_argument(w + ": needs \"features\"");
     const Eigen::VectorXd f = VectorFromJson(demo["features"], JsonPath(w, "features"));
     if (f.size() != dim) {
-      throw std::invalid_argument(JsonPath(w, "features") + ": needs " + std::to_string(dim) + " values, got " +
-                                  std::to_string(f.size()));
+      throw std::invalid_argument(JsonPath(w, "features") + ": needs " + std::to_string(dim) +
+                                  " values, got " + std::to_string(f.size()));
     }
     spec.model.AddDemonstration(f);
   }
@@ -108,18 +124,22 @@ void BuildPosterior(SpecInput* in, const std::string& where) {
     AnsweredQuery a;
     a.options = MatrixFromJson(q["options"], JsonPath(w, "options"));
     if (a.options.cols() != dim) {
-      throw std::invalid_argument(JsonPath(w, "options") + ": rows need " + std::to_string(dim) + " values");
+      throw std::invalid_argument(JsonPath(w, "options") + ": rows need " + std::to_string(dim) +
+                                  " values");
     }
     const std::string answer_path = JsonPath(w, "answer");
     if (!q["answer"].is_array()) {
-      throw std::invalid_argument(answer_path + " must be an array of option indices, got " + JsonWritten(q["answer"]));
+      throw std::invalid_argument(answer_path + " must be an array of option indices, got " +
+                                  JsonWritten(q["answer"]));
     }
     for (std::size_t j = 0; j < q["answer"].size(); ++j) {
       const int last = static_cast<int>(a.options.rows()) - 1;
-      a.answer.push_back(ReadJsonInteger(q["answer"][j], JsonPath(answer_path, j), 0, std::max(0, last)));
+      a.answer.push_back(
+          ReadJsonInteger(q["answer"][j], JsonPath(answer_path, j), 0, std::max(0, last)));
     }
-    a.model = q.contains("model") ? ReadJsonChoice(q["model"], JsonPath(w, "model"), AnswerModelNames())
-                                  : AnswerModel::kRanking;
+    a.model = q.contains("model")
+                  ? ReadJsonChoice(q["model"], JsonPath(w, "model"), AnswerModelNames())
+                  : AnswerModel::kRanking;
     try {
       spec.model.AddAnswer(a);
     } catch (const std::invalid_argument& e) {
@@ -127,7 +147,8 @@ void BuildPosterior(SpecInput* in, const std::string& where) {
     }
   }
   std::string why;
-  if (!spec.sampler.IsValid(&why)) throw std::invalid_argument(JsonPath(where, "sampler") + ": " + why);
+  if (!spec.sampler.IsValid(&why))
+    throw std::invalid_argument(JsonPath(where, "sampler") + ": " + why);
   if (!spec.model.IsValid(&why)) throw std::invalid_argument(where + ": " + why);
   if (spec.w_true.size() > 0 && (spec.w_true.size() != dim || spec.w_true.norm() == 0.0)) {
     throw std::invalid_argument(JsonPath(where, "w_true") + ": needs " + std::to_string(dim) +
@@ -147,9 +168,11 @@ PosteriorSpec PosteriorSpecFromJson(const nlohmann::json& json, const std::strin
 QuerySpec QuerySpecFromJson(const nlohmann::json& json, const std::string& where) {
   SpecInput in;
   QueryInputFields().Read(ExpectJsonObject(json, where), where, &in);
-  if (in.query.domain.empty()) throw std::invalid_argument(where + ": needs \"domain\" (the query's domain)");
+  if (in.query.domain.empty())
+    throw std::invalid_argument(where + ": needs \"domain\" (the query's domain)");
   BuildPosterior(&in, where);
-  if (!in.query.incumbent.is_null()) CheckKnownKeys(in.query.incumbent, JsonPath(where, "incumbent"), kTrajectoryKeys);
+  if (!in.query.incumbent.is_null())
+    CheckKnownKeys(in.query.incumbent, JsonPath(where, "incumbent"), kTrajectoryKeys);
   ValidateNumOptions(in.query.answer_model, in.query.num_options, JsonPath(where, "num_options"));
   return in.query;
 }

@@ -4,15 +4,16 @@
 
 #include <string>
 
-#include "session/session.hpp"
 #include "learning/posterior.hpp"
 #include "learning/sampler.hpp"
+#include "session/session.hpp"
 
 namespace dempref {
 
-// {"feature_dim" | "domain", "domain_options", "demonstrations": [{"features": [...]} | trajectory...],
-//  "queries": [{"options": [[...]...], "answer": [...], "model": "ranking"}], "beta_demo", "beta_pref",
-//  "sampler": {"num_samples", "burn_in", "seed"}, "w_true": [...]}
+// {"feature_dim" | "domain", "domain_options", "demonstrations": [{"features": [...]} |
+// trajectory...],
+//  "queries": [{"options": [[...]...], "answer": [...], "model": "ranking"}], "beta_demo",
+//  "beta_pref", "sampler": {"num_samples", "burn_in", "seed"}, "w_true": [...]}
 struct PosteriorSpec {
   PosteriorModel model;
   SamplerOptions sampler;

@@ -6,12 +6,12 @@
 #include <fstream>
 #include <iostream>
 
+#include "domains/trajectory_io.hpp"
+#include "learning/posterior_summary.hpp"
+#include "optimisation/random.hpp"
 #include "session/demonstration_quality.hpp"
 #include "session/session.hpp"
 #include "session/session_flags.hpp"
-#include "optimisation/random.hpp"
-#include "domains/trajectory_io.hpp"
-#include "learning/posterior_summary.hpp"
 #include "tools/cli_json.hpp"
 
 namespace dempref {
@@ -49,14 +49,16 @@ int Evaluate(const std::string& input, const std::string& output) {
   const nlohmann::json options = in.value("domain_options", nlohmann::json::object());
   CheckDomainOptions(name, options, JsonPath(where, "domain_options"));
   const auto domain = MakeDomain(name, options);
-  const Eigen::VectorXd scenario =
-      in.contains("scenario") ? VectorFromJson(in["scenario"], JsonPath(where, "scenario")) : domain->DefaultScenario();
+  const Eigen::VectorXd scenario = in.contains("scenario")
+                                       ? VectorFromJson(in["scenario"], JsonPath(where, "scenario"))
+                                       : domain->DefaultScenario();
   if (!in.contains("controls")) throw std::invalid_argument(where + ": needs \"controls\"");
   const Eigen::VectorXd controls = VectorFromJson(in["controls"], JsonPath(where, "controls"));
   if (scenario.size() != domain->ScenarioDim() || controls.size() != domain->ControlDim()) {
-    throw std::invalid_argument(where + ": " + domain->Name() + " needs " + std::to_string(domain->ScenarioDim()) +
-                                " scenario values and " + std::to_string(domain->ControlDim()) + " controls, got " +
-                                std::to_string(scenario.size()) + " and " + std::to_string(controls.size()));
+    throw std::invalid_argument(
+        where + ": " + domain->Name() + " needs " + std::to_string(domain->ScenarioDim()) +
+        " scenario values and " + std::to_string(domain->ControlDim()) + " controls, got " +
+        std::to_string(scenario.size()) + " and " + std::to_string(controls.size()));
   }
   auto ws = domain->MakeWorkspace();
   const Trajectory t = domain->Rollout(*ws, scenario, controls);
@@ -82,9 +84,10 @@ int Query(const std::string& input, const std::string& output) {
   const QuerySpec spec = QuerySpecFromJson(ReadInput(input), where);
   const auto domain = MakeDomain(spec.domain, spec.domain_options);
   SamplerSummary sampler_summary;
-  const Eigen::MatrixXd samples = SamplePosterior(spec.posterior.model, spec.posterior.sampler, &sampler_summary);
-  const QueryObjective objective(spec.objective, spec.answer_model, spec.posterior.model.beta_pref, spec.num_options,
-                                 &samples);
+  const Eigen::MatrixXd samples =
+      SamplePosterior(spec.posterior.model, spec.posterior.sampler, &sampler_summary);
+  const QueryObjective objective(spec.objective, spec.answer_model, spec.posterior.model.beta_pref,
+                                 spec.num_options, &samples);
   QueryProblem problem;
   problem.domain = domain.get();
   problem.objective = &objective;
@@ -101,7 +104,8 @@ int Query(const std::string& input, const std::string& output) {
   const QueryOptimizerSummary result = OptimizeQuery(problem, spec.optimizer);
   auto ws = domain->MakeWorkspace();
   const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
-  for (int j = 0; j < problem.NumNew(); ++j) shown.push_back(domain->Rollout(*ws, scenario, problem.ControlsOf(result.best.x, j)));
+  for (int j = 0; j < problem.NumNew(); ++j)
+    shown.push_back(domain->Rollout(*ws, scenario, problem.ControlsOf(result.best.x, j)));
   nlohmann::json options_json = nlohmann::json::array();
   for (const auto& t : shown) options_json.push_back(TrajectoryToJson(t));
   Emit({{"options", options_json},
@@ -129,25 +133,30 @@ std::string Format(const Eigen::VectorXd& v) {
 // simulate: a whole session with a simulated person, printing per-query progress.
 int Simulate(SessionOptions options, const std::string& result_path) {
   InProcessQueryGenerator generator;
-  const Eigen::VectorXd w_true =
-      options.w_true.size() > 0 ? Eigen::VectorXd(options.w_true.normalized()) : DefaultTrueWeight(options.domain);
+  const Eigen::VectorXd w_true = options.w_true.size() > 0
+                                     ? Eigen::VectorXd(options.w_true.normalized())
+                                     : DefaultTrueWeight(options.domain);
   auto human = MakeSimulatedAnswerSource(options, w_true);
   Session session(options, &generator, human.get());
-  std::printf("DemPref simulated session: domain %s, %d demonstration(s), %d queries of %d options (%s, %s%s), "
-              "%d samples, %d starts, seed %llu\n",
-              options.domain.c_str(), options.num_demonstrations, options.num_queries, options.num_options,
-              ToString(options.answer_model).c_str(), ToString(options.objective).c_str(),
-              options.iterated_correction ? ", iterated correction" : "", options.sampler.num_samples,
-              options.optimizer.num_starts, static_cast<unsigned long long>(options.seed));
-  std::printf("%5s %7s %9s %9s %7s %7s  %s\n", "query", "m", "query_s", "objective", "accept", "ess", "answer");
+  std::printf(
+      "DemPref simulated session: domain %s, %d demonstration(s), %d queries of %d options (%s, "
+      "%s%s), "
+      "%d samples, %d starts, seed %llu\n",
+      options.domain.c_str(), options.num_demonstrations, options.num_queries, options.num_options,
+      ToString(options.answer_model).c_str(), ToString(options.objective).c_str(),
+      options.iterated_correction ? ", iterated correction" : "", options.sampler.num_samples,
+      options.optimizer.num_starts, static_cast<unsigned long long>(options.seed));
+  std::printf("%5s %7s %9s %9s %7s %7s  %s\n", "query", "m", "query_s", "objective", "accept",
+              "ess", "answer");
   session.Run([](const IterationRecord& r) {
-    std::printf("%5d %7.4f %9.3f %9.4f %7.3f %7.0f  %s\n", r.iteration, r.m, r.query_seconds, r.objective,
-                r.acceptance_rate, r.effective_sample_size, FormatAnswer(r.answer).c_str());
+    std::printf("%5d %7.4f %9.3f %9.4f %7.3f %7.0f  %s\n", r.iteration, r.m, r.query_seconds,
+                r.objective, r.acceptance_rate, r.effective_sample_size,
+                FormatAnswer(r.answer).c_str());
     std::fflush(stdout);
   });
   const IterationRecord& last = session.records().back();
-  std::printf("result: m = %.4f after %d queries; posterior mean %s; true weight %s\n", last.m, last.iteration,
-              Format(last.mean).c_str(), Format(session.w_true()).c_str());
+  std::printf("result: m = %.4f after %d queries; posterior mean %s; true weight %s\n", last.m,
+              last.iteration, Format(last.mean).c_str(), Format(session.w_true()).c_str());
   if (!result_path.empty()) {
     WriteJsonFile(result_path, {{"options", options.ToJson()},
                                 {"w_true", VectorToJson(session.w_true())},
@@ -166,8 +175,9 @@ int Experiment(SessionOptions options, int seeds, const std::string& csv_path) {
     options.seed = first_seed + static_cast<std::uint64_t>(k);
     options.csv_path.clear();
     InProcessQueryGenerator generator;
-    const Eigen::VectorXd w_true =
-        options.w_true.size() > 0 ? Eigen::VectorXd(options.w_true.normalized()) : DefaultTrueWeight(options.domain);
+    const Eigen::VectorXd w_true = options.w_true.size() > 0
+                                       ? Eigen::VectorXd(options.w_true.normalized())
+                                       : DefaultTrueWeight(options.domain);
     auto human = MakeSimulatedAnswerSource(options, w_true);
     Session session(options, &generator, human.get());
     session.Run();
@@ -176,8 +186,9 @@ int Experiment(SessionOptions options, int seeds, const std::string& csv_path) {
       m.back().push_back(r.m);
       if (r.iteration > 0) query_seconds.push_back(r.query_seconds);
     }
-    std::printf("seed %llu: m after %d queries = %.4f\n", static_cast<unsigned long long>(options.seed),
-                options.num_queries, m.back().back());
+    std::printf("seed %llu: m after %d queries = %.4f\n",
+                static_cast<unsigned long long>(options.seed), options.num_queries,
+                m.back().back());
     std::fflush(stdout);
   }
   std::FILE* csv = csv_path.empty() ? nullptr : std::fopen(csv_path.c_str(), "w");
@@ -204,8 +215,8 @@ int Experiment(SessionOptions options, int seeds, const std::string& csv_path) {
 }
 
 // demonstrate: simulated demonstrations, for one weight or for `count` random weights in [-1, 1]^F.
-int Demonstrate(const std::string& domain_name, const std::vector<double>& weight, int count, int starts,
-                int threads, std::uint64_t seed, const std::string& output) {
+int Demonstrate(const std::string& domain_name, const std::vector<double>& weight, int count,
+                int starts, int threads, std::uint64_t seed, const std::string& output) {
   const auto query_domain = MakeDomain(domain_name);
   const auto demo_domain = MakeDomain(domain_name, query_domain->DemonstrationOptions());
   DemonstrationSet set{domain_name, demo_domain->Options(), {}};
@@ -215,7 +226,8 @@ int Demonstrate(const std::string& domain_name, const std::vector<double>& weigh
     Eigen::VectorXd w(demo_domain->FeatureDim());
     if (!weight.empty()) {
       if (static_cast<int>(weight.size()) != w.size()) {
-        throw std::invalid_argument("--weight needs " + std::to_string(w.size()) + " values for " + domain_name);
+        throw std::invalid_argument("--weight needs " + std::to_string(w.size()) + " values for " +
+                                    domain_name);
       }
       w = Eigen::Map<const Eigen::VectorXd>(weight.data(), w.size());
     } else {
@@ -230,19 +242,24 @@ int Demonstrate(const std::string& domain_name, const std::vector<double>& weigh
     std::fprintf(stderr, "demonstration %d/%d done\n", i + 1, count);
   }
   SaveDemonstrations(output, set);
-  std::printf("wrote %d demonstration(s) of %s to %s\n", count, domain_name.c_str(), output.c_str());
+  std::printf("wrote %d demonstration(s) of %s to %s\n", count, domain_name.c_str(),
+              output.c_str());
   return 0;
 }
 
 // select-demos: the worst, median and best demonstration of a file by their posterior's m.
-int SelectDemos(const std::string& input, const std::vector<double>& weight, int samples, const std::string& output) {
+int SelectDemos(const std::string& input, const std::vector<double>& weight, int samples,
+                const std::string& output) {
   const DemonstrationSet set = LoadDemonstrations(input);
   const auto domain = MakeDomain(set.domain, set.domain_options);
   for (size_t i = 0; i < set.demonstrations.size(); ++i) {
-    ValidateTrajectory(*domain, set.demonstrations[i], input + ".demonstrations[" + std::to_string(i) + "]");
+    ValidateTrajectory(*domain, set.demonstrations[i],
+                       input + ".demonstrations[" + std::to_string(i) + "]");
   }
-  const Eigen::VectorXd w_true = weight.empty() ? DefaultTrueWeight(set.domain)
-                                                : Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(weight.data(), weight.size()));
+  const Eigen::VectorXd w_true =
+      weight.empty()
+          ? DefaultTrueWeight(set.domain)
+          : Eigen::VectorXd(Eigen::Map<const Eigen::VectorXd>(weight.data(), weight.size()));
   SamplerOptions sampler;
   sampler.num_samples = samples;
   const DemonstrationSelection sel = SelectDemonstrations(set.demonstrations, w_true, 0.1, sampler);
@@ -265,11 +282,15 @@ int Main(int argc, char** argv) {
   std::string input = "-", output = "-";
 
   auto* evaluate = app.add_subcommand("evaluate", "Roll out controls: states and features out");
-  evaluate->add_option("-i,--input", input, "JSON file ({domain, controls, scenario?}); - for stdin")->required();
+  evaluate
+      ->add_option("-i,--input", input, "JSON file ({domain, controls, scenario?}); - for stdin")
+      ->required();
   evaluate->add_option("-o,--output", output, "JSON file to write; - for stdout");
 
-  auto* posterior = app.add_subcommand("posterior", "Sample the posterior of demonstrations and answers");
-  posterior->add_option("-i,--input", input, "JSON posterior specification; - for stdin")->required();
+  auto* posterior =
+      app.add_subcommand("posterior", "Sample the posterior of demonstrations and answers");
+  posterior->add_option("-i,--input", input, "JSON posterior specification; - for stdin")
+      ->required();
   posterior->add_option("-o,--output", output, "JSON summary to write; - for stdout");
 
   auto* query = app.add_subcommand("query", "Optimise one query for a posterior");
@@ -282,30 +303,38 @@ int Main(int argc, char** argv) {
   flags.AddTo(simulate);
   simulate->add_option("--result", result, "JSON result to write");
 
-  auto* experiment = app.add_subcommand("experiment", "Run the session for seeds s..s+n-1 and average m");
+  auto* experiment =
+      app.add_subcommand("experiment", "Run the session for seeds s..s+n-1 and average m");
   int seeds = 8;
   std::string experiment_csv;
   SessionFlags experiment_flags;
-  experiment_flags.AddTo(experiment, {"--csv"});  // one CSV per session does not fit n sessions: --mean-csv
-  experiment->add_option("--seeds", seeds, "number of seeds n: sessions with seeds s..s+n-1, s = the session seed (0)")
+  experiment_flags.AddTo(experiment,
+                         {"--csv"});  // one CSV per session does not fit n sessions: --mean-csv
+  experiment
+      ->add_option("--seeds", seeds,
+                   "number of seeds n: sessions with seeds s..s+n-1, s = the session seed (0)")
       ->check(CLI::PositiveNumber);
   experiment->add_option("--mean-csv", experiment_csv, "CSV of the mean m per iteration");
 
-  auto* demonstrate = app.add_subcommand("demonstrate", "Simulate demonstrations into a demonstrations file");
+  auto* demonstrate =
+      app.add_subcommand("demonstrate", "Simulate demonstrations into a demonstrations file");
   std::vector<double> weight;
   std::string domain;
   int demo_count = 1, demo_starts = 20, threads = 1;
   long long seed = 0;
   std::string demo_output;
   demonstrate->add_option("--domain", domain, "driver, lander or fetch")->required();
-  demonstrate->add_option("--weight", weight, "the demonstrator's weight (default: random in [-1,1]^F each)");
-  demonstrate->add_option("--count", demo_count, "demonstrations to make")->check(CLI::PositiveNumber);
+  demonstrate->add_option("--weight", weight,
+                          "the demonstrator's weight (default: random in [-1,1]^F each)");
+  demonstrate->add_option("--count", demo_count, "demonstrations to make")
+      ->check(CLI::PositiveNumber);
   demonstrate->add_option("--starts", demo_starts, "multi-start restarts (Lander, Fetch)");
   demonstrate->add_option("--threads", threads, "threads");
   demonstrate->add_option("--seed", seed, "seed");
   demonstrate->add_option("-o,--output", demo_output, "demonstrations file to write")->required();
 
-  auto* select = app.add_subcommand("select-demos", "Pick the worst, median and best demonstration by m");
+  auto* select =
+      app.add_subcommand("select-demos", "Pick the worst, median and best demonstration by m");
   int select_samples = 50000;
   select->add_option("-i,--input", input, "demonstrations file")->required();
   select->add_option("--w-true", weight, "true weight (default: the domain's)");

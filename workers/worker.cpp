@@ -507,8 +507,8 @@ void Worker::RunJob(const Job& job) {
       }
       spdlog::info(
           "worker {}: request {} start {} done: {} objective {:.6g} ({} evaluations, {:.3f} s)",
-          id_, job.request_id, job.start, ToString(result.status), result.value,
-          result.evaluations, result.seconds);
+          id_, job.request_id, job.start, ToString(result.status), result.value, result.evaluations,
+          result.seconds);
     }
   }
   if (!queued) {

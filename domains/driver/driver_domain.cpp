@@ -16,7 +16,8 @@ constexpr double kPi = 3.14159265358979323846;
 // Query scenario box (reference facts §2, the same as driving-preferences' xB).
 const CarState kStateLower(-0.15, -0.1, 0.4 * kPi, 0.0);
 const CarState kStateUpper(0.15, 0.2, 0.6 * kPi, 1.0);
-// The demonstration world (world_0): robot in the middle lane, the other car 0.4 ahead on the right.
+// The demonstration world (world_0): robot in the middle lane, the other car 0.4 ahead on the
+// right.
 const CarState kDefaultAgent(0.0, -0.4, kPi / 2, 0.4);
 const CarState kDefaultOther(0.17, 0.0, kPi / 2, 0.4);
 
@@ -58,7 +59,9 @@ const JsonFields<DriverOptions>& DriverOptionsFields() {
 
 }  // namespace
 
-bool DriverOptions::IsValid(std::string* why) const { return DriverOptionsFields().Check(*this, why); }
+bool DriverOptions::IsValid(std::string* why) const {
+  return DriverOptionsFields().Check(*this, why);
+}
 
 nlohmann::json DriverOptions::ToJson() const { return DriverOptionsFields().ToJson(*this); }
 
@@ -85,8 +88,8 @@ CarState DriverCarStep(const CarState& x, const Eigen::Vector2d& u, double dt, d
         0, 0, 0, 1 - dt * friction;
   }
   if (b) {
-    *b << 0, 0,  //
-        0, 0,    //
+    *b << 0, 0,     //
+        0, 0,       //
         dt * v, 0,  //
         0, dt;
   }
@@ -148,11 +151,13 @@ void DriverDomain::ControlBounds(VecRef lower, VecRef upper) const {
   upper.setConstant(1.0);
 }
 
-Eigen::VectorXd DriverDomain::MakeScenario(const CarState& agent, const CarState& other,
-                                           const Eigen::Ref<const Eigen::VectorXd>& other_controls) const {
+Eigen::VectorXd DriverDomain::MakeScenario(
+    const CarState& agent, const CarState& other,
+    const Eigen::Ref<const Eigen::VectorXd>& other_controls) const {
   if (other_controls.size() != 2 * options_.steps) {
-    throw std::invalid_argument("driver: other car controls have " + std::to_string(other_controls.size()) +
-                                " values, need " + std::to_string(2 * options_.steps));
+    throw std::invalid_argument("driver: other car controls have " +
+                                std::to_string(other_controls.size()) + " values, need " +
+                                std::to_string(2 * options_.steps));
   }
   Eigen::VectorXd scenario(ScenarioDim());
   scenario << agent, other, other_controls;
@@ -172,7 +177,8 @@ std::unique_ptr<DomainWorkspace> DriverDomain::MakeWorkspace() const {
 
 void DriverDomain::CheckSizes(const ConstVecRef& scenario, const ConstVecRef& controls) const {
   if (scenario.size() != ScenarioDim() || controls.size() != ControlDim()) {
-    throw std::invalid_argument("driver: scenario/controls have " + std::to_string(scenario.size()) + "/" +
+    throw std::invalid_argument("driver: scenario/controls have " +
+                                std::to_string(scenario.size()) + "/" +
                                 std::to_string(controls.size()) + " values, need " +
                                 std::to_string(ScenarioDim()) + "/" + std::to_string(ControlDim()));
   }
@@ -197,8 +203,8 @@ Eigen::Vector4d DriverDomain::Simulate(const ConstVecRef& scenario, const ConstV
   return phi;
 }
 
-void DriverDomain::Features(DomainWorkspace&, const ConstVecRef& scenario, const ConstVecRef& controls,
-                            VecRef features) const {
+void DriverDomain::Features(DomainWorkspace&, const ConstVecRef& scenario,
+                            const ConstVecRef& controls, VecRef features) const {
   CheckSizes(scenario, controls);
   features = Simulate(scenario, controls, nullptr);
 }
@@ -222,13 +228,16 @@ void DriverDomain::DoFeaturesAndJacobians(DomainWorkspace& workspace, const Cons
       phi += DriverStateFeatures(agent, other, &g_agent, &g_other);
       d_scenario.leftCols<4>().noalias() += g_agent * ws.agent.d_initial;
       d_scenario.middleCols<4>(4).noalias() += g_other * ws.other.d_initial;
-      d_scenario.rightCols(n).leftCols(2 * t).noalias() += g_other * ws.other.d_controls.leftCols(2 * t);
+      d_scenario.rightCols(n).leftCols(2 * t).noalias() +=
+          g_other * ws.other.d_controls.leftCols(2 * t);
       d_controls.leftCols(2 * t).noalias() += g_agent * ws.agent.d_controls.leftCols(2 * t);
     }
     if (t + 1 < options_.steps + offset) {
-      agent = DriverCarStep(agent, controls.segment<2>(2 * t), options_.dt, options_.friction, &a, &b);
+      agent =
+          DriverCarStep(agent, controls.segment<2>(2 * t), options_.dt, options_.friction, &a, &b);
       ws.agent.Step(a, b, t);
-      other = DriverCarStep(other, scenario.segment<2>(8 + 2 * t), options_.dt, options_.friction, &a, &b);
+      other = DriverCarStep(other, scenario.segment<2>(8 + 2 * t), options_.dt, options_.friction,
+                            &a, &b);
       ws.other.Step(a, b, t);
     }
   }
@@ -278,19 +287,23 @@ Trajectory DriverDomain::IncumbentFromDemonstration(DomainWorkspace& workspace,
   // other car's controls), then take the next `steps` controls from there.
   const Eigen::Index demo_steps = demonstration.controls.size() / 2;
   if (demonstration.scenario.size() != 8 + 2 * demo_steps || demo_steps < options_.steps) {
-    throw std::invalid_argument("driver: a demonstration needs >= " + std::to_string(options_.steps) +
-                                " steps and a scenario of 8 + 2 x steps values to make an incumbent");
+    throw std::invalid_argument(
+        "driver: a demonstration needs >= " + std::to_string(options_.steps) +
+        " steps and a scenario of 8 + 2 x steps values to make an incumbent");
   }
-  const int start = static_cast<int>(std::min<Eigen::Index>(kIncumbentTrimStart, demo_steps - options_.steps));
+  const int start =
+      static_cast<int>(std::min<Eigen::Index>(kIncumbentTrimStart, demo_steps - options_.steps));
   CarState agent = demonstration.scenario.head<4>(), other = demonstration.scenario.segment<4>(4);
   for (int t = 0; t < start; ++t) {
-    agent = DriverCarStep(agent, demonstration.controls.segment<2>(2 * t), options_.dt, options_.friction);
+    agent = DriverCarStep(agent, demonstration.controls.segment<2>(2 * t), options_.dt,
+                          options_.friction);
     other = DriverCarStep(other, demonstration.scenario.segment<2>(8 + 2 * t), options_.dt,
                           options_.friction);
   }
-  return Rollout(workspace,
-                 MakeScenario(agent, other, demonstration.scenario.segment(8 + 2 * start, ControlDim())),
-                 demonstration.controls.segment(2 * start, ControlDim()));
+  return Rollout(
+      workspace,
+      MakeScenario(agent, other, demonstration.scenario.segment(8 + 2 * start, ControlDim())),
+      demonstration.controls.segment(2 * start, ControlDim()));
 }
 
 std::unique_ptr<Domain> MakeDriverDomain(const nlohmann::json& options) {

@@ -14,16 +14,17 @@
 namespace dempref {
 
 struct DriverOptions {
-  int steps = 10;                  // stored states (queries 10, demonstrations 50)
-  bool store_initial_state = true; // queries store x0..x_{T-1}; demonstrations store x1..x_T
-  double dt = 0.1;                 // seconds per step
+  int steps = 10;                   // stored states (queries 10, demonstrations 50)
+  bool store_initial_state = true;  // queries store x0..x_{T-1}; demonstrations store x1..x_T
+  double dt = 0.1;                  // seconds per step
   double friction = 1.0;
 
   bool IsValid(std::string* why) const;
   nlohmann::json ToJson() const;
   // Missing keys keep their defaults; throws std::invalid_argument naming an unknown key or a bad
   // value under `path`.
-  static DriverOptions FromJson(const nlohmann::json& json, const std::string& path = "driver_options");
+  static DriverOptions FromJson(const nlohmann::json& json,
+                                const std::string& path = "driver_options");
   // The 50-step, x1..x50 horizon the reference's demonstrations use.
   static DriverOptions Demonstration();
 };
@@ -57,8 +58,8 @@ class DriverDomain final : public Domain {
   void ControlBounds(VecRef lower, VecRef upper) const override;
   Eigen::VectorXd DefaultScenario() const override;
   std::unique_ptr<DomainWorkspace> MakeWorkspace() const override;
-  void Features(DomainWorkspace& workspace, const ConstVecRef& scenario, const ConstVecRef& controls,
-                VecRef features) const override;
+  void Features(DomainWorkspace& workspace, const ConstVecRef& scenario,
+                const ConstVecRef& controls, VecRef features) const override;
   Trajectory Rollout(DomainWorkspace& workspace, const ConstVecRef& scenario,
                      const ConstVecRef& controls) const override;
   nlohmann::json ViewerJson(const Trajectory& trajectory) const override;

@@ -4,9 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "common/parallel_for.hpp"
-
 #include "common/json_option.hpp"
+#include "common/parallel_for.hpp"
 
 namespace dempref {
 namespace {
@@ -26,7 +25,8 @@ const JsonFields<FetchOptions>& FetchOptionsFields() {
           .Text("model_path", &O::model_path)
           .Integer("jacobian_threads", &O::jacobian_threads, 1, kMaxThreads)
           .Number("torso_lift", &O::torso_lift, Interval::Closed(0.0, kTorsoUpper))
-          .Choice("fd_scheme", &O::fd_scheme, {{"forward", O::FdScheme::kForward}, {"central", O::FdScheme::kCentral}})
+          .Choice("fd_scheme", &O::fd_scheme,
+                  {{"forward", O::FdScheme::kForward}, {"central", O::FdScheme::kCentral}})
           .Number("fd_step", &O::fd_step, Interval::AboveUpTo(0.0, 0.1));
   return fields;
 }
@@ -79,11 +79,12 @@ nlohmann::json ArmLinksJson(const FetchSimulator& sim, const Eigen::MatrixXd& st
         {"type", type == mjGEOM_BOX ? "box" : "capsule"},
         // box: half-sizes; capsule: radius then half-length along the geom's z axis
         {"size", type == mjGEOM_BOX
-                     ? nlohmann::json::array({m.geom_size[3 * g], m.geom_size[3 * g + 1],
-                                              m.geom_size[3 * g + 2]})
+                     ? nlohmann::json::array(
+                           {m.geom_size[3 * g], m.geom_size[3 * g + 1], m.geom_size[3 * g + 2]})
                      : nlohmann::json::array({m.geom_size[3 * g], m.geom_size[3 * g + 1]})},
-        {"rgba", {m.geom_rgba[4 * g], m.geom_rgba[4 * g + 1], m.geom_rgba[4 * g + 2],
-                  m.geom_rgba[4 * g + 3]}}};
+        {"rgba",
+         {m.geom_rgba[4 * g], m.geom_rgba[4 * g + 1], m.geom_rgba[4 * g + 2],
+          m.geom_rgba[4 * g + 3]}}};
     if (moves(body)) {
       link["moving"] = static_cast<int>(moving.size());
       moving.push_back(g);
@@ -109,7 +110,8 @@ bool FetchOptions::IsValid(std::string* why) const {
   if (!FetchOptionsFields().Check(*this, why)) return false;
   if (steps % chunks != 0) {
     if (why != nullptr) {
-      *why = "steps (" + std::to_string(steps) + ") must be a multiple of chunks (" + std::to_string(chunks) + ")";
+      *why = "steps (" + std::to_string(steps) + ") must be a multiple of chunks (" +
+             std::to_string(chunks) + ")";
     }
     return false;
   }
@@ -361,10 +363,14 @@ nlohmann::json FetchDomain::ViewerJson(const Trajectory& trajectory) const {
   box("goal", scene.goal);
   nlohmann::json names = nlohmann::json::array();
   for (const char* name : FetchSimulator::ArmJointNames()) names.push_back(name);
-  return nlohmann::json{
-      {"domain", Name()},     {"scene", scene.name},  {"dt", simulator_->ControlStepSeconds()},
-      {"gripper_path", path}, {"arm_joints", joints}, {"joint_names", names},
-      {"boxes", boxes},       {"arm", ArmLinksJson(*simulator_, trajectory.states)}};
+  return nlohmann::json{{"domain", Name()},
+                        {"scene", scene.name},
+                        {"dt", simulator_->ControlStepSeconds()},
+                        {"gripper_path", path},
+                        {"arm_joints", joints},
+                        {"joint_names", names},
+                        {"boxes", boxes},
+                        {"arm", ArmLinksJson(*simulator_, trajectory.states)}};
 }
 
 std::unique_ptr<Domain> MakeFetchDomain(const nlohmann::json& options) {

@@ -51,8 +51,8 @@ struct FetchOptions {
   FdScheme fd_scheme = FdScheme::kForward;
   // Step h in control units. Contact and joint-limit events lie closer together than 1e-5 in
   // control space, so larger steps measure jumps rather than slopes. Measured on 12 random 150-step
-  // control sequences in [-1, 1]: J(1e-7) and J(1e-6) differ by a median 0.06% (7 of 12 within 20%),
-  // J(1e-6) and J(1e-5) by a median 100% (none within 20%); amplitude 0.3: 0.016% and 33%.
+  // control sequences in [-1, 1]: J(1e-7) and J(1e-6) differ by a median 0.06% (7 of 12 within
+  // 20%), J(1e-6) and J(1e-5) by a median 100% (none within 20%); amplitude 0.3: 0.016% and 33%.
   double fd_step = 1e-6;
 
   // True when the options are usable; otherwise `why` (if not null) names the bad option.
@@ -61,7 +61,8 @@ struct FetchOptions {
 
 // {"scene", "chunks", ...} <-> FetchOptions. Missing keys keep their defaults; unknown keys, wrong
 // types and invalid values throw std::invalid_argument naming the key under `path`.
-FetchOptions FetchOptionsFromJson(const nlohmann::json& json, const std::string& path = "fetch_options");
+FetchOptions FetchOptionsFromJson(const nlohmann::json& json,
+                                  const std::string& path = "fetch_options");
 nlohmann::json FetchOptionsToJson(const FetchOptions& options);
 
 // The three features of one grip position in a scene (goal, table, obstacle).

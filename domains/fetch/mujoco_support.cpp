@@ -1,10 +1,10 @@
 #include "domains/fetch/mujoco_support.hpp"
 
-#include "domains/fetch/collision_prefilter.hpp"
-
 #include <cstring>
 #include <fstream>
 #include <mutex>
+
+#include "domains/fetch/collision_prefilter.hpp"
 
 namespace dempref {
 namespace {

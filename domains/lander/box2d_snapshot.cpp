@@ -9,8 +9,9 @@ namespace dempref {
 namespace {
 
 // Box2D keeps the state we must copy in private members. Access checks do not apply to the names in
-// an explicit instantiation ([temp.explicit]), so Grant<> hands out member pointers without touching
-// the library or its headers. Each Tag names one member; Member(Tag{}) returns its pointer.
+// an explicit instantiation ([temp.explicit]), so Grant<> hands out member pointers without
+// touching the library or its headers. Each Tag names one member; Member(Tag{}) returns its
+// pointer.
 template <typename Tag, typename Tag::Type kMember>
 struct Grant {
   friend typename Tag::Type Member(Tag) { return kMember; }

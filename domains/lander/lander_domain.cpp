@@ -67,10 +67,12 @@ const JsonFields<LanderOptions>& LanderOptionsFields() {
           .Integer("steps", &O::steps, 1, LanderConstants::kMaxEpisodeSteps)
           .Flag("reproduce_velocity_mask_bug", &O::reproduce_velocity_mask_bug)
           .Integer("jacobian_threads", &O::jacobian_threads, 1, 256)
-          .Choice("fd_scheme", &O::fd_scheme, {{"central", O::FdScheme::kCentral}, {"forward", O::FdScheme::kForward}})
+          .Choice("fd_scheme", &O::fd_scheme,
+                  {{"central", O::FdScheme::kCentral}, {"forward", O::FdScheme::kForward}})
           .Number("fd_step", &O::fd_step, Interval::AboveUpTo(0.0, 0.5))
           .Choice("jacobian_restart", &O::jacobian_restart,
-                  {{"snapshot", O::JacobianRestart::kSnapshot}, {"replay", O::JacobianRestart::kReplay}});
+                  {{"snapshot", O::JacobianRestart::kSnapshot},
+                   {"replay", O::JacobianRestart::kReplay}});
   return fields;
 }
 
@@ -83,7 +85,8 @@ bool LanderOptions::IsValid(std::string* why) const {
   if (!LanderOptionsFields().Check(*this, why)) return false;
   if (steps % chunks != 0) {
     if (why != nullptr) {
-      *why = "steps (" + std::to_string(steps) + ") must be a multiple of chunks (" + std::to_string(chunks) + ")";
+      *why = "steps (" + std::to_string(steps) + ") must be a multiple of chunks (" +
+             std::to_string(chunks) + ")";
     }
     return false;
   }
@@ -97,7 +100,9 @@ LanderOptions LanderOptionsFromJson(const nlohmann::json& json, const std::strin
   return o;
 }
 
-nlohmann::json LanderOptionsToJson(const LanderOptions& o) { return LanderOptionsFields().ToJson(o); }
+nlohmann::json LanderOptionsToJson(const LanderOptions& o) {
+  return LanderOptionsFields().ToJson(o);
+}
 
 Eigen::Vector4d LanderFeatures(const Eigen::MatrixXd& states, bool reproduce_velocity_mask_bug) {
   if (states.rows() < 1 || states.cols() != kObs) {

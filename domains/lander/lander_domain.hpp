@@ -57,7 +57,8 @@ struct LanderOptions {
 
 // {"seed", "chunks", ...} <-> LanderOptions. Missing keys keep their defaults; unknown keys, wrong
 // types and invalid values throw std::invalid_argument naming the key under `path`.
-LanderOptions LanderOptionsFromJson(const nlohmann::json& json, const std::string& path = "lander_options");
+LanderOptions LanderOptionsFromJson(const nlohmann::json& json,
+                                    const std::string& path = "lander_options");
 nlohmann::json LanderOptionsToJson(const LanderOptions& options);
 
 // One rollout with the reason it ended.

@@ -36,8 +36,8 @@ struct LanderWorldSnapshot {
 // power 0.5..1 when main > 0, a side engine at 0.5..1 when |side| > 0.5. Step fires exactly this,
 // and a viewer draws it.
 struct LanderEngines {
-  double main_power = 0.0;  // 0 = off
-  double side_power = 0.0;  // 0 = off
+  double main_power = 0.0;      // 0 = off
+  double side_power = 0.0;      // 0 = off
   double side_direction = 0.0;  // +1 or -1 (the sign of the action) when the side engine fires
   static LanderEngines FromAction(double main_engine, double side_engine);
 };

@@ -20,11 +20,14 @@ struct DomainEntry {
 
 const std::vector<DomainEntry>& Domains() {
   static const std::vector<DomainEntry> domains = {
-      {"driver", MakeDriverDomain, [](const nlohmann::json& o, const std::string& p) { DriverOptions::FromJson(o, p); },
+      {"driver", MakeDriverDomain,
+       [](const nlohmann::json& o, const std::string& p) { DriverOptions::FromJson(o, p); },
        Eigen::Vector4d(0.5, -0.2, 0.2, -0.7)},
-      {"lander", MakeLanderDomain, [](const nlohmann::json& o, const std::string& p) { LanderOptionsFromJson(o, p); },
+      {"lander", MakeLanderDomain,
+       [](const nlohmann::json& o, const std::string& p) { LanderOptionsFromJson(o, p); },
        Eigen::Vector4d(-0.4, 0.4, -0.2, -0.7)},
-      {"fetch", MakeFetchDomain, [](const nlohmann::json& o, const std::string& p) { FetchOptionsFromJson(o, p); },
+      {"fetch", MakeFetchDomain,
+       [](const nlohmann::json& o, const std::string& p) { FetchOptionsFromJson(o, p); },
        Eigen::Vector3d(-0.9, -0.3, 0.6)},
   };
   return domains;
@@ -59,7 +62,8 @@ std::string ReadDomainName(const nlohmann::json& value, const std::string& path)
   return name;
 }
 
-void CheckDomainOptions(const std::string& name, const nlohmann::json& options, const std::string& path) {
+void CheckDomainOptions(const std::string& name, const nlohmann::json& options,
+                        const std::string& path) {
   Find(name).check_options(options, path);
 }
 
@@ -67,6 +71,8 @@ std::unique_ptr<Domain> MakeDomain(const std::string& name, const nlohmann::json
   return Find(name).make(options);
 }
 
-Eigen::VectorXd DefaultTrueWeight(const std::string& domain) { return Find(domain).true_weight.normalized(); }
+Eigen::VectorXd DefaultTrueWeight(const std::string& domain) {
+  return Find(domain).true_weight.normalized();
+}
 
 }  // namespace dempref

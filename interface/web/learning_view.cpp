@@ -27,8 +27,9 @@ void LearningView::OnHeartbeat(const dempref_lcm::worker_heartbeat_t& beat, int6
   w.starts_in_progress = beat.starts_in_progress;
   w.heard = now_utime;
   if (workers_.size() > 256) {  // bounded under a flood of made-up worker ids: forget the oldest
-    auto oldest = std::min_element(workers_.begin(), workers_.end(),
-                                   [](const auto& a, const auto& b) { return a.second.heard < b.second.heard; });
+    auto oldest = std::min_element(
+        workers_.begin(), workers_.end(),
+        [](const auto& a, const auto& b) { return a.second.heard < b.second.heard; });
     workers_.erase(oldest);
   }
 }
@@ -72,7 +73,8 @@ void LearningView::OnAnswerSaved(int64_t query_id, int64_t saved_utime) {
 nlohmann::json LearningView::Json(int64_t now_utime) const {
   nlohmann::json posterior = nlohmann::json::array();
   for (const Posterior& p : posteriors_)
-    posterior.push_back({{"version", p.version}, {"mean", VectorToJson(p.mean)}, {"sd", VectorToJson(p.sd)}});
+    posterior.push_back(
+        {{"version", p.version}, {"mean", VectorToJson(p.mean)}, {"sd", VectorToJson(p.sd)}});
   nlohmann::json m = nlohmann::json::array();
   for (const auto& [answers, value] : m_) m.push_back({{"answers", answers}, {"m", value}});
   // The person's wait: from the acknowledgement of one answer to the next query's publication.
@@ -81,7 +83,8 @@ nlohmann::json LearningView::Json(int64_t now_utime) const {
     if (it == published_.begin()) continue;
     const auto previous = saved_.find(std::prev(it)->first);
     if (previous == saved_.end()) continue;
-    latency.push_back({{"query_id", it->first}, {"seconds", (it->second - previous->second) * 1e-6}});
+    latency.push_back(
+        {{"query_id", it->first}, {"seconds", (it->second - previous->second) * 1e-6}});
   }
   nlohmann::json workers = nlohmann::json::array();
   for (const auto& [id, w] : workers_) {

@@ -57,9 +57,9 @@ class LearningView {
   int64_t session_id_ = 0;
   std::map<std::string, Worker> workers_;
   std::vector<Posterior> posteriors_;
-  std::map<int32_t, double> m_;             // answers given -> m
-  std::map<int64_t, int64_t> published_;    // query_id -> query_t utime
-  std::map<int64_t, int64_t> saved_;        // query_id -> when our answer was acknowledged
+  std::map<int32_t, double> m_;           // answers given -> m
+  std::map<int64_t, int64_t> published_;  // query_id -> query_t utime
+  std::map<int64_t, int64_t> saved_;      // query_id -> when our answer was acknowledged
 };
 
 }  // namespace dempref

@@ -20,8 +20,8 @@ PageQueryBuilder::DomainEntry* PageQueryBuilder::Entry(const std::string& name, 
   try {
     const auto options = domain_options_.find(name);
     DomainEntry entry;
-    entry.domain = MakeDomain(name, options == domain_options_.end() ? nlohmann::json::object()
-                                                                     : options->second);
+    entry.domain = MakeDomain(
+        name, options == domain_options_.end() ? nlohmann::json::object() : options->second);
     entry.workspace = entry.domain->MakeWorkspace();
     return &domains_.emplace(name, std::move(entry)).first->second;
   } catch (const std::exception& e) {

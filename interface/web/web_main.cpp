@@ -26,9 +26,9 @@
 
 #include "bus/bus.hpp"
 #include "bus/ids.hpp"
+#include "bus/sample_set.hpp"
 #include "domains/trajectory_io.hpp"
 #include "interface/interface_client.hpp"
-#include "bus/sample_set.hpp"
 #include "interface/web/learning_view.hpp"
 #include "interface/web/page_query.hpp"
 #include "interface/web/web_server.hpp"
@@ -47,7 +47,8 @@ namespace {
 void ParseListen(const std::string& text, std::string* host, int* port) {
   const auto colon = text.rfind(':');
   if (colon == std::string::npos || colon + 1 == text.size())
-    throw std::invalid_argument("--listen \"" + text + "\": expected ADDR:PORT, e.g. 127.0.0.1:8765");
+    throw std::invalid_argument("--listen \"" + text +
+                                "\": expected ADDR:PORT, e.g. 127.0.0.1:8765");
   std::string h = text.substr(0, colon);
   if (h.size() >= 2 && h.front() == '[' && h.back() == ']') h = h.substr(1, h.size() - 2);
   const std::string p = text.substr(colon + 1);
@@ -141,8 +142,8 @@ int Main(int argc, char** argv) {
     const nlohmann::json session = ReadJsonFile(config);
     if (domain.empty() && session.contains("domain") && session["domain"].is_string())
       domain = session["domain"].get<std::string>();
-    if (session.contains("domain_options")) domain_options[domain.empty() ? "driver" : domain] =
-        session["domain_options"];
+    if (session.contains("domain_options"))
+      domain_options[domain.empty() ? "driver" : domain] = session["domain_options"];
   }
   if (!domain_options_text.empty()) {
     nlohmann::json parsed;
@@ -186,7 +187,8 @@ int Main(int argc, char** argv) {
     // Where the time between query_t and the drawn page goes (the page adds its own stamps).
     page["received_utime"] = received;
     page["ready_utime"] = bus::NowUtime();
-    for (const auto& w : page["warnings"]) spdlog::warn("web: query {}: {}", q.query_id, w.get<std::string>());
+    for (const auto& w : page["warnings"])
+      spdlog::warn("web: query {}: {}", q.query_id, w.get<std::string>());
     server.Update([&](WebState& s) { s.SetQuery(q, std::move(page)); });
     learning.OnQuery(q.session_id, q.query_id, q.utime);
     show_learning();
@@ -198,16 +200,17 @@ int Main(int argc, char** argv) {
       learning.OnAnswerSaved(query_id, bus::NowUtime());
       show_learning();
     }
-    spdlog::info("web: answer to query {} {}: {}", query_id, accepted ? "saved" : "refused", message);
+    spdlog::info("web: answer to query {} {}: {}", query_id, accepted ? "saved" : "refused",
+                 message);
   });
-  const auto status_subscription = bus.Subscribe<dempref_lcm::session_status_t>(
-      [&](const dempref_lcm::session_status_t& m) {
+  const auto status_subscription =
+      bus.Subscribe<dempref_lcm::session_status_t>([&](const dempref_lcm::session_status_t& m) {
         server.Update([&](WebState& s) { s.SetSessionStatus(m.session_id, StatusJson(m)); });
         learning.OnStatus(m);
         show_learning();
       });
-  const auto heartbeat_subscription = bus.Subscribe<dempref_lcm::worker_heartbeat_t>(
-      [&](const dempref_lcm::worker_heartbeat_t& m) {
+  const auto heartbeat_subscription =
+      bus.Subscribe<dempref_lcm::worker_heartbeat_t>([&](const dempref_lcm::worker_heartbeat_t& m) {
         learning.OnHeartbeat(m, bus::NowUtime());
         show_learning();
       });
@@ -232,7 +235,8 @@ int Main(int argc, char** argv) {
     if (client.session_done()) {
       server.Update([](WebState& s) { s.SetDone(); });
       if (done_since < 0.0) done_since = SteadyNow();
-      if (!stay && client.pending_answers() == 0 && SteadyNow() - done_since >= linger_seconds) break;
+      if (!stay && client.pending_answers() == 0 && SteadyNow() - done_since >= linger_seconds)
+        break;
     }
     pollfd fds[2] = {{client.fileno(), POLLIN, 0}, {server.wake_fd(), POLLIN, 0}};
     ::poll(fds, 2, 100);

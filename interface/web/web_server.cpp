@@ -2,8 +2,8 @@
 
 #include <fcntl.h>
 #include <httplib.h>
-#include <sys/socket.h>
 #include <spdlog/spdlog.h>
+#include <sys/socket.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -53,8 +53,7 @@ void SetError(httplib::Response& res, int status, const std::string& message) {
 bool SameSecret(const std::string& a, const std::string& b) {
   if (a.size() != b.size()) return false;
   unsigned char diff = 0;
-  for (std::size_t i = 0; i < a.size(); ++i)
-    diff |= static_cast<unsigned char>(a[i] ^ b[i]);
+  for (std::size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
   return diff == 0;
 }
 
@@ -89,7 +88,8 @@ bool WebServerOptions::IsValid(std::string* why) const {
     if (!std::isalnum(static_cast<unsigned char>(c)))
       return fail("the access token may hold letters and digits only");
   }
-  if (!token.empty() && token.size() < 16) return fail("the access token is shorter than 16 characters");
+  if (!token.empty() && token.size() < 16)
+    return fail("the access token is shorter than 16 characters");
   if (assets_dir.empty()) return fail("the page's folder (assets_dir) is not set");
   if (max_body_bytes < 256) return fail("max_body_bytes must be >= 256");
   if (max_event_streams < 1) return fail("max_event_streams must be >= 1");
@@ -114,7 +114,9 @@ WebServer::WebServer(WebServerOptions options) : options_(std::move(options)) {
     throw std::runtime_error("web server: cannot make a pipe");
   server_ = std::make_unique<httplib::Server>();
   const int threads = options_.threads;
-  server_->new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+  server_->new_task_queue = [threads] {
+    return new httplib::ThreadPool(static_cast<size_t>(threads));
+  };
   // SO_REUSEADDR only: cpp-httplib's default adds SO_REUSEPORT, with which a second dempref-web
   // would share the port and the kernel would deal each page's requests out to both.
   server_->set_socket_options([](int sock) {
@@ -177,8 +179,8 @@ void WebServer::Stop() {
 }
 
 std::string WebServer::Url() const {
-  const std::string host = options_.host.find(':') != std::string::npos ? "[" + options_.host + "]"
-                                                                         : options_.host;
+  const std::string host =
+      options_.host.find(':') != std::string::npos ? "[" + options_.host + "]" : options_.host;
   std::string url = "http://" + host + ":" + std::to_string(port_) + "/";
   if (!options_.token.empty()) url += "?token=" + options_.token;
   return url;
@@ -224,13 +226,15 @@ bool WebServer::Authorised(const httplib::Request& req, httplib::Response& res) 
     // rebinds its name to 127.0.0.1 from reading the page.
     const std::string host = req.get_header_value("Host");
     const std::string port = ":" + std::to_string(port_);
-    const bool ok = host == "127.0.0.1" + port || host == "localhost" + port || host == "[::1]" + port;
+    const bool ok =
+        host == "127.0.0.1" + port || host == "localhost" + port || host == "[::1]" + port;
     if (!ok) {
       {
         std::lock_guard<std::mutex> lock(mutex_);
         ++stats_.refused_host;
       }
-      SetError(res, 403, "Host \"" + host.substr(0, 80) + "\" is not this server's loopback address");
+      SetError(res, 403,
+               "Host \"" + host.substr(0, 80) + "\" is not this server's loopback address");
       return false;
     }
     return true;
@@ -274,25 +278,25 @@ void WebServer::Route() {
     }
     return httplib::Server::HandlerResponse::Unhandled;
   });
-  s.set_exception_handler([this](const httplib::Request& req, httplib::Response& res,
-                                 std::exception_ptr ep) {
-    std::string what = "unknown error";
-    try {
-      if (ep) std::rethrow_exception(ep);
-    } catch (const std::exception& e) {
-      what = e.what();
-    } catch (...) {
-    }
-    spdlog::error("web: {} {} failed: {}", req.method, req.path, what);
-    SetError(res, 500, "internal error: " + what);
-  });
+  s.set_exception_handler(
+      [this](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+        std::string what = "unknown error";
+        try {
+          if (ep) std::rethrow_exception(ep);
+        } catch (const std::exception& e) {
+          what = e.what();
+        } catch (...) {
+        }
+        spdlog::error("web: {} {} failed: {}", req.method, req.path, what);
+        SetError(res, 500, "internal error: " + what);
+      });
   s.set_error_handler([](const httplib::Request& req, httplib::Response& res) {
     if (!res.body.empty()) return;
-    const std::string message =
-        res.status == 404   ? "no such page: " + req.path.substr(0, 200)
-        : res.status == 413 ? "the request is larger than this server accepts"
-        : res.status == 400 ? "malformed request"
-                            : "HTTP " + std::to_string(res.status);
+    const std::string message = res.status == 404 ? "no such page: " + req.path.substr(0, 200)
+                                : res.status == 413
+                                    ? "the request is larger than this server accepts"
+                                : res.status == 400 ? "malformed request"
+                                                    : "HTTP " + std::to_string(res.status);
     SetError(res, res.status, message);
   });
   s.set_logger([this](const httplib::Request& req, const httplib::Response& res) {
@@ -314,9 +318,9 @@ void WebServer::Route() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (open_streams_ >= options_.max_event_streams) {
-        SetError(res, 503,
-                 "too many pages open (" + std::to_string(options_.max_event_streams) +
-                     "): close one");
+        SetError(
+            res, 503,
+            "too many pages open (" + std::to_string(options_.max_event_streams) + "): close one");
         return;
       }
       ++open_streams_;
@@ -352,8 +356,8 @@ void WebServer::Route() {
   s.Post("/api/answer", [this](const httplib::Request& req, httplib::Response& res) {
     const std::string type = req.get_header_value("Content-Type");
     if (type.rfind("application/json", 0) != 0) {
-      SetError(res, 415, "an answer must be sent as application/json, got \"" +
-                             type.substr(0, 80) + "\"");
+      SetError(res, 415,
+               "an answer must be sent as application/json, got \"" + type.substr(0, 80) + "\"");
       return;
     }
     WebPostVerdict verdict;

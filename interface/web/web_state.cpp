@@ -11,9 +11,12 @@ namespace dempref {
 
 const char* ToString(WebAnswerStatus status) {
   switch (status) {
-    case WebAnswerStatus::kSending: return "sending";
-    case WebAnswerStatus::kSaved: return "saved";
-    case WebAnswerStatus::kRefused: return "refused";
+    case WebAnswerStatus::kSending:
+      return "sending";
+    case WebAnswerStatus::kSaved:
+      return "saved";
+    case WebAnswerStatus::kRefused:
+      return "refused";
   }
   return "?";
 }
@@ -101,7 +104,8 @@ WebPostVerdict WebState::PostAnswer(const std::string& body) {
   } catch (const nlohmann::json::exception& e) {
     return Reply(400, std::string("malformed JSON: ") + e.what());
   }
-  if (!j.is_object()) return Reply(400, "the answer must be a JSON object, got " + j.dump().substr(0, 80));
+  if (!j.is_object())
+    return Reply(400, "the answer must be a JSON object, got " + j.dump().substr(0, 80));
   for (const auto& [key, value] : j.items()) {
     if (key != "session" && key != "query_id" && key != "answer") {
       return Reply(400, "unknown field \"" + key.substr(0, 64) +
@@ -122,19 +126,22 @@ WebPostVerdict WebState::PostAnswer(const std::string& body) {
     }
     answer.push_back(a.get<int>());
   }
-  if (!query_ || done_) return Reply(409, done_ ? "the session is finished" : "no query is open yet");
+  if (!query_ || done_)
+    return Reply(409, done_ ? "the session is finished" : "no query is open yet");
   const std::string session = bus::Hex(query_->session_id);
   const int64_t query_id = j["query_id"].get<int64_t>();
   if (j["session"].get<std::string>() != session) {
-    return Reply(409, "this answer is for session " + j["session"].get<std::string>().substr(0, 40) +
-                          ", the session now is " + session + ": reload the page");
+    return Reply(409, "this answer is for session " +
+                          j["session"].get<std::string>().substr(0, 40) + ", the session now is " +
+                          session + ": reload the page");
   }
   if (query_id != query_->query_id) {
     return Reply(409, fmt::format("query {} is not open (query {} is): reload the page", query_id,
                                   query_->query_id));
   }
   if (const WebAnswerRecord* r = Find(query_id)) {
-    return Reply(409, fmt::format("query {} is already answered ({})", query_id, ToString(r->status)),
+    return Reply(409,
+                 fmt::format("query {} is already answered ({})", query_id, ToString(r->status)),
                  {{"recorded", RecordJson(*r)}});
   }
   try {
@@ -148,10 +155,12 @@ WebPostVerdict WebState::PostAnswer(const std::string& body) {
                           {"features", nlohmann::json::array()}};
   for (Eigen::Index r = 0; r < query_->features.rows(); ++r) {
     nlohmann::json row = nlohmann::json::array();
-    for (Eigen::Index c = 0; c < query_->features.cols(); ++c) row.push_back(query_->features(r, c));
+    for (Eigen::Index c = 0; c < query_->features.cols(); ++c)
+      row.push_back(query_->features(r, c));
     asked["features"].push_back(std::move(row));
   }
-  answers_.push_back(WebAnswerRecord{query_id, answer, WebAnswerStatus::kSending, "", std::move(asked)});
+  answers_.push_back(
+      WebAnswerRecord{query_id, answer, WebAnswerStatus::kSending, "", std::move(asked)});
   while (answers_.size() > kMaxHistory) answers_.pop_front();
   ++version_;
   WebPostVerdict v;
@@ -175,11 +184,12 @@ nlohmann::json WebState::ResultJson() const {
     const nlohmann::json page = nlohmann::json::parse(page_query_text_, nullptr, false);
     if (page.is_object() && page.contains("feature_names")) feature_names = page["feature_names"];
   }
-  return {{"session", query_ ? nlohmann::json(bus::Hex(query_->session_id)) : nlohmann::json(nullptr)},
-          {"done", done_},
-          {"feature_names", feature_names},
-          {"queries", queries},
-          {"learning", learning_}};
+  return {
+      {"session", query_ ? nlohmann::json(bus::Hex(query_->session_id)) : nlohmann::json(nullptr)},
+      {"done", done_},
+      {"feature_names", feature_names},
+      {"queries", queries},
+      {"learning", learning_}};
 }
 
 nlohmann::json WebState::StateJson() const {

@@ -1,6 +1,6 @@
 #pragma once
-// What dempref-web shows and accepts, as a pure state machine (workers/session_tracker's habit): the
-// open query with its page geometry, the answer given to it and what the coordinator said, the
+// What dempref-web shows and accepts, as a pure state machine (workers/session_tracker's habit):
+// the open query with its page geometry, the answer given to it and what the coordinator said, the
 // session's progress. The HTTP side posts answers through it and reads it; the LCM side feeds it
 // queries and acknowledgements. No locks, no clock, no I/O: WebServer serialises the calls.
 //
@@ -65,7 +65,7 @@ class WebState {
 
   // Checks a posted answer (the request body) against the open query: JSON, its fields, the
   // session and query it names, the answer model's rules, and that this query has no answer yet.
-  WebPostVerdict PostAnswer(const std::string& body) ;
+  WebPostVerdict PostAnswer(const std::string& body);
 
   // The small state every page follows (GET /api/state and each server-sent event).
   nlohmann::json StateJson() const;

@@ -11,13 +11,13 @@
 //              get every message intact and reach a subscription made after it all.
 
 #include <CLI/CLI.hpp>
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <random>
-#include <atomic>
 #include <set>
-#include <thread>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "bus/bus.hpp"

@@ -12,10 +12,10 @@
 #include <string>
 #include <vector>
 
+#include "../netns_reexec.hpp"
 #include "bus/bus.hpp"
 #include "bus/net_policy.hpp"
 #include "bus/sample_set.hpp"
-#include "../netns_reexec.hpp"
 #include "valid_messages.hpp"
 
 namespace dempref::bus {

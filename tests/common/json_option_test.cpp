@@ -44,7 +44,9 @@ struct Outer {
   int deep_count = 1;  // set through a lambda, as a flattened key
 };
 
-JsonFields<Inner> InnerFields() { return JsonFields<Inner>("inner").Integer("count", &Inner::count, 0, 5); }
+JsonFields<Inner> InnerFields() {
+  return JsonFields<Inner>("inner").Integer("count", &Inner::count, 0, 5);
+}
 
 const JsonFields<Outer>& OuterFields() {
   static const JsonFields<Outer> fields =
@@ -59,74 +61,131 @@ const JsonFields<Outer>& OuterFields() {
           .Choice("colour", &Outer::colour, {{"red", Colour::kRed}, {"blue", Colour::kBlue}})
           .Object("extra", &Outer::extra)
           .Nested("inner", &Outer::inner, InnerFields())
-          .Integer("deep_count", [](auto& o) -> auto& { return o.deep_count; }, 0, 9);
+          .Integer(
+              "deep_count", [](auto& o) -> auto& { return o.deep_count; }, 0, 9);
   return fields;
 }
 
 TEST(JsonOption, IntegersAreRangeCheckedBeforeTheyAreNarrowed) {
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"size", 1e12}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"size", 1e12}});
+            }),
             "outer.size must be an integer in [1, 10000000], got 1e12");
   // 2^32 + 1 would narrow to 1, a valid size.
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"size", 4294967297LL}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"size", 4294967297LL}});
+            }),
             "outer.size must be an integer in [1, 10000000], got 4294967297");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"size", -4294967295LL}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"size", -4294967295LL}});
+            }),
             "outer.size must be an integer in [1, 10000000], got -4294967295");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"size", 2.5}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"size", 2.5}});
+            }),
             "outer.size must be an integer in [1, 10000000], got 2.5");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"size", true}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"size", true}});
+            }),
             "outer.size must be an integer in [1, 10000000], got true");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"size", "10"}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"size", "10"}});
+            }),
             "outer.size must be an integer in [1, 10000000], got \"10\"");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"seed", -1}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"seed", -1}});
+            }),
             "outer.seed must be an integer in [0, 18446744073709551615], got -1");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"seed", 1e20}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"seed", 1e20}});
+            }),
             "outer.seed must be an integer in [0, 18446744073709551615], got 1e20");
 }
 
 TEST(JsonOption, AWholeNumberIsAnIntegerHoweverItIsWritten) {
   EXPECT_EQ(OuterFields().FromJson({{"size", 1e3}}).size, 1000);
   EXPECT_EQ(OuterFields().FromJson(json::parse(R"({"size": 1000.0})")).size, 1000);
-  EXPECT_EQ(OuterFields().FromJson({{"seed", 18446744073709551615ULL}}).seed, 18446744073709551615ULL);
+  EXPECT_EQ(OuterFields().FromJson({{"seed", 18446744073709551615ULL}}).seed,
+            18446744073709551615ULL);
   EXPECT_EQ(OuterFields().FromJson({{"seed", 0x1p63}}).seed, 9223372036854775808ULL);
 }
 
 TEST(JsonOption, OtherValuesAreCheckedByTypeAndRange) {
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"rate", 0}}); }), "outer.rate must be a number in (0, 1], got 0");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"rate", 0.0}}); }), "outer.rate must be a number in (0, 1], got 0.0");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"rate", "half"}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"rate", 0}});
+            }),
+            "outer.rate must be a number in (0, 1], got 0");
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"rate", 0.0}});
+            }),
+            "outer.rate must be a number in (0, 1], got 0.0");
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"rate", "half"}});
+            }),
             "outer.rate must be a number in (0, 1], got \"half\"");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"deadline", -1e-5}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"deadline", -1e-5}});
+            }),
             "outer.deadline must be a number > 0, got -1e-5");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"verbose", 1}}); }), "outer.verbose must be true or false, got 1");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"name", 3}}); }), "outer.name must be a string, got 3");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"mode", "medium"}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"verbose", 1}});
+            }),
+            "outer.verbose must be true or false, got 1");
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"name", 3}});
+            }),
+            "outer.name must be a string, got 3");
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"mode", "medium"}});
+            }),
             "outer.mode must be one of \"fast\", \"slow\", got \"medium\"");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"colour", "green"}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"colour", "green"}});
+            }),
             "outer.colour must be one of \"red\", \"blue\", got \"green\"");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"extra", json::array({1, 2})}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"extra", json::array({1, 2})}});
+            }),
             "outer.extra must be a JSON object, got [1,2]");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson(json::array()); }), "outer must be a JSON object, got []");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"deep_count", 10}}); }),
+  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson(json::array()); }),
+            "outer must be a JSON object, got []");
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"deep_count", 10}});
+            }),
             "outer.deep_count must be an integer in [0, 9], got 10");
 }
 
 TEST(JsonOption, NestedValuesCarryTheirWholePath) {
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"inner", {{"count", 6}}}}, "session.outer"); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"inner", {{"count", 6}}}}, "session.outer");
+            }),
             "session.outer.inner.count must be an integer in [0, 5], got 6");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"inner", {{"cont", 1}}}}); }),
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"inner", {{"cont", 1}}}});
+            }),
             "outer.inner: unknown key \"cont\", did you mean \"count\"? (valid keys: count)");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"inner", 4}}); }), "outer.inner must be a JSON object, got 4");
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"inner", 4}});
+            }),
+            "outer.inner must be a JSON object, got 4");
 }
 
 TEST(JsonOption, UnknownKeysAreNamedWithTheValidKeys) {
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"size", 2}, {"bogus", 1}}); }),
-            "outer: unknown key \"bogus\" (valid keys: size, seed, rate, deadline, verbose, name, mode, colour, "
+  EXPECT_EQ(ErrorOf([] {
+              OuterFields().FromJson({{"size", 2}, {"bogus", 1}});
+            }),
+            "outer: unknown key \"bogus\" (valid keys: size, seed, rate, deadline, verbose, name, "
+            "mode, colour, "
             "extra, inner, deep_count)");
-  EXPECT_EQ(ErrorOf([] { OuterFields().FromJson({{"sise", 2}}); }).rfind(
-                "outer: unknown key \"sise\", did you mean \"size\"? (valid keys: size, seed", 0),
-            0U);
+  EXPECT_EQ(
+      ErrorOf([] {
+        OuterFields().FromJson({{"sise", 2}});
+      }).rfind("outer: unknown key \"sise\", did you mean \"size\"? (valid keys: size, seed", 0),
+      0U);
   // A hostile key is quoted, escaped and clipped.
-  const std::string message = ErrorOf([] { OuterFields().FromJson({{"\n\x01" + std::string(200, 'x'), 1}}); });
+  const std::string message = ErrorOf([] {
+    OuterFields().FromJson({{"\n\x01" + std::string(200, 'x'), 1}});
+  });
   EXPECT_EQ(message.find('\n'), std::string::npos);
   EXPECT_EQ(message.find('\x01'), std::string::npos);
   EXPECT_LT(message.size(), 200U);
@@ -138,14 +197,17 @@ TEST(JsonOption, MissingKeysKeepTheirDefaultsAndToJsonReadsBack) {
   EXPECT_EQ(defaults.inner.count, 3);
   EXPECT_EQ(OuterFields().FromJson(nullptr).seed, 7U);
   const json written = OuterFields().ToJson(defaults);
-  EXPECT_FALSE(written.contains("deadline"));  // JSON has no infinity: an infinite deadline is left out
+  EXPECT_FALSE(
+      written.contains("deadline"));  // JSON has no infinity: an infinite deadline is left out
   EXPECT_EQ(written.at("colour"), "red");
   EXPECT_EQ(written.at("inner"), json({{"count", 3}}));
 
-  const json custom = {{"size", 5},          {"seed", 18446744073709551615ULL}, {"rate", 0.25},
-                       {"deadline", 2.5},    {"verbose", true},                 {"name", "b"},
-                       {"mode", "slow"},     {"colour", "blue"},                {"extra", {{"k", 1}}},
-                       {"inner", {{"count", 0}}}, {"deep_count", 9}};
+  const json custom = {{"size", 5},           {"seed", 18446744073709551615ULL},
+                       {"rate", 0.25},        {"deadline", 2.5},
+                       {"verbose", true},     {"name", "b"},
+                       {"mode", "slow"},      {"colour", "blue"},
+                       {"extra", {{"k", 1}}}, {"inner", {{"count", 0}}},
+                       {"deep_count", 9}};
   EXPECT_EQ(OuterFields().ToJson(OuterFields().FromJson(custom)), custom);
 }
 
@@ -171,7 +233,10 @@ TEST(JsonOption, WithoutDropsKeysFromReadingAndWriting) {
   const JsonFields<Outer> fewer = OuterFields().Without({"seed", "deadline"});
   EXPECT_EQ(fewer.Keys().size(), OuterFields().Keys().size() - 2);
   EXPECT_FALSE(fewer.ToJson(Outer{}).contains("seed"));
-  EXPECT_NE(ErrorOf([&] { fewer.FromJson({{"seed", 1}}); }).find("unknown key \"seed\""), std::string::npos);
+  EXPECT_NE(ErrorOf([&] {
+              fewer.FromJson({{"seed", 1}});
+            }).find("unknown key \"seed\""),
+            std::string::npos);
 }
 
 TEST(JsonOption, NumbersAreWrittenTheWayPeopleWriteThem) {

@@ -32,8 +32,7 @@ Reported RunAll(const DriverProblem& p, const Eigen::MatrixXd& search) {
   options.search_samples = 0;
   Reported r;
   for (int k = 0; k < p.options.num_starts; ++k) {
-    r.results.push_back(
-        RunStart(on_search, options, k, std::numeric_limits<double>::infinity()));
+    r.results.push_back(RunStart(on_search, options, k, std::numeric_limits<double>::infinity()));
     r.objectives.push_back(r.results.back().value);
   }
   return r;

@@ -78,9 +78,9 @@ struct FakeWorker {
   int max_starts;
   std::function<double()> clock;
   bool heartbeat = true;
-  bool pulls = true;        // false: heartbeats only, never asks for a start
-  bool pulls_again = false;  // asks again once it holds nothing (false: asks once)
-  int claims_in_progress = 1;  // what its heartbeats say it runs while it holds starts
+  bool pulls = true;                       // false: heartbeats only, never asks for a start
+  bool pulls_again = false;                // asks again once it holds nothing (false: asks once)
+  int claims_in_progress = 1;              // what its heartbeats say it runs while it holds starts
   const DriverProblem* answers = nullptr;  // set: answers each start at the next Tick()
   std::function<void(StartResult&)> tamper;  // applied to each answer before it goes out
   std::optional<int64_t> request_id;
@@ -89,7 +89,7 @@ struct FakeWorker {
   std::vector<candidate_t> sent;
   std::size_t answered = 0;
   int64_t seq = -1;
-  bool waiting = false;  // a work request out without its grant
+  bool waiting = false;           // a work request out without its grant
   bool last_grant_empty = false;  // then it asks again only every 0.1 s, as a real worker does
   bool beaten = false;
   double last_beat = 0.0, last_ask = 0.0;
@@ -140,8 +140,7 @@ struct FakeWorker {
       beaten = true;
       last_beat = now;
     }
-    const bool may_ask =
-        seq < 0 || (pulls_again && (!last_grant_empty || now - last_ask >= 0.1));
+    const bool may_ask = seq < 0 || (pulls_again && (!last_grant_empty || now - last_ask >= 0.1));
     if (pulls && request_id && beaten && !waiting && !Holds() && may_ask) {
       work_request_t r{};
       r.utime = bus::NowUtime();
@@ -299,7 +298,8 @@ TEST(DistributedQueryGenerator, StartsOfALostWorkerAreGrantedAgain) {
   });
   ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
-  ASSERT_EQ(ghost.granted.size(), 2U) << "the ghost did not pull first; the scenario did not happen";
+  ASSERT_EQ(ghost.granted.size(), 2U)
+      << "the ghost did not pull first; the scenario did not happen";
   ExpectSameAsInProcess(p, got);
   const QueryReport& report = generator.reports().back();
   EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"worker_lost", 2}}));

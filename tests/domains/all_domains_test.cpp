@@ -14,12 +14,14 @@ namespace {
 
 class AllDomains : public ::testing::TestWithParam<std::string> {};
 
-// Controls in the middle `spread` of the box (away from the bounds, so central differences stay inside).
+// Controls in the middle `spread` of the box (away from the bounds, so central differences stay
+// inside).
 Eigen::VectorXd RandomControls(const Domain& d, std::mt19937_64& rng, double spread = 0.8) {
   Eigen::VectorXd lo(d.ControlDim()), hi(d.ControlDim()), x(d.ControlDim());
   d.ControlBounds(lo, hi);
   std::uniform_real_distribution<double> u(0.0, 1.0);
-  for (int i = 0; i < x.size(); ++i) x[i] = lo[i] + (hi[i] - lo[i]) * (0.5 + spread * (u(rng) - 0.5));
+  for (int i = 0; i < x.size(); ++i)
+    x[i] = lo[i] + (hi[i] - lo[i]) * (0.5 + spread * (u(rng) - 0.5));
   return x;
 }
 
@@ -147,7 +149,9 @@ TEST_P(AllDomains, JacobianShapesAreCheckedOnceForEveryDomain) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Domains, AllDomains, ::testing::ValuesIn(DomainNames()),
-                         [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           return info.param;
+                         });
 
 }  // namespace
 }  // namespace dempref

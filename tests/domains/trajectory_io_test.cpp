@@ -9,13 +9,15 @@ namespace dempref {
 namespace {
 
 std::string TempPath(const std::string& name) {
-  return (std::filesystem::temp_directory_path() / (name + "_" + std::to_string(::getpid()))).string();
+  return (std::filesystem::temp_directory_path() / (name + "_" + std::to_string(::getpid())))
+      .string();
 }
 
 TEST(TrajectoryIo, DemonstrationsRoundTripThroughAFile) {
   const auto domain = MakeDomain("driver", {{"steps", 50}, {"store_initial_state", false}});
   auto ws = domain->MakeWorkspace();
-  const Trajectory t = domain->Rollout(*ws, domain->DefaultScenario(), Eigen::VectorXd::Constant(100, 0.3));
+  const Trajectory t =
+      domain->Rollout(*ws, domain->DefaultScenario(), Eigen::VectorXd::Constant(100, 0.3));
   const std::string path = TempPath("demos.json");
   SaveDemonstrations(path, {"driver", domain->Options(), {t, t}});
   const DemonstrationSet back = LoadDemonstrations(path);
@@ -42,11 +44,14 @@ TEST(TrajectoryIo, BadFilesGiveErrorsThatSayWhereAndWhat) {
   };
   expect_error("{not json", "invalid JSON");
   expect_error(R"({"domain": "driver"})", "demonstrations");
-  expect_error(R"({"domain": "driver", "demonstrations": [{"domain": "driver"}]})", "demonstrations[0]");
-  expect_error(R"({"domain": "driver", "demonstrations": [{"domain": "driver", "controls": [1, "x"]}]})",
-               "controls[1]");
-  expect_error(R"({"domain": "driver", "demonstrations": [{"domain": "driver", "controls": [1], "states": [[1, 2], [3]]}]})",
-               "states[1]");
+  expect_error(R"({"domain": "driver", "demonstrations": [{"domain": "driver"}]})",
+               "demonstrations[0]");
+  expect_error(
+      R"({"domain": "driver", "demonstrations": [{"domain": "driver", "controls": [1, "x"]}]})",
+      "controls[1]");
+  expect_error(
+      R"({"domain": "driver", "demonstrations": [{"domain": "driver", "controls": [1], "states": [[1, 2], [3]]}]})",
+      "states[1]");
   EXPECT_THROW(LoadDemonstrations(TempPath("missing.json")), std::runtime_error);
   std::filesystem::remove(path);
 }

@@ -119,12 +119,13 @@ TEST(ViewerGeometry, LanderFlamesShowTheEnginesEachStepFires) {
 TEST(ViewerGeometry, DriverRoadEdgesBoundTheLanes) {
   const auto domain = MakeDomain("driver");
   auto ws = domain->MakeWorkspace();
-  const Trajectory t = domain->Rollout(*ws, domain->DefaultScenario(),
-                                       Eigen::VectorXd::Zero(domain->ControlDim()));
+  const Trajectory t =
+      domain->Rollout(*ws, domain->DefaultScenario(), Eigen::VectorXd::Zero(domain->ControlDim()));
   const nlohmann::json v = domain->ViewerJson(t);
   const double width = v.at("lane_width").get<double>();
   const auto& centres = v.at("lane_centres");
-  EXPECT_NEAR(v.at("road_edges")[0].get<double>(), centres.front().get<double>() - width / 2, 1e-12);
+  EXPECT_NEAR(v.at("road_edges")[0].get<double>(), centres.front().get<double>() - width / 2,
+              1e-12);
   EXPECT_NEAR(v.at("road_edges")[1].get<double>(), centres.back().get<double>() + width / 2, 1e-12);
   EXPECT_EQ(v.at("agent").size(), static_cast<std::size_t>(t.states.rows()));
   EXPECT_EQ(v.at("other").size(), static_cast<std::size_t>(t.states.rows()));

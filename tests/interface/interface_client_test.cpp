@@ -1,8 +1,8 @@
 // What the terminal interface does with a person's input and how it draws a query.
 
-#include <gtest/gtest.h>
-
 #include "interface/interface_client.hpp"
+
+#include <gtest/gtest.h>
 
 namespace dempref {
 namespace {

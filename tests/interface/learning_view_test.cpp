@@ -83,7 +83,8 @@ TEST(LearningView, WorkersBusyIdleAndLost) {
   EXPECT_FALSE(workers[1]["busy"].get<bool>());
   EXPECT_FALSE(workers[0]["lost"].get<bool>());
   EXPECT_EQ(workers[0]["heard_utime"], 10'000'000);
-  workers = v.Json(10'000'000 + static_cast<int64_t>((LearningView::kWorkerLostSeconds + 0.5) * 1e6))["workers"];
+  workers = v.Json(10'000'000 +
+                   static_cast<int64_t>((LearningView::kWorkerLostSeconds + 0.5) * 1e6))["workers"];
   EXPECT_TRUE(workers[0]["lost"].get<bool>());
   EXPECT_FALSE(workers[1]["lost"].get<bool>());
 }

@@ -47,8 +47,9 @@ TEST(WebServer, ServesThePagesOwnFilesAndNothingElse) {
   ASSERT_TRUE(three);
   EXPECT_EQ(three->status, 200);
   EXPECT_EQ(three->get_header_value("Content-Type"), "application/javascript; charset=utf-8");
-  for (const char* path : {"/index.html/../../CMakeLists.txt", "/../web_state.cpp", "/web_main.cpp",
-                           "/node_modules/three/package.json", "/vendor/", "/%2e%2e/CMakeLists.txt"}) {
+  for (const char* path :
+       {"/index.html/../../CMakeLists.txt", "/../web_state.cpp", "/web_main.cpp",
+        "/node_modules/three/package.json", "/vendor/", "/%2e%2e/CMakeLists.txt"}) {
     const auto r = c.Get(path);
     ASSERT_TRUE(r) << path;
     EXPECT_EQ(r->status, 404) << path;
@@ -118,7 +119,8 @@ TEST(WebServer, AnswersAreCheckedAndHandedOverOnce) {
   WebServer server(Options());
   server.Start();
   httplib::Client c("127.0.0.1", server.port());
-  const std::string answer = "{\"session\": \"" + bus::Hex(11) + "\", \"query_id\": 4, \"answer\": [1, 0, 2]}";
+  const std::string answer =
+      "{\"session\": \"" + bus::Hex(11) + "\", \"query_id\": 4, \"answer\": [1, 0, 2]}";
   auto r = c.Post("/api/answer", answer, "text/plain");
   ASSERT_TRUE(r);
   EXPECT_EQ(r->status, 415);  // what a form on another site could send
@@ -171,7 +173,8 @@ TEST(WebServer, TheEventStreamSendsTheStateOnEveryChange) {
       received.erase(0, end + 2);
       const auto data_at = event.find("data: ");
       if (data_at == std::string::npos) continue;  // a keep-alive comment
-      versions.push_back(nlohmann::json::parse(event.substr(data_at + 6))["version"].get<int64_t>());
+      versions.push_back(
+          nlohmann::json::parse(event.substr(data_at + 6))["version"].get<int64_t>());
       if (versions.size() == 1) {
         // The stream is open: a change now must reach it.
         server.Update([](WebState& s) { s.SetQuery(Query(11, 0), nullptr); });

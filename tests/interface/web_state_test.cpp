@@ -1,12 +1,13 @@
 // dempref-web's logic without a network: what a posted answer gets (WebState) and what the page is
 // given to draw (PageQueryBuilder).
 
+#include "interface/web/web_state.hpp"
+
 #include <gtest/gtest.h>
 
 #include "bus/ids.hpp"
 #include "domains/trajectory_io.hpp"
 #include "interface/web/page_query.hpp"
-#include "interface/web/web_state.hpp"
 
 namespace dempref {
 namespace {
@@ -68,7 +69,8 @@ TEST(WebState, BadPostsGetAClearErrorAndPublishNothing) {
       {"[1, 2]", 400, "JSON object"},
       {Post(7, 3, "[0, 1, 2]").replace(0, 1, "{\"extra\": 1, "), 400, "unknown field \"extra\""},
       {"{\"query_id\": 3, \"answer\": [0, 1, 2]}", 400, "\"session\""},
-      {"{\"session\": \"" + bus::Hex(7) + "\", \"query_id\": \"3\", \"answer\": [0]}", 400, "\"query_id\""},
+      {"{\"session\": \"" + bus::Hex(7) + "\", \"query_id\": \"3\", \"answer\": [0]}", 400,
+       "\"query_id\""},
       {Post(7, 3, "\"0 1 2\""), 400, "array of option indices"},
       {Post(7, 3, "[0, 1.5, 2]"), 400, "option indices are integers"},
       {Post(7, 3, "[0, -1, 2]"), 400, "option indices are integers"},
@@ -86,9 +88,12 @@ TEST(WebState, BadPostsGetAClearErrorAndPublishNothing) {
     EXPECT_FALSE(v.publish.has_value()) << c.body;
   }
   // Whatever the bytes, a verdict and never a crash: deep nesting, binary, huge numbers.
-  const std::string hostile[] = {std::string(60000, '[') + std::string(60000, ']'), std::string(60000, '['),
-                                 std::string("\0\xff\xfe{", 4), Post(7, 3, "[1e999, 0, 1]"),
-                                 Post(7, 3, "[18446744073709551615, 0, 1]"), ""};
+  const std::string hostile[] = {std::string(60000, '[') + std::string(60000, ']'),
+                                 std::string(60000, '['),
+                                 std::string("\0\xff\xfe{", 4),
+                                 Post(7, 3, "[1e999, 0, 1]"),
+                                 Post(7, 3, "[18446744073709551615, 0, 1]"),
+                                 ""};
   for (const std::string& body : hostile) {
     const WebPostVerdict v = s.PostAnswer(body);
     EXPECT_EQ(v.http_status, 400) << body.substr(0, 40);

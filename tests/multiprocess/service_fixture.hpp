@@ -11,10 +11,10 @@
 #include <string>
 #include <vector>
 
-#include "bus/net_policy.hpp"
-#include "session/session.hpp"
 #include "../netns_reexec.hpp"
+#include "bus/net_policy.hpp"
 #include "process.hpp"
+#include "session/session.hpp"
 
 namespace dempref::testing {
 
@@ -77,7 +77,6 @@ inline void ExpectCompleted(const nlohmann::json& result, int queries) {
 }
 
 inline std::vector<std::string> Args(std::initializer_list<std::string> list) { return list; }
-
 
 #define DEMPREF_REQUIRE_NETNS()                                                        \
   if (!::dempref::bus::InPrivateNetns())                                               \

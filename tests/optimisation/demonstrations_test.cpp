@@ -40,7 +40,8 @@ TEST(Demonstrations, DriverMpcBeatsZeroAndTypicalRandomControls) {
 
 TEST(Demonstrations, MpcIsDeterministic) {
   DriverDomain demo(DriverOptions::Demonstration());
-  EXPECT_EQ(DriverMpcDemonstration(demo, kDriverWeight).controls, DriverMpcDemonstration(demo, kDriverWeight).controls);
+  EXPECT_EQ(DriverMpcDemonstration(demo, kDriverWeight).controls,
+            DriverMpcDemonstration(demo, kDriverWeight).controls);
 }
 
 TEST(Demonstrations, MultiStartDemonstrationMaximisesTheReward) {
@@ -52,7 +53,8 @@ TEST(Demonstrations, MultiStartDemonstrationMaximisesTheReward) {
   Eigen::VectorXd phi(4);
   domain.Features(*ws, domain.DefaultScenario(), Eigen::VectorXd::Zero(20), phi);
   EXPECT_GT(kDriverWeight.dot(d.features), kDriverWeight.dot(phi));
-  EXPECT_THROW(OptimizedDemonstration(domain, Eigen::Vector3d(1, 0, 0), options), std::invalid_argument);
+  EXPECT_THROW(OptimizedDemonstration(domain, Eigen::Vector3d(1, 0, 0), options),
+               std::invalid_argument);
 }
 
 }  // namespace

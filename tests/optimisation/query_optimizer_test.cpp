@@ -48,7 +48,8 @@ TEST(QueryOptimizer, GradientOfTheQueryObjectiveMatchesCentralDifferences) {
       Eigen::VectorXd p = x, m = x;
       p[i] += h;
       m[i] -= h;
-      const double num = (evaluator.Evaluate(p, nullptr) - evaluator.Evaluate(m, nullptr)) / (2 * h);
+      const double num =
+          (evaluator.Evaluate(p, nullptr) - evaluator.Evaluate(m, nullptr)) / (2 * h);
       EXPECT_NEAR(num, grad[i], 1e-5 + 1e-4 * std::abs(num)) << "variable " << i;
     }
   }
@@ -87,7 +88,8 @@ TEST(QueryOptimizer, SameSeedSameResultOnAnyNumberOfThreads) {
   EXPECT_EQ(one.best.x, two.best.x);
   EXPECT_EQ(one.best.value, two.best.value);
   // A single start run on its own gives the same candidate as inside a multi-start run.
-  const StartResult alone = RunStart(f.problem, options, one.best.start_index, std::numeric_limits<double>::infinity());
+  const StartResult alone =
+      RunStart(f.problem, options, one.best.start_index, std::numeric_limits<double>::infinity());
   EXPECT_EQ(alone.x, one.best.x);
 }
 
@@ -95,8 +97,8 @@ TEST(QueryOptimizer, EveryLocalOptimizerImprovesTheObjective) {
   Fixture f;
   QueryEvaluator evaluator(f.problem);
   const double initial = evaluator.Evaluate(StartingPoint(f.problem, 2, 0), nullptr);
-  for (auto algorithm : {LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp, LocalOptimizer::kNloptMma,
-                         LocalOptimizer::kIpopt}) {
+  for (auto algorithm : {LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp,
+                         LocalOptimizer::kNloptMma, LocalOptimizer::kIpopt}) {
     QueryOptimizerOptions options;
     options.optimizer = algorithm;
     options.seed = 2;
@@ -148,7 +150,8 @@ TEST(QueryOptimizer, ScreeningStartsFromTheBestOfTheirCandidates) {
   const StartResult r = RunStart(f.problem, options, 0, std::numeric_limits<double>::infinity());
   QueryEvaluator evaluator(f.problem);
   double best = -1e300;
-  for (int c = 0; c < 8; ++c) best = std::max(best, evaluator.Evaluate(StartingPoint(f.problem, 3, 0, c), nullptr));
+  for (int c = 0; c < 8; ++c)
+    best = std::max(best, evaluator.Evaluate(StartingPoint(f.problem, 3, 0, c), nullptr));
   EXPECT_GE(r.value, best);
   // Screening evaluations do not eat the solver's budget.
   EXPECT_GE(r.evaluations, 8);
@@ -164,8 +167,12 @@ class JacobianCountingDomain : public Domain {
   int ScenarioDim() const override { return inner_.ScenarioDim(); }
   int ControlDim() const override { return inner_.ControlDim(); }
   int StateDim() const override { return inner_.StateDim(); }
-  void ScenarioBounds(VecRef lower, VecRef upper) const override { inner_.ScenarioBounds(lower, upper); }
-  void ControlBounds(VecRef lower, VecRef upper) const override { inner_.ControlBounds(lower, upper); }
+  void ScenarioBounds(VecRef lower, VecRef upper) const override {
+    inner_.ScenarioBounds(lower, upper);
+  }
+  void ControlBounds(VecRef lower, VecRef upper) const override {
+    inner_.ControlBounds(lower, upper);
+  }
   Eigen::VectorXd DefaultScenario() const override { return inner_.DefaultScenario(); }
   std::unique_ptr<DomainWorkspace> MakeWorkspace() const override { return inner_.MakeWorkspace(); }
   void Features(DomainWorkspace& ws, const ConstVecRef& scenario, const ConstVecRef& controls,
@@ -257,18 +264,24 @@ std::string OptionsError(const nlohmann::json& json) {
 
 TEST(QueryOptimizer, OptionErrorsNameThePathAndTheValueAsWritten) {
   EXPECT_EQ(OptionsError({{"num_startz", 3}}),
-            "request.json.optimizer: unknown key \"num_startz\", did you mean \"num_starts\"? (valid keys: optimizer, "
-            "gradient, num_starts, max_evaluations_per_start, start_candidates, search_samples, relative_tolerance, "
+            "request.json.optimizer: unknown key \"num_startz\", did you mean \"num_starts\"? "
+            "(valid keys: optimizer, "
+            "gradient, num_starts, max_evaluations_per_start, start_candidates, search_samples, "
+            "relative_tolerance, "
             "deadline_seconds, threads, seed)");
   EXPECT_EQ(OptionsError({{"optimizer", "newton"}}),
-            "request.json.optimizer.optimizer must be one of \"lbfgs\", \"slsqp\", \"mma\", \"ipopt\", got \"newton\"");
+            "request.json.optimizer.optimizer must be one of \"lbfgs\", \"slsqp\", \"mma\", "
+            "\"ipopt\", got \"newton\"");
   EXPECT_EQ(OptionsError({{"num_starts", 1e12}}),
             "request.json.optimizer.num_starts must be an integer in [1, 1000000], got 1e12");
   EXPECT_EQ(OptionsError({{"max_evaluations_per_start", true}}),
-            "request.json.optimizer.max_evaluations_per_start must be an integer in [1, 100000000], got true");
-  EXPECT_EQ(OptionsError({{"deadline_seconds", 0}}), "request.json.optimizer.deadline_seconds must be a number > 0, got 0");
+            "request.json.optimizer.max_evaluations_per_start must be an integer in [1, "
+            "100000000], got true");
+  EXPECT_EQ(OptionsError({{"deadline_seconds", 0}}),
+            "request.json.optimizer.deadline_seconds must be a number > 0, got 0");
   EXPECT_EQ(OptionsError({{"gradient", "numeric"}}),
-            "request.json.optimizer.gradient must be one of \"analytic\", \"finite_difference\", got \"numeric\"");
+            "request.json.optimizer.gradient must be one of \"analytic\", \"finite_difference\", "
+            "got \"numeric\"");
   QueryOptimizerOptions o;
   o.threads = 0;
   std::string why;
@@ -291,8 +304,10 @@ TEST(QueryOptimizer, OptionsRoundTripThroughJson) {
   EXPECT_EQ(json.at("optimizer"), "ipopt");
   EXPECT_EQ(json.at("gradient"), "finite_difference");
   EXPECT_EQ(QueryOptimizerOptions::FromJson(json).ToJson(), json);
-  EXPECT_FALSE(QueryOptimizerOptions{}.ToJson().contains("deadline_seconds"));  // infinite: no deadline
-  EXPECT_TRUE(std::isinf(QueryOptimizerOptions::FromJson(QueryOptimizerOptions{}.ToJson()).deadline_seconds));
+  EXPECT_FALSE(
+      QueryOptimizerOptions{}.ToJson().contains("deadline_seconds"));  // infinite: no deadline
+  EXPECT_TRUE(std::isinf(
+      QueryOptimizerOptions::FromJson(QueryOptimizerOptions{}.ToJson()).deadline_seconds));
 }
 
 }  // namespace

@@ -113,14 +113,18 @@ TEST(QueryTask, SettingsJsonIsReadStrictlyWithItsPath) {
   auto bad = msg;
   bad.optimizer_settings_json = R"({"options": {"num_starts": -2}})";
   EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }),
-            "query_request_t.optimizer_settings_json.options.num_starts must be an integer in [1, 1000000], got -2");
+            "query_request_t.optimizer_settings_json.options.num_starts must be an integer in [1, "
+            "1000000], got -2");
   bad.optimizer_settings_json = R"({"options": {"seed": 3}})";
-  EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }).rfind(
-                "query_request_t.optimizer_settings_json.options: unknown key \"seed\" (valid keys: optimizer, ", 0),
+  EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); })
+                .rfind("query_request_t.optimizer_settings_json.options: unknown key \"seed\" "
+                       "(valid keys: optimizer, ",
+                       0),
             0U);
   bad.optimizer_settings_json = R"({"optimize_scenario": 1})";
-  EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }),
-            "query_request_t.optimizer_settings_json.optimize_scenario must be true or false, got 1");
+  EXPECT_EQ(
+      ErrorOf([&] { ParseQueryRequest(bad); }),
+      "query_request_t.optimizer_settings_json.optimize_scenario must be true or false, got 1");
   bad.optimizer_settings_json = "[1]";
   EXPECT_EQ(ErrorOf([&] { ParseQueryRequest(bad); }),
             "query_request_t.optimizer_settings_json must be a JSON object, got [1]");

@@ -72,7 +72,7 @@ TEST(SessionFollower, ASilentSessionIsReplacedAndTheOwnerReset) {
   SessionFollower f("worker w1", 3.0, owner.Hooks());
   EXPECT_TRUE(f.Offer(0x7, 0.0, bus::kQueryRequestChannel, "request"));
   EXPECT_FALSE(f.Offer(0x8, 2.9, bus::kQueryRequestChannel, "request"));  // 7 still live
-  EXPECT_TRUE(f.OfferStatus(Status(0x7, "generating"), 3.0));                // heard again
+  EXPECT_TRUE(f.OfferStatus(Status(0x7, "generating"), 3.0));             // heard again
   EXPECT_FALSE(f.Offer(0x8, 5.9, bus::kQueryRequestChannel, "request"));
   EXPECT_TRUE(f.Offer(0x8, 6.1, bus::kQueryRequestChannel, "request"));  // 3.1 s of silence
   EXPECT_EQ(owner.adopted, (std::vector<int64_t>{0x7, 0x8}));

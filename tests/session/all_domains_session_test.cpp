@@ -40,7 +40,9 @@ TEST_P(SessionOnEveryDomain, RunsAndLearns) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Domains, SessionOnEveryDomain, ::testing::ValuesIn(DomainNames()),
-                         [](const ::testing::TestParamInfo<std::string>& info) { return info.param; });
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           return info.param;
+                         });
 
 }  // namespace
 }  // namespace dempref

@@ -23,7 +23,8 @@ TEST(DemonstrationQuality, ADemonstrationOfTheTrueWeightBeatsOneOfItsOpposite) {
   EXPECT_LT(s.scores[0].m, s.scores[1].m);
   EXPECT_LT(s.scores[1].m, s.scores[2].m);
   EXPECT_THROW(SelectDemonstrations({}, w, 0.1, sampler), std::invalid_argument);
-  EXPECT_THROW(SelectDemonstrations({good}, Eigen::Vector3d(1, 0, 0), 0.1, sampler), std::invalid_argument);
+  EXPECT_THROW(SelectDemonstrations({good}, Eigen::Vector3d(1, 0, 0), 0.1, sampler),
+               std::invalid_argument);
 }
 
 }  // namespace

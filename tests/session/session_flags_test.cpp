@@ -17,7 +17,8 @@ using testing::ScopedTempFile;
 const std::string kFetchConfig = std::string(DEMPREF_SOURCE_DIR) + "/configs/fetch.json";
 
 // The options a command line gives when a command registered the session flags.
-SessionOptions Parse(const std::string& command_line, const std::vector<std::string>& without = {}) {
+SessionOptions Parse(const std::string& command_line,
+                     const std::vector<std::string>& without = {}) {
   CLI::App app;
   SessionFlags flags;
   flags.AddTo(&app, without);
@@ -47,9 +48,10 @@ TEST(SessionFlags, FlagsWinOverTheConfigsKeys) {
       "session.json",
       R"({"num_queries": 25, "objective": "volume_removal", "sampler": {"num_samples": 5000, "burn_in": 10},
           "optimizer": {"num_starts": 8, "threads": 2}, "seed": 4, "iterated_correction": true})");
-  const SessionOptions o = Parse("-c " + config.path() +
-                                 " --queries 2 --objective information_gain --samples 300 --starts 3 --threads 1"
-                                 " --seed 9 --no-ic --options 2 --answer-model pick_best --human noisy");
+  const SessionOptions o =
+      Parse("-c " + config.path() +
+            " --queries 2 --objective information_gain --samples 300 --starts 3 --threads 1"
+            " --seed 9 --no-ic --options 2 --answer-model pick_best --human noisy");
   EXPECT_EQ(o.num_queries, 2);
   EXPECT_EQ(o.objective, ObjectiveKind::kInformationGain);
   EXPECT_EQ(o.sampler.num_samples, 300);
@@ -79,7 +81,8 @@ TEST(SessionFlags, DemosWinsOverTheConfigsDemonstrationsFile) {
 }
 
 TEST(SessionFlags, ADomainOtherThanTheConfigsDropsTheKeysThatDescribeIt) {
-  const ScopedTempFile config("fetch.json", R"({"domain": "fetch", "domain_options": {"scene": "test"},
+  const ScopedTempFile config("fetch.json",
+                              R"({"domain": "fetch", "domain_options": {"scene": "test"},
       "w_true": [1, 0, 0], "demonstrations_path": "fetch_demos.json", "num_queries": 4})");
   const SessionOptions lander = Parse("-c " + config.path() + " --domain lander");
   EXPECT_EQ(lander.domain, "lander");
@@ -87,41 +90,51 @@ TEST(SessionFlags, ADomainOtherThanTheConfigsDropsTheKeysThatDescribeIt) {
   EXPECT_EQ(lander.w_true.size(), 0);
   EXPECT_EQ(lander.demonstrations_path, "");
   EXPECT_EQ(lander.num_queries, 4);
-  const SessionOptions fetch = Parse("-c " + config.path() + " --domain fetch");  // the config's own domain
+  const SessionOptions fetch =
+      Parse("-c " + config.path() + " --domain fetch");  // the config's own domain
   EXPECT_EQ(fetch.domain_options, nlohmann::json({{"scene", "test"}}));
   EXPECT_EQ(fetch.w_true.size(), 3);
   EXPECT_EQ(fetch.demonstrations_path, "fetch_demos.json");
   // A config without "domain" is on the default domain, Driver.
   const ScopedTempFile driver("driver.json", R"({"domain_options": {"steps": 12}})");
-  EXPECT_EQ(Parse("-c " + driver.path() + " --domain driver").domain_options, nlohmann::json({{"steps", 12}}));
-  EXPECT_EQ(Parse("-c " + driver.path() + " --domain lander").domain_options, nlohmann::json::object());
+  EXPECT_EQ(Parse("-c " + driver.path() + " --domain driver").domain_options,
+            nlohmann::json({{"steps", 12}}));
+  EXPECT_EQ(Parse("-c " + driver.path() + " --domain lander").domain_options,
+            nlohmann::json::object());
 }
 
 TEST(SessionFlags, ErrorsNameTheFlagOrTheConfigFile) {
   EXPECT_EQ(ErrorOf("--samples 1e12"),
             "--samples: session.sampler.num_samples must be an integer in [1, 10000000], got 1e12");
-  EXPECT_EQ(ErrorOf("--samples 2147483648"),
-            "--samples: session.sampler.num_samples must be an integer in [1, 10000000], got 2147483648");
+  EXPECT_EQ(
+      ErrorOf("--samples 2147483648"),
+      "--samples: session.sampler.num_samples must be an integer in [1, 10000000], got 2147483648");
   EXPECT_EQ(ErrorOf("--samples many"), "--samples: expected a number, got \"many\"");
-  EXPECT_EQ(ErrorOf("--queries -1"), "--queries: session.num_queries must be an integer in [0, 1000000], got -1");
+  EXPECT_EQ(ErrorOf("--queries -1"),
+            "--queries: session.num_queries must be an integer in [0, 1000000], got -1");
   EXPECT_EQ(ErrorOf("--objective volume"),
-            "--objective: session.objective must be one of \"information_gain\", \"volume_removal\", got \"volume\"");
+            "--objective: session.objective must be one of \"information_gain\", "
+            "\"volume_removal\", got \"volume\"");
   // The domain is checked before anything else.
   EXPECT_EQ(ErrorOf("--domain nope --samples 0"),
             "--domain: session.domain: unknown domain \"nope\" (known: driver, lander, fetch)");
   const ScopedTempFile config("bad.json", R"({"sampler": {"num_samples": 1e12}})");
   EXPECT_EQ(ErrorOf("-c " + config.path()),
-            config.path() + ": session.sampler.num_samples must be an integer in [1, 10000000], got 1e12");
+            config.path() +
+                ": session.sampler.num_samples must be an integer in [1, 10000000], got 1e12");
   // The flag that fixes the config's bad key wins.
   EXPECT_EQ(Parse("-c " + config.path() + " --samples 100").sampler.num_samples, 100);
   const ScopedTempFile unknown("unknown.json", R"({"num_querys": 3})");
-  EXPECT_EQ(ErrorOf("-c " + unknown.path()).rfind(
-                unknown.path() + ": session: unknown key \"num_querys\", did you mean \"num_queries\"? (valid keys: ", 0),
+  EXPECT_EQ(ErrorOf("-c " + unknown.path())
+                .rfind(unknown.path() + ": session: unknown key \"num_querys\", did you mean "
+                                        "\"num_queries\"? (valid keys: ",
+                       0),
             0U);
   const ScopedTempFile array("array.json", "[1, 2]");
   EXPECT_EQ(ErrorOf("-c " + array.path()), array.path() + " must be a JSON object, got [1,2]");
   const ScopedTempFile sampler("sampler.json", R"({"sampler": 3})");
-  EXPECT_NE(ErrorOf("-c " + sampler.path() + " --samples 10").find("sampler must be a JSON object"), std::string::npos);
+  EXPECT_NE(ErrorOf("-c " + sampler.path() + " --samples 10").find("sampler must be a JSON object"),
+            std::string::npos);
 }
 
 TEST(SessionFlags, ACommandMayLeaveFlagsOutAndThenRefusesThem) {

@@ -23,7 +23,8 @@ SessionOptions SmallDriverSession(std::uint64_t seed) {
 // Remembers every query it was shown, answers like the optimal person.
 class RecordingAnswers : public AnswerSource {
  public:
-  explicit RecordingAnswers(const SessionOptions& o) : inner_(MakeSimulatedAnswerSource(o, DefaultTrueWeight(o.domain))) {}
+  explicit RecordingAnswers(const SessionOptions& o)
+      : inner_(MakeSimulatedAnswerSource(o, DefaultTrueWeight(o.domain))) {}
   Answer Ask(const ShownQuery& q) override {
     shown.push_back(q);
     answers.push_back(inner_->Ask(q));
@@ -93,7 +94,8 @@ TEST(Session, SameSeedSameResult) {
 }
 
 TEST(Session, WritesTheCsvAndJournalsEveryAnswer) {
-  const auto dir = std::filesystem::temp_directory_path() / ("dempref_session_" + std::to_string(::getpid()));
+  const auto dir =
+      std::filesystem::temp_directory_path() / ("dempref_session_" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   SessionOptions o = SmallDriverSession(3);
   o.csv_path = (dir / "session.csv").string();
@@ -120,11 +122,13 @@ TEST(Session, WritesTheCsvAndJournalsEveryAnswer) {
 }
 
 TEST(Session, LoadsDemonstrationsFromAFile) {
-  const auto path = std::filesystem::temp_directory_path() / ("dempref_demos_" + std::to_string(::getpid()) + ".json");
+  const auto path = std::filesystem::temp_directory_path() /
+                    ("dempref_demos_" + std::to_string(::getpid()) + ".json");
   DriverOptions demo_options = DriverOptions::Demonstration();
   const auto demo_domain = MakeDomain("driver", demo_options.ToJson());
   auto ws = demo_domain->MakeWorkspace();
-  const Trajectory d = demo_domain->Rollout(*ws, demo_domain->DefaultScenario(), Eigen::VectorXd::Zero(100));
+  const Trajectory d =
+      demo_domain->Rollout(*ws, demo_domain->DefaultScenario(), Eigen::VectorXd::Zero(100));
   SaveDemonstrations(path.string(), {"driver", demo_options.ToJson(), {d}});
   SessionOptions o = SmallDriverSession(4);
   o.demonstrations_path = path.string();
@@ -161,18 +165,23 @@ std::string FromJsonError(const nlohmann::json& json) {
 }
 
 TEST(Session, BadOptionsAreErrorsThatNameTheKey) {
-  EXPECT_EQ(FromJsonError({{"num_querys", 3}}).rfind(
-                "session: unknown key \"num_querys\", did you mean \"num_queries\"? (valid keys: domain, "
-                "domain_options, w_true, num_demonstrations, demonstrations_path, num_queries, ",
-                0),
-            0U);
-  EXPECT_EQ(FromJsonError({{"num_options", 1}}), "session.num_options must be an integer in [2, 7], got 1");
+  EXPECT_EQ(
+      FromJsonError({{"num_querys", 3}})
+          .rfind("session: unknown key \"num_querys\", did you mean \"num_queries\"? (valid keys: "
+                 "domain, "
+                 "domain_options, w_true, num_demonstrations, demonstrations_path, num_queries, ",
+                 0),
+      0U);
+  EXPECT_EQ(FromJsonError({{"num_options", 1}}),
+            "session.num_options must be an integer in [2, 7], got 1");
   EXPECT_EQ(FromJsonError({{"answer_model", "approx_pair"}, {"num_options", 3}}),
             "session: the approx_pair answer model needs num_options = 2, got 3");
   EXPECT_EQ(FromJsonError({{"domain", 3}}), "session.domain must be a string, got 3");
-  EXPECT_EQ(FromJsonError({{"human", "tired"}}), "session.human must be one of \"optimal\", \"noisy\", got \"tired\"");
+  EXPECT_EQ(FromJsonError({{"human", "tired"}}),
+            "session.human must be one of \"optimal\", \"noisy\", got \"tired\"");
   EXPECT_EQ(FromJsonError({{"beta_pref", 0}}), "session.beta_pref must be a number > 0, got 0");
-  EXPECT_EQ(FromJsonError({{"w_true", {0, 0, 0, 0}}}), "session.w_true must not be empty or all zero");
+  EXPECT_EQ(FromJsonError({{"w_true", {0, 0, 0, 0}}}),
+            "session.w_true must not be empty or all zero");
   EXPECT_EQ(FromJsonError({{"demonstration_starts", 0}}),
             "session.demonstration_starts must be an integer in [1, 100000], got 0");
   SessionOptions o;
@@ -188,32 +197,43 @@ TEST(Session, IntegerOptionsAreRangeCheckedAsWrittenBeforeNarrowing) {
   // 2^32 + 5000 would narrow to a plausible 5000.
   EXPECT_EQ(FromJsonError({{"sampler", {{"num_samples", 4294972296LL}}}}),
             "session.sampler.num_samples must be an integer in [1, 10000000], got 4294972296");
-  EXPECT_EQ(FromJsonError({{"num_queries", 2.5}}), "session.num_queries must be an integer in [0, 1000000], got 2.5");
-  EXPECT_EQ(FromJsonError({{"seed", -1}}), "session.seed must be an integer in [0, 18446744073709551615], got -1");
+  EXPECT_EQ(FromJsonError({{"num_queries", 2.5}}),
+            "session.num_queries must be an integer in [0, 1000000], got 2.5");
+  EXPECT_EQ(FromJsonError({{"seed", -1}}),
+            "session.seed must be an integer in [0, 18446744073709551615], got -1");
   EXPECT_EQ(FromJsonError({{"optimizer", {{"threads", 1e12}}}}),
             "session.optimizer.threads must be an integer in [1, 1024], got 1e12");
-  EXPECT_EQ(SessionOptions::FromJson({{"sampler", {{"num_samples", 2e3}}}}).sampler.num_samples, 2000);
+  EXPECT_EQ(SessionOptions::FromJson({{"sampler", {{"num_samples", 2e3}}}}).sampler.num_samples,
+            2000);
 }
 
 TEST(Session, NestedUnknownKeysAndSeedsTheSessionSetsAreRefused) {
   EXPECT_EQ(FromJsonError({{"sampler", {{"num_samples", 10}, {"bogus", 1}}}}),
             "session.sampler: unknown key \"bogus\" (valid keys: num_samples, burn_in)");
-  // The session seed sets the sampler's and every query's optimiser seed: a seed there would be ignored.
-  EXPECT_NE(FromJsonError({{"sampler", {{"seed", 1}}}}).find("session.sampler: unknown key \"seed\""), std::string::npos);
-  EXPECT_NE(FromJsonError({{"optimizer", {{"seed", 1}}}}).find("session.optimizer: unknown key \"seed\""),
-            std::string::npos);
-  EXPECT_EQ(FromJsonError({{"domain_options", {{"stepz", 3}}}}),
-            "session.domain_options: unknown key \"stepz\", did you mean \"steps\"? (valid keys: steps, "
-            "store_initial_state, dt, friction)");
+  // The session seed sets the sampler's and every query's optimiser seed: a seed there would be
+  // ignored.
+  EXPECT_NE(
+      FromJsonError({{"sampler", {{"seed", 1}}}}).find("session.sampler: unknown key \"seed\""),
+      std::string::npos);
+  EXPECT_NE(
+      FromJsonError({{"optimizer", {{"seed", 1}}}}).find("session.optimizer: unknown key \"seed\""),
+      std::string::npos);
+  EXPECT_EQ(
+      FromJsonError({{"domain_options", {{"stepz", 3}}}}),
+      "session.domain_options: unknown key \"stepz\", did you mean \"steps\"? (valid keys: steps, "
+      "store_initial_state, dt, friction)");
   EXPECT_EQ(FromJsonError({{"domain", "lander"}, {"domain_options", {{"steps", 0}}}}),
             "session.domain_options.steps must be an integer in [1, 1000], got 0");
 }
 
 TEST(Session, AnUnknownDomainIsReportedFirstWithTheKnownOnes) {
-  const std::string expected = "session.domain: unknown domain \"nope\" (known: driver, lander, fetch)";
+  const std::string expected =
+      "session.domain: unknown domain \"nope\" (known: driver, lander, fetch)";
   EXPECT_EQ(FromJsonError({{"domain", "nope"}}), expected);
-  EXPECT_EQ(FromJsonError({{"domain", "nope"}, {"sampler", {{"num_samples", 0}}}, {"domain_options", {{"x", 1}}}}),
-            expected);
+  EXPECT_EQ(
+      FromJsonError(
+          {{"domain", "nope"}, {"sampler", {{"num_samples", 0}}}, {"domain_options", {{"x", 1}}}}),
+      expected);
   SessionOptions o;
   o.domain = "nope";
   o.sampler.num_samples = 0;
@@ -247,20 +267,24 @@ TEST(Session, OptionsRoundTripThroughJson) {
   EXPECT_EQ(json.at("optimizer").at("deadline_seconds"), 2.5);
   EXPECT_FALSE(SessionOptions{}.ToJson().contains("w_true"));
   EXPECT_FALSE(SessionOptions{}.ToJson().at("optimizer").contains("deadline_seconds"));
-  EXPECT_EQ(SessionOptions::FromJson(SessionOptions{}.ToJson()).ToJson(), SessionOptions{}.ToJson());
+  EXPECT_EQ(SessionOptions::FromJson(SessionOptions{}.ToJson()).ToJson(),
+            SessionOptions{}.ToJson());
 }
 
 TEST(Session, TheDefaultObjectiveIsInformationGain) {
   EXPECT_EQ(SessionOptions{}.objective, ObjectiveKind::kInformationGain);
-  EXPECT_EQ(SessionOptions::FromJson(nlohmann::json::object()).objective, ObjectiveKind::kInformationGain);
+  EXPECT_EQ(SessionOptions::FromJson(nlohmann::json::object()).objective,
+            ObjectiveKind::kInformationGain);
 }
 
 TEST(Session, TheShippedConfigsLoad) {
   int sessions = 0;
-  for (const auto& entry : std::filesystem::directory_iterator(std::string(DEMPREF_SOURCE_DIR) + "/configs")) {
+  for (const auto& entry :
+       std::filesystem::directory_iterator(std::string(DEMPREF_SOURCE_DIR) + "/configs")) {
     if (entry.path().extension() != ".json") continue;
     const nlohmann::json json = ReadJsonFile(entry.path().string());
-    if (json.contains("demonstrations")) {  // a demonstrations file (configs/fetch_demonstration.json)
+    if (json.contains(
+            "demonstrations")) {  // a demonstrations file (configs/fetch_demonstration.json)
       EXPECT_NO_THROW(LoadDemonstrations(entry.path().string())) << entry.path();
       continue;
     }

@@ -54,25 +54,33 @@ TEST(CliJson, PosteriorSpecReadsEveryDocumentedKey) {
 
 TEST(CliJson, UnknownKeysAreNamedWithTheValidOnes) {
   EXPECT_EQ(PosteriorError({{"feature_dim", 4}, {"bogus", 1}}),
-            "spec.json: unknown key \"bogus\" (valid keys: feature_dim, domain, domain_options, demonstrations, "
+            "spec.json: unknown key \"bogus\" (valid keys: feature_dim, domain, domain_options, "
+            "demonstrations, "
             "queries, beta_demo, beta_pref, sampler, w_true)");
   // A query's own keys are not a posterior's.
-  EXPECT_NE(PosteriorError({{"feature_dim", 4}, {"optimizer", json::object()}}).find("unknown key \"optimizer\""),
+  EXPECT_NE(PosteriorError({{"feature_dim", 4}, {"optimizer", json::object()}})
+                .find("unknown key \"optimizer\""),
             std::string::npos);
   EXPECT_EQ(PosteriorError({{"feature_dim", 4}, {"sampler", {{"num_sample", 10}}}}),
-            "spec.json.sampler: unknown key \"num_sample\", did you mean \"num_samples\"? (valid keys: num_samples, "
+            "spec.json.sampler: unknown key \"num_sample\", did you mean \"num_samples\"? (valid "
+            "keys: num_samples, "
             "burn_in, seed)");
   EXPECT_EQ(PosteriorError({{"feature_dim", 4}, {"demonstrations", {{{"featurs", {1, 2, 3, 4}}}}}}),
-            "spec.json.demonstrations[0]: unknown key \"featurs\", did you mean \"features\"? (valid keys: domain, "
+            "spec.json.demonstrations[0]: unknown key \"featurs\", did you mean \"features\"? "
+            "(valid keys: domain, "
             "scenario, controls, states, features, feature_names, viewer)");
-  EXPECT_NE(PosteriorError({{"feature_dim", 2}, {"queries", {{{"options", {{1, 0}, {0, 1}}}, {"answer", {0}},
-                                                             {"modl", "pick_best"}}}}})
-                .find("spec.json.queries[0]: unknown key \"modl\""),
-            std::string::npos);
-  EXPECT_NE(QueryError({{"domain", "driver"}, {"optimizer", {{"num_startz", 2}}}})
-                .find("query.json.optimizer: unknown key \"num_startz\", did you mean \"num_starts\"?"),
-            std::string::npos);
-  EXPECT_NE(QueryError({{"domain", "driver"}, {"incumbent", {{"domain", "driver"}, {"control", json::array()}}}})
+  EXPECT_NE(
+      PosteriorError(
+          {{"feature_dim", 2},
+           {"queries", {{{"options", {{1, 0}, {0, 1}}}, {"answer", {0}}, {"modl", "pick_best"}}}}})
+          .find("spec.json.queries[0]: unknown key \"modl\""),
+      std::string::npos);
+  EXPECT_NE(
+      QueryError({{"domain", "driver"}, {"optimizer", {{"num_startz", 2}}}})
+          .find("query.json.optimizer: unknown key \"num_startz\", did you mean \"num_starts\"?"),
+      std::string::npos);
+  EXPECT_NE(QueryError({{"domain", "driver"},
+                        {"incumbent", {{"domain", "driver"}, {"control", json::array()}}}})
                 .find("query.json.incumbent: unknown key \"control\""),
             std::string::npos);
   EXPECT_NE(QueryError({{"domain", "driver"}, {"domain_options", {{"stepz", 2}}}})
@@ -87,13 +95,18 @@ TEST(CliJson, BadValuesNameTheirPathAndTheValueAsWritten) {
             "spec.json.feature_dim must be an integer in [1, 1000], got 4294967300");
   EXPECT_EQ(PosteriorError({{"feature_dim", 4}, {"beta_pref", "high"}}),
             "spec.json.beta_pref must be a number > 0, got \"high\"");
-  EXPECT_EQ(PosteriorError({{"domain", "nope"}}), "spec.json.domain: unknown domain \"nope\" (known: driver, lander, fetch)");
+  EXPECT_EQ(PosteriorError({{"domain", "nope"}}),
+            "spec.json.domain: unknown domain \"nope\" (known: driver, lander, fetch)");
   EXPECT_EQ(PosteriorError(json::object()), "spec.json: needs \"feature_dim\" or \"domain\"");
-  EXPECT_EQ(PosteriorError({{"feature_dim", 2}, {"queries", {{{"options", {{1, 0}, {0, 1}}}, {"answer", {0, 2}}}}}}),
+  EXPECT_EQ(PosteriorError({{"feature_dim", 2},
+                            {"queries", {{{"options", {{1, 0}, {0, 1}}}, {"answer", {0, 2}}}}}}),
             "spec.json.queries[0].answer[1] must be an integer in [0, 1], got 2");
-  EXPECT_EQ(PosteriorError({{"feature_dim", 2}, {"queries", {{{"options", {{1, 0}, {0, 1}}}, {"answer", {1}},
-                                                              {"model", "best"}}}}}),
-            "spec.json.queries[0].model must be one of \"ranking\", \"pick_best\", \"approx_pair\", got \"best\"");
+  EXPECT_EQ(
+      PosteriorError(
+          {{"feature_dim", 2},
+           {"queries", {{{"options", {{1, 0}, {0, 1}}}, {"answer", {1}}, {"model", "best"}}}}}),
+      "spec.json.queries[0].model must be one of \"ranking\", \"pick_best\", \"approx_pair\", got "
+      "\"best\"");
   EXPECT_EQ(PosteriorError({{"feature_dim", 4}, {"demonstrations", json::object()}}),
             "spec.json.demonstrations must be an array, got {}");
   EXPECT_EQ(PosteriorError({{"feature_dim", 4}, {"w_true", {1, 0}}}),
@@ -113,9 +126,10 @@ TEST(CliJson, AQueryDefaultsToInformationGainAndRanking) {
   EXPECT_EQ(q.num_options, 3);
   EXPECT_EQ(q.posterior.model.dim, 4);
   EXPECT_TRUE(q.incumbent.is_null());
-  const QuerySpec v = QuerySpecFromJson(
-      {{"domain", "driver"}, {"objective", "volume_removal"}, {"optimizer", {{"num_starts", 2}, {"seed", 5}}}},
-      "query.json");
+  const QuerySpec v = QuerySpecFromJson({{"domain", "driver"},
+                                         {"objective", "volume_removal"},
+                                         {"optimizer", {{"num_starts", 2}, {"seed", 5}}}},
+                                        "query.json");
   EXPECT_EQ(v.objective, ObjectiveKind::kVolumeRemoval);
   EXPECT_EQ(v.optimizer.num_starts, 2);
   EXPECT_EQ(v.optimizer.seed, 5U);

@@ -1,5 +1,5 @@
-// The built `dempref` binary, run as a process on temporary files: bad input is exit status 2 with a
-// message that names what was wrong and where; a query's objective defaults to information gain.
+// The built `dempref` binary, run as a process on temporary files: bad input is exit status 2 with
+// a message that names what was wrong and where; a query's objective defaults to information gain.
 
 #include <gtest/gtest.h>
 #include <sys/wait.h>
@@ -57,26 +57,31 @@ TEST(DemprefTool, AnUnknownKeyOfAPosteriorSpecIsNamedWithTheValidKeys) {
   const Finished run = Dempref("posterior -i " + spec.path());
   EXPECT_EQ(run.status, 2) << run.output;
   EXPECT_EQ(run.output, "dempref: error: " + spec.path() +
-                            ": unknown key \"bogus\" (valid keys: feature_dim, domain, domain_options, demonstrations, "
+                            ": unknown key \"bogus\" (valid keys: feature_dim, domain, "
+                            "domain_options, demonstrations, "
                             "queries, beta_demo, beta_pref, sampler, w_true)\n");
 }
 
 TEST(DemprefTool, AnUnknownDomainIsNamedWithTheKnownOnes) {
   const Finished run = Dempref("simulate --domain nope --samples 0");
   EXPECT_EQ(run.status, 2) << run.output;
-  EXPECT_EQ(run.output, "dempref: error: --domain: session.domain: unknown domain \"nope\" (known: driver, lander, fetch)\n");
+  EXPECT_EQ(run.output,
+            "dempref: error: --domain: session.domain: unknown domain \"nope\" (known: driver, "
+            "lander, fetch)\n");
 }
 
 TEST(DemprefTool, AnOutOfRangeIntegerIsReportedAsWritten) {
   const TempFile config(R"({"sampler": {"num_samples": 1e12}})");
   const Finished run = Dempref("simulate -c " + config.path());
   EXPECT_EQ(run.status, 2) << run.output;
-  EXPECT_EQ(run.output, "dempref: error: " + config.path() +
-                            ": session.sampler.num_samples must be an integer in [1, 10000000], got 1e12\n");
+  EXPECT_EQ(run.output,
+            "dempref: error: " + config.path() +
+                ": session.sampler.num_samples must be an integer in [1, 10000000], got 1e12\n");
   const Finished flag = Dempref("simulate --samples 4294967296");
   EXPECT_EQ(flag.status, 2) << flag.output;
   EXPECT_EQ(flag.output,
-            "dempref: error: --samples: session.sampler.num_samples must be an integer in [1, 10000000], got 4294967296\n");
+            "dempref: error: --samples: session.sampler.num_samples must be an integer in [1, "
+            "10000000], got 4294967296\n");
 }
 
 TEST(DemprefTool, AQueryOptimisesInformationGainUnlessToldOtherwise) {

@@ -9,8 +9,8 @@
 #include <functional>
 #include <limits>
 
-#include "bus/ids.hpp"
 #include "../service/service_fixtures.hpp"
+#include "bus/ids.hpp"
 
 namespace dempref {
 namespace {

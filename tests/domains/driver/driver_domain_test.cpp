@@ -51,13 +51,15 @@ TEST(DriverDomain, StateFeatureDerivativesMatchCentralDifferences) {
       CarState p = agent, m = agent;
       p[i] += h;
       m[i] -= h;
-      const Eigen::Vector4d num = (DriverStateFeatures(p, other) - DriverStateFeatures(m, other)) / (2 * h);
+      const Eigen::Vector4d num =
+          (DriverStateFeatures(p, other) - DriverStateFeatures(m, other)) / (2 * h);
       EXPECT_LT((num - da.col(i)).norm(), 1e-6) << "agent state " << i;
       p = other;
       m = other;
       p[i] += h;
       m[i] -= h;
-      const Eigen::Vector4d num_o = (DriverStateFeatures(agent, p) - DriverStateFeatures(agent, m)) / (2 * h);
+      const Eigen::Vector4d num_o =
+          (DriverStateFeatures(agent, p) - DriverStateFeatures(agent, m)) / (2 * h);
       EXPECT_LT((num_o - d_other.col(i)).norm(), 1e-6) << "other state " << i;
     }
   }
@@ -74,7 +76,8 @@ TEST(DriverDomain, FeaturesAreSumsOverTheStoredStates) {
   EXPECT_EQ(t.states.row(0).head<4>().transpose(), s.head<4>());
   Eigen::Vector4d sum = Eigen::Vector4d::Zero();
   for (int r = 0; r < 10; ++r) {
-    sum += DriverStateFeatures(t.states.row(r).head<4>().transpose(), t.states.row(r).tail<4>().transpose());
+    sum += DriverStateFeatures(t.states.row(r).head<4>().transpose(),
+                               t.states.row(r).tail<4>().transpose());
   }
   EXPECT_LT((sum - t.features).norm(), 1e-12);
 
@@ -82,7 +85,8 @@ TEST(DriverDomain, FeaturesAreSumsOverTheStoredStates) {
   auto dws = demo.MakeWorkspace();
   const Trajectory d = demo.Rollout(*dws, demo.DefaultScenario(), Eigen::VectorXd::Zero(100));
   ASSERT_EQ(d.states.rows(), 50);
-  // Demonstrations store x1..x50; with zero controls the other car decays by friction: v_t = 0.4·0.9^t.
+  // Demonstrations store x1..x50; with zero controls the other car decays by friction: v_t =
+  // 0.4·0.9^t.
   EXPECT_NEAR(d.states(0, 7), 0.36, 1e-12);
   EXPECT_NEAR(d.states(49, 7), 0.4 * std::pow(0.9, 50), 1e-12);
 }
@@ -153,17 +157,22 @@ TEST(DriverDomain, OptionsRoundTripAndBadOptionsNameTheKey) {
     return "(accepted)";
   };
   EXPECT_EQ(error_of({{"stepz", 3}}),
-            "driver_options: unknown key \"stepz\", did you mean \"steps\"? (valid keys: steps, store_initial_state, "
+            "driver_options: unknown key \"stepz\", did you mean \"steps\"? (valid keys: steps, "
+            "store_initial_state, "
             "dt, friction)");
-  EXPECT_EQ(error_of({{"steps", 0}}), "driver_options.steps must be an integer in [1, 100000], got 0");
-  EXPECT_EQ(error_of({{"steps", 4294967306LL}}), "driver_options.steps must be an integer in [1, 100000], got 4294967306");
+  EXPECT_EQ(error_of({{"steps", 0}}),
+            "driver_options.steps must be an integer in [1, 100000], got 0");
+  EXPECT_EQ(error_of({{"steps", 4294967306LL}}),
+            "driver_options.steps must be an integer in [1, 100000], got 4294967306");
   EXPECT_EQ(error_of({{"dt", "fast"}}), "driver_options.dt must be a number > 0, got \"fast\"");
-  EXPECT_EQ(error_of({{"store_initial_state", 0}}), "driver_options.store_initial_state must be true or false, got 0");
+  EXPECT_EQ(error_of({{"store_initial_state", 0}}),
+            "driver_options.store_initial_state must be true or false, got 0");
   EXPECT_EQ(DriverOptions::FromJson(DriverOptions{}.ToJson()).ToJson(), DriverOptions{}.ToJson());
   DriverDomain d(DriverOptions{});
   auto ws = d.MakeWorkspace();
   Eigen::VectorXd phi(4);
-  EXPECT_THROW(d.Features(*ws, Eigen::VectorXd::Zero(3), Eigen::VectorXd::Zero(20), phi), std::invalid_argument);
+  EXPECT_THROW(d.Features(*ws, Eigen::VectorXd::Zero(3), Eigen::VectorXd::Zero(20), phi),
+               std::invalid_argument);
 }
 
 }  // namespace

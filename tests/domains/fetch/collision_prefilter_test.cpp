@@ -68,8 +68,10 @@ TEST_F(PrefilterTest, NeverDropsAContactMujocoWouldFind) {
     RandomPoses(model.get(), data.get(), &rng);
     for (double margin : {0.0, 0.001, 0.05}) {
       for (auto [g1, g2] : {std::pair{capsule, box}, {capsule, slab}, {box, slab}, {slab, box}}) {
-        const std::vector<mjContact> plain = Collide(model.get(), data.get(), g1, g2, margin, false);
-        const std::vector<mjContact> filtered = Collide(model.get(), data.get(), g1, g2, margin, true);
+        const std::vector<mjContact> plain =
+            Collide(model.get(), data.get(), g1, g2, margin, false);
+        const std::vector<mjContact> filtered =
+            Collide(model.get(), data.get(), g1, g2, margin, true);
         ASSERT_EQ(plain.size(), filtered.size()) << "trial " << trial << " margin " << margin;
         for (size_t i = 0; i < plain.size(); ++i) {
           ASSERT_EQ(0, std::memcmp(&plain[i], &filtered[i], sizeof(mjContact)));

@@ -60,16 +60,23 @@ TEST(FetchOptions, DefaultsAreTheReferenceSettings) {
 
 TEST(FetchOptions, JsonErrorsNameTheKeyAndTheValueAsWritten) {
   EXPECT_EQ(OptionError({{"chunk", 5}}),
-            "fetch_options: unknown key \"chunk\", did you mean \"chunks\"? (valid keys: scene, chunks, steps, "
+            "fetch_options: unknown key \"chunk\", did you mean \"chunks\"? (valid keys: scene, "
+            "chunks, steps, "
             "model_path, jacobian_threads, torso_lift, fd_scheme, fd_step)");
-  EXPECT_EQ(OptionError({{"steps", "many"}}), "fetch_options.steps must be an integer in [1, 1000000], got \"many\"");
-  EXPECT_EQ(OptionError({{"steps", 151}}), "fetch_options: steps (151) must be a multiple of chunks (5)");
+  EXPECT_EQ(OptionError({{"steps", "many"}}),
+            "fetch_options.steps must be an integer in [1, 1000000], got \"many\"");
+  EXPECT_EQ(OptionError({{"steps", 151}}),
+            "fetch_options: steps (151) must be a multiple of chunks (5)");
   EXPECT_NE(OptionError({{"chunks", 0}}).find("fetch_options.chunks"), std::string::npos);
-  EXPECT_EQ(OptionError({{"scene", "moon"}}), "fetch_options.scene must be one of \"train\", \"test\", got \"moon\"");
+  EXPECT_EQ(OptionError({{"scene", "moon"}}),
+            "fetch_options.scene must be one of \"train\", \"test\", got \"moon\"");
   EXPECT_NE(OptionError({{"scene", 3}}).find("fetch_options.scene"), std::string::npos);
-  EXPECT_NE(OptionError({{"jacobian_threads", 0}}).find("fetch_options.jacobian_threads"), std::string::npos);
-  EXPECT_EQ(OptionError({{"torso_lift", 0.5}}), "fetch_options.torso_lift must be a number in [0, 0.3861], got 0.5");
-  EXPECT_NE(OptionError({{"fd_scheme", "backward"}}).find("fetch_options.fd_scheme"), std::string::npos);
+  EXPECT_NE(OptionError({{"jacobian_threads", 0}}).find("fetch_options.jacobian_threads"),
+            std::string::npos);
+  EXPECT_EQ(OptionError({{"torso_lift", 0.5}}),
+            "fetch_options.torso_lift must be a number in [0, 0.3861], got 0.5");
+  EXPECT_NE(OptionError({{"fd_scheme", "backward"}}).find("fetch_options.fd_scheme"),
+            std::string::npos);
   EXPECT_NE(OptionError({{"fd_step", -1.0}}).find("fetch_options.fd_step"), std::string::npos);
   EXPECT_EQ(OptionError({{"model_path", 7}}), "fetch_options.model_path must be a string, got 7");
   EXPECT_NE(OptionError(nlohmann::json::array({1, 2})).find("JSON object"), std::string::npos);

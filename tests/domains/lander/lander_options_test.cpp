@@ -65,14 +65,17 @@ TEST(LanderOptionsTest, LargeSeedsRoundTrip) {
 }
 
 TEST(LanderOptionsTest, UnknownKeyIsNamedWithTheValidKeys) {
-  ExpectRejected({{"chunk", 10}}, "lander_options: unknown key \"chunk\", did you mean \"chunks\"?");
-  ExpectRejected({{"seed", 77}, {"horizon", 150}},
-                 "unknown key \"horizon\" (valid keys: seed, chunks, steps, reproduce_velocity_mask_bug, "
-                 "jacobian_threads, fd_scheme, fd_step, jacobian_restart)");
+  ExpectRejected({{"chunk", 10}},
+                 "lander_options: unknown key \"chunk\", did you mean \"chunks\"?");
+  ExpectRejected(
+      {{"seed", 77}, {"horizon", 150}},
+      "unknown key \"horizon\" (valid keys: seed, chunks, steps, reproduce_velocity_mask_bug, "
+      "jacobian_threads, fd_scheme, fd_step, jacobian_restart)");
 }
 
 TEST(LanderOptionsTest, BadValuesNameTheirKeyAndTheValueAsWritten) {
-  ExpectRejected({{"seed", -1}}, "lander_options.seed must be an integer in [0, 18446744073709551615], got -1");
+  ExpectRejected({{"seed", -1}},
+                 "lander_options.seed must be an integer in [0, 18446744073709551615], got -1");
   ExpectRejected({{"seed", 1.5}}, "lander_options.seed");
   ExpectRejected({{"seed", "77"}}, "got \"77\"");
   ExpectRejected({{"chunks", 0}}, "lander_options.chunks must be an integer in [1, 1000], got 0");
@@ -85,12 +88,14 @@ TEST(LanderOptionsTest, BadValuesNameTheirKeyAndTheValueAsWritten) {
                  "lander_options.reproduce_velocity_mask_bug must be true or false, got 1");
   ExpectRejected({{"jacobian_threads", 0}}, "lander_options.jacobian_threads");
   ExpectRejected({{"jacobian_threads", "two"}}, "lander_options.jacobian_threads");
-  ExpectRejected({{"fd_step", 0.0}}, "lander_options.fd_step must be a number in (0, 0.5], got 0.0");
+  ExpectRejected({{"fd_step", 0.0}},
+                 "lander_options.fd_step must be a number in (0, 0.5], got 0.0");
   ExpectRejected({{"fd_step", -1e-3}}, "got -0.001");
   ExpectRejected({{"fd_step", 0.75}}, "lander_options.fd_step");
   ExpectRejected({{"fd_step", "small"}}, "lander_options.fd_step");
-  ExpectRejected({{"fd_scheme", "sideways"}},
-                 "lander_options.fd_scheme must be one of \"central\", \"forward\", got \"sideways\"");
+  ExpectRejected(
+      {{"fd_scheme", "sideways"}},
+      "lander_options.fd_scheme must be one of \"central\", \"forward\", got \"sideways\"");
   ExpectRejected({{"fd_scheme", 2}}, "lander_options.fd_scheme");
   ExpectRejected({{"jacobian_restart", "rebuild"}}, "lander_options.jacobian_restart");
   ExpectRejected(json::array({1, 2}), "lander_options must be a JSON object, got [1,2]");
