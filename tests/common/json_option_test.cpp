@@ -10,19 +10,14 @@
 #include <limits>
 #include <string>
 
+#include "../error_of.hpp"
+
 namespace dempref {
 namespace {
 
 using nlohmann::json;
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using testing::ErrorOf;
 
 struct Inner {
   int count = 3;

@@ -7,6 +7,7 @@
 
 #include <limits>
 
+#include "../error_of.hpp"
 #include "bus/validation.hpp"
 #include "service_fixtures.hpp"
 
@@ -23,14 +24,7 @@ std::shared_ptr<const bus::SampleSet> SetOf(const Eigen::MatrixXd& samples) {
   return set;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::exception& e) {
-    return e.what();
-  }
-  return "";
-}
+using testing::ErrorOf;
 
 TEST(QueryTask, RequestIsValidOnTheWireAndDecodesToTheSameProblem) {
   DriverProblem p;

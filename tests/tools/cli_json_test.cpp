@@ -8,19 +8,14 @@
 #include <functional>
 #include <string>
 
+#include "../error_of.hpp"
+
 namespace dempref {
 namespace {
 
 using nlohmann::json;
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const std::invalid_argument& e) {
-    return e.what();
-  }
-  return "(accepted)";
-}
+using testing::ErrorOf;
 
 std::string PosteriorError(const json& spec) {
   return ErrorOf([&] { PosteriorSpecFromJson(spec, "spec.json"); });
