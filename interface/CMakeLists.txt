@@ -15,7 +15,8 @@ target_link_libraries(dempref-terminal PRIVATE dempref::interface CLI11::CLI11 s
 # serves from this source folder; its npm packages come from `npm ci` there, see
 # scripts/install-deps.sh).
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET GLOBAL cpp-httplib)
-add_library(dempref_web web/web_state.cpp web/page_query.cpp web/learning_view.cpp web/web_server.cpp)
+add_library(dempref_web web/web_state.cpp web/page_query.cpp web/learning_view.cpp web/web_server.cpp
+  web/demonstration_recorder.cpp)
 add_library(dempref::web ALIAS dempref_web)
 target_link_libraries(dempref_web PUBLIC dempref::interface dempref::domains
   PRIVATE PkgConfig::HTTPLIB spdlog::spdlog fmt::fmt)
@@ -23,4 +24,4 @@ target_link_libraries(dempref_web PUBLIC dempref::interface dempref::domains
 add_executable(dempref-web web/web_main.cpp)
 target_compile_definitions(dempref-web PRIVATE
   DEMPREF_WEB_ASSETS_DIR="${CMAKE_CURRENT_SOURCE_DIR}/web")
-target_link_libraries(dempref-web PRIVATE dempref::web CLI11::CLI11 spdlog::spdlog)
+target_link_libraries(dempref-web PRIVATE dempref::web dempref::optimisation CLI11::CLI11 spdlog::spdlog)

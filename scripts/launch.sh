@@ -14,6 +14,9 @@
 #                       namespace the launcher started in, so a browser here reaches it on
 #                       127.0.0.1 while the session's LCM stays in its private namespace) or none
 #   --web-args "A"      extra arguments of dempref-web (e.g. "--listen 127.0.0.1:0" for any port)
+#   --demonstrate       with --interface web: the person first demonstrates in the page; the
+#                       coordinator starts once they are done, from OUT/demonstrations.json
+#                       (every take is kept in OUT/demonstrations.json.takes.json)
 #   --human-args "A"    extra arguments of dempref-human (e.g. "--human noisy --seed 3")
 #   --worker-args "A"   extra arguments of every dempref-worker
 #   --log FILE          record every message of the session with lcm-logger (replay with lcm-logplayer)
@@ -35,6 +38,7 @@ threads=1
 interface=simulated
 human_args=""
 web_args=""
+demonstrate=0
 worker_args=""
 log=""
 url="udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
@@ -47,6 +51,7 @@ while [[ $# -gt 0 ]]; do
     --workers) [[ $# -ge 2 ]] || dempref_die "--workers needs a number"; workers="$2"; shift 2 ;;
     --threads) [[ $# -ge 2 ]] || dempref_die "--threads needs a number"; threads="$2"; shift 2 ;;
     --interface) [[ $# -ge 2 ]] || dempref_die "--interface needs simulated|terminal|web|none"; interface="$2"; shift 2 ;;
+    --demonstrate) demonstrate=1; shift ;;
     --web-args) [[ $# -ge 2 ]] || dempref_die "--web-args needs a value"; web_args="$2"; shift 2 ;;
     --human-args) [[ $# -ge 2 ]] || dempref_die "--human-args needs a value"; human_args="$2"; shift 2 ;;
     --worker-args) [[ $# -ge 2 ]] || dempref_die "--worker-args needs a value"; worker_args="$2"; shift 2 ;;
@@ -66,13 +71,20 @@ coordinator_args=("$@")
 [[ "$interface" == simulated || "$interface" == terminal || "$interface" == web || "$interface" == none ]] ||
   dempref_die "--interface $interface: need simulated, terminal, web or none"
 
+[[ $demonstrate -eq 0 || "$interface" == web ]] || dempref_die "--demonstrate needs --interface web"
+
 web="$build/interface/dempref-web"
-# dempref-web rolls the options out with the session's domain options: give it the same -c.
+# dempref-web rolls the options out with the session's domain options: give it the same -c (and
+# --domain, for the demonstrations).
 web_config=()
 for ((k = 0; k + 1 < ${#coordinator_args[@]}; k++)); do
   [[ "${coordinator_args[$k]}" == -c || "${coordinator_args[$k]}" == --config ]] &&
-    web_config=(-c "${coordinator_args[$((k + 1))]}")
+    web_config+=(-c "${coordinator_args[$((k + 1))]}")
+  [[ "${coordinator_args[$k]}" == --domain ]] && web_config+=(--domain "${coordinator_args[$((k + 1))]}")
 done
+# Once the person has demonstrated, dempref-web writes the session JSON the coordinator starts from.
+demo_web_args=()
+demo_session() { echo "$out/session.json"; }
 
 # Waits until dempref-web (pid $1) wrote its URL to $2 and prints it; dies if it exits first.
 announce_web() {
@@ -97,7 +109,9 @@ if [[ $netns -eq 1 ]] && ! dempref_in_private_netns; then
   [[ -x "$web" ]] || dempref_die "$web not found: build the project (scripts/build.sh) or pass --build DIR"
   [[ -n "$out" ]] || out="$(mktemp -d "${TMPDIR:-/tmp}/dempref-launch.XXXXXX")"
   mkdir -p "$out"
-  rm -f "$out/session.netns" "$out/web.url"
+  rm -f "$out/session.netns" "$out/web.url" "$(demo_session)"
+  [[ $demonstrate -eq 1 ]] &&
+    demo_web_args=(--demonstrate "$out/demonstrations.json" --session-out "$(demo_session)")
   session_pid=""
   web_pid=""
   stop_outside() {
@@ -122,14 +136,23 @@ if [[ $netns -eq 1 ]] && ! dempref_in_private_netns; then
   [[ -s "$out/session.netns" ]] || dempref_die "the session's namespace did not come up"
   # shellcheck disable=SC2086  # web_args are words on purpose
   LCM_DEFAULT_URL="$url" "$web" --netns "/proc/$session_pid/ns/net" --url-file "$out/web.url" \
-    --stats "$out/web.json" "${web_config[@]}" $web_args >"$out/web.out" 2>"$out/web.log" </dev/null &
+    --stats "$out/web.json" "${web_config[@]}" "${demo_web_args[@]}" $web_args >"$out/web.out" 2>"$out/web.log" </dev/null &
   web_pid=$!
   announce_web "$web_pid" "$out/web.url"
+  if [[ $demonstrate -eq 1 ]]; then
+    while kill -0 "$session_pid" 2>/dev/null; do
+      kill -0 "$web_pid" 2>/dev/null || [[ -s "$(demo_session)" ]] ||
+        dempref_die "dempref-web exited before the person finished demonstrating (see $out/web.log)"
+      sleep 0.2
+    done
+  fi
   status=0
   wait "$session_pid" || status=$?
   session_pid=""
-  # dempref-web leaves by itself once its page has shown that the session is done.
-  for _ in $(seq 1 60); do kill -0 "$web_pid" 2>/dev/null || break; sleep 0.1; done
+  # dempref-web leaves by itself once its page has shown that the session is done and what the
+  # robot does now (with --stay, when stopped).
+  wait "$web_pid" 2>/dev/null || true
+  web_pid=""
   exit "$status"
 fi
 
@@ -216,16 +239,34 @@ case "$interface" in
       unset _DEMPREF_WEB_OUTSIDE
       echo "$DEMPREF_NETNS" >"$out/session.netns"
     else
-      rm -f "$out/web.url"
+      rm -f "$out/web.url" "$(demo_session)"
+      [[ $demonstrate -eq 1 ]] &&
+        demo_web_args=(--demonstrate "$out/demonstrations.json" --session-out "$(demo_session)")
       # shellcheck disable=SC2086
-      "$web" --url-file "$out/web.url" --stats "$out/web.json" "${web_config[@]}" $web_args \
-        >"$out/web.out" 2>"$out/web.log" </dev/null &
+      "$web" --url-file "$out/web.url" --stats "$out/web.json" "${web_config[@]}" \
+        "${demo_web_args[@]}" $web_args >"$out/web.out" 2>"$out/web.log" </dev/null &
       pids+=("$!")
       interface_pid=$!
       announce_web "$interface_pid" "$out/web.url"
     fi
     ;;
 esac
+if [[ $demonstrate -eq 1 ]]; then
+  # The coordinator starts from the person's demonstrations: the session JSON dempref-web writes
+  # (the given -c with demonstrations_path) replaces the given -c.
+  echo "launch.sh: waiting for the person's demonstrations (the page's demonstration view)" >&2
+  until [[ -s "$(demo_session)" ]]; do sleep 0.2; done
+  given=("${coordinator_args[@]}")
+  coordinator_args=(-c "$(demo_session)")
+  for ((k = 0; k < ${#given[@]}; k++)); do
+    if [[ "${given[$k]}" == -c || "${given[$k]}" == --config ]]; then
+      k=$((k + 1))
+    else
+      coordinator_args+=("${given[$k]}")
+    fi
+  done
+  echo "launch.sh: starting the session from $out/demonstrations.json" >&2
+fi
 # In the background, so a TERM to this script stops everything at once (bash runs traps only
 # between foreground commands).
 if [[ -n "$coordinator_out" ]]; then
@@ -239,8 +280,11 @@ coordinator_pid=$!
 status=0
 wait "$coordinator_pid" || status=$?
 coordinator_pid=""
-# The interface leaves by itself once the session is done; give it a moment to do so.
-if [[ -n "$interface_pid" ]]; then
+# The interface leaves by itself once the session is done; give it a moment to do so (dempref-web
+# once it has shown what the robot does now).
+if [[ "$interface" == web && -n "$interface_pid" ]]; then
+  wait "$interface_pid" 2>/dev/null || true
+elif [[ -n "$interface_pid" ]]; then
   for _ in $(seq 1 30); do kill -0 "$interface_pid" 2>/dev/null || break; sleep 0.1; done
 fi
 echo "launch.sh: coordinator exited with status $status; result in $out/coordinator.json" >&2

@@ -4,7 +4,9 @@
 # (scripts/launch.sh). Default session: Driver, 1 MPC demonstration, 10 ranking queries of 3
 # options with iterated correction, optimal simulated person.
 #   run.sh [ARGS...]              extra arguments go to dempref-coordinator (e.g. --domain lander)
-#   run.sh --web [ARGS...]        the same with the browser interface for a person (prints the URL)
+#   run.sh --web [ARGS...]        the same with the browser interface for a person (prints the URL):
+#                                 the person demonstrates first, answers the queries, and sees what
+#                                 the robot does now (the page stays until Ctrl-C)
 #   run.sh --in-process [ARGS...] the same session in one process (`dempref simulate`)
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -18,4 +20,6 @@ case "${1:-}" in
     exec "$build/tools/dempref" simulate "$@" ;;
 esac
 "$root/scripts/build.sh"
-exec "$root/scripts/launch.sh" --build "$build" --workers 2 --interface "$interface" -- "$@"
+web=()
+[[ "$interface" == web ]] && web=(--demonstrate --web-args "--stay")
+exec "$root/scripts/launch.sh" --build "$build" --workers 2 --interface "$interface" "${web[@]}" -- "$@"

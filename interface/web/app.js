@@ -7,6 +7,7 @@ import { DriverView, LanderView } from './draw2d.js';
 import { FetchView } from './fetch3d.js';
 import { AnswerPanel } from './answer.js';
 import { renderLearning } from './learning.js';
+import { DemoPanel, FinalPanel, domainView } from './demo.js';
 
 // Okabe–Ito: colours told apart with every common colour blindness; option i keeps colour i.
 const kColours = ['#0072B2', '#E69F00', '#009E73', '#CC79A7', '#D55E00', '#56B4E9', '#8c6d1f', '#000000'];
@@ -18,7 +19,7 @@ const $ = (id) => document.getElementById(id);
 
 // What tests and the measurement read: per query, when query_t was published and when every
 // option had been drawn (milliseconds since the epoch), and the frames drawn so far.
-const probe = { timings: [], state: null, queryId: null };
+const probe = { timings: [], state: null, queryId: null, demo: null, demoLatencies: [] };
 window.dempref = probe;
 
 const timeline = new Timeline({ play: $('play'), speed: $('speed'), scrubber: $('scrubber'), clock: $('clock') });
@@ -28,6 +29,16 @@ const panel = new AnswerPanel({
   panel: $('answer'), instructions: $('instructions'), rankingUi: $('ranking-ui'), pool: $('pool'),
   ranking: $('ranking'), pickUi: $('pick-ui'), send: $('send'), reset: $('reset'), status: $('answer-status'),
 }, postAnswer);
+
+const demo = new DemoPanel({
+  section: $('demo'), help: $('demo-help'), status: $('demo-status'), views: $('demo-views'), takes: $('demo-takes'),
+  chunks: $('demo-chunks'), start: $('demo-start'), keep: $('demo-keep'), finish: $('demo-finish'),
+  play: $('demo-play'), speed: $('demo-speed'), scrubber: $('demo-scrubber'), clock: $('demo-clock'),
+}, probe);
+const final = new FinalPanel({
+  section: $('final'), text: $('final-text'), views: $('final-views'),
+  play: $('final-play'), speed: $('final-speed'), scrubber: $('final-scrubber'), clock: $('final-clock'),
+});
 
 let query = null;  // the page query shown (GET /api/query)
 let loading = false;
@@ -45,16 +56,7 @@ async function postAnswer(answer) {
 function layout() { return document.querySelector('input[name="layout"]:checked').value; }
 
 function makeView(frame, options, shared) {
-  if (query.domain === 'fetch') {
-    return new FetchView(frame, options, { tint: options.length > 1, peers: shared.peers, all: shared.all });
-  }
-  const canvas = document.createElement('canvas');
-  frame.append(canvas);
-  switch (query.domain) {
-    case 'driver': return new DriverView(canvas, options, shared.all);
-    case 'lander': return new LanderView(canvas, options);
-    default: return null;
-  }
+  return domainView(query.domain, frame, options, shared.all, { tint: options.length > 1, peers: shared.peers });
 }
 
 function buildViews() {
@@ -193,7 +195,11 @@ async function onState(s) {
   if (s.done) {
     $('waiting-text').textContent = 'The session is finished. Thank you!';
     if (!s.query) $('waiting').hidden = false;
+  } else if (!s.query) {
+    $('waiting').hidden = demo.active();
+    if (demo.state && demo.state.finished) $('waiting-text').textContent = 'The session is starting from your demonstration: the first query comes next…';
   }
+  final.onState(s);
   const wanted = s.query && (!query || query.query_id !== s.query.query_id || query.session !== s.session);
   if (wanted && !loading) {
     loading = true;
@@ -214,6 +220,10 @@ async function onState(s) {
 function connect() {
   const events = new EventSource('/api/events');
   events.addEventListener('state', (e) => onState(JSON.parse(e.data)));
+  events.addEventListener('demo', (e) => {
+    demo.onEvent(JSON.parse(e.data));
+    if (!query) $('waiting').hidden = demo.active();
+  });
   events.addEventListener('open', () => { document.body.dataset.connected = 'true'; });
   events.addEventListener('error', () => {
     document.body.dataset.connected = 'false';
@@ -222,7 +232,16 @@ function connect() {
 }
 
 document.querySelectorAll('input[name="layout"]').forEach((r) => r.addEventListener('change', () => query && buildViews()));
+document.addEventListener('keyup', (e) => { if (demo.handleKey(e, false)) e.preventDefault(); });
 document.addEventListener('keydown', (e) => {
+  if (!e.repeat && demo.handleKey(e, true)) {
+    e.preventDefault();
+    return;
+  }
+  if (demo.active() && e.key.startsWith('Arrow')) {
+    e.preventDefault();
+    return;
+  }
   if (e.target instanceof HTMLInputElement || e.target instanceof HTMLSelectElement) {
     if (e.key !== 'Enter' && !/^[1-9]$/.test(e.key)) return;
   }

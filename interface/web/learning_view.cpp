@@ -104,4 +104,11 @@ nlohmann::json LearningView::Json(int64_t now_utime) const {
           {"worker_lost_seconds", kWorkerLostSeconds}};
 }
 
+bool LearningView::LatestMean(Eigen::VectorXd* mean, int64_t* version) const {
+  if (posteriors_.empty()) return false;
+  *mean = posteriors_.back().mean;
+  *version = posteriors_.back().version;
+  return true;
+}
+
 }  // namespace dempref

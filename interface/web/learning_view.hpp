@@ -38,6 +38,8 @@ class LearningView {
   // m}], "latency": [{query_id, seconds}], "workers": [{id, host, threads, status, busy,
   // starts_in_progress, heard_utime, lost}], "worker_lost_seconds"}. busy: running starts now.
   nlohmann::json Json(int64_t now_utime) const;
+  // The newest posterior's mean (normalised) and version; false before the first sample set.
+  bool LatestMean(Eigen::VectorXd* mean, int64_t* version) const;
 
  private:
   void Adopt(int64_t session_id);

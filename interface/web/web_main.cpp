@@ -4,6 +4,13 @@
 // (WebServer). Prints the URL to open; exits 0 once the session is done (after --linger seconds,
 // so open pages see "finished"), or on SIGINT/SIGTERM.
 //
+// --demonstrate FILE first lets the person demonstrate in the page (DemonstrationRecorder): every
+// kept demonstration goes to FILE, every take to FILE's .takes.json, and once the person is done
+// --session-out gets the session JSON that starts the coordinator from FILE (scripts/launch.sh
+// --demonstrate waits for it). When the session is done, the page shows what the robot does now:
+// the trajectory best under the newest posterior mean (the simulated demonstrator's optimiser),
+// beside the person's demonstration.
+//
 // --netns PATH binds the HTTP socket first and then moves the process into the network namespace
 // at PATH (/proc/PID/ns/net of a process of the session): the page stays on this namespace's
 // 127.0.0.1 while LCM's multicast stays inside the session's namespace.
@@ -23,15 +30,18 @@
 #include <fstream>
 #include <map>
 #include <string>
+#include <thread>
 
 #include "bus/bus.hpp"
 #include "bus/ids.hpp"
 #include "bus/sample_set.hpp"
 #include "domains/trajectory_io.hpp"
 #include "interface/interface_client.hpp"
+#include "interface/web/demonstration_recorder.hpp"
 #include "interface/web/learning_view.hpp"
 #include "interface/web/page_query.hpp"
 #include "interface/web/web_server.hpp"
+#include "optimisation/demonstrations.hpp"
 #include "optimisation/query_optimizer.hpp"
 #include "service/service_common.hpp"
 #include "service/service_flags.hpp"
@@ -105,6 +115,54 @@ void WriteTextAtomically(const std::string& path, const std::string& text) {
   std::filesystem::rename(temporary, path);
 }
 
+// The session JSON the coordinator starts from once the person has demonstrated: the given config
+// (or {}) with this domain and the demonstrations file.
+nlohmann::json SessionWithDemonstrations(const std::string& config, const std::string& domain,
+                                         const std::string& demonstrations_path) {
+  nlohmann::json session = config.empty() ? nlohmann::json::object() : ReadJsonFile(config);
+  session["domain"] = domain;
+  session.erase("num_demonstrations");
+  session["demonstrations_path"] = std::filesystem::absolute(demonstrations_path).string();
+  return session;
+}
+
+// "What the robot does now": the demonstration-horizon trajectory best under `mean`, by the
+// optimiser that simulates demonstrations (Driver's MPC, multi-start elsewhere), shown beside the
+// person's demonstration. Runs on a thread of its own; the result goes to the page.
+struct RobotNow {
+  nlohmann::json view;   // {"robot": viewer, "demonstration": viewer or null, ...}
+  nlohmann::json robot;  // for the download
+};
+RobotNow ComputeRobotNow(const std::string& domain_name, const nlohmann::json& domain_options,
+                         const Eigen::VectorXd& mean, int64_t posterior_version,
+                         const DemonstrationOptions& search,
+                         const std::optional<Trajectory>& demonstration) {
+  const auto session_domain = MakeDomain(domain_name, domain_options);
+  const auto domain = MakeDomain(domain_name, session_domain->DemonstrationOptions());
+  const double start = SteadyNow();
+  const Trajectory robot = SimulateDemonstration(*domain, mean, search);
+  RobotNow out;
+  out.robot = TrajectoryToJson(robot);
+  out.robot["weights"] = VectorToJson(mean);
+  out.robot["posterior_version"] = posterior_version;
+  out.robot["seconds"] = SteadyNow() - start;
+  out.view = {{"domain", domain_name},
+              {"feature_names", domain->FeatureNames()},
+              {"weights", VectorToJson(mean)},
+              {"posterior_version", posterior_version},
+              {"robot",
+               {{"viewer", domain->ViewerJson(robot)},
+                {"features", VectorToJson(robot.features)},
+                {"reward", mean.dot(robot.features)}}},
+              {"demonstration", nullptr}};
+  if (demonstration) {
+    out.view["demonstration"] = {{"viewer", domain->ViewerJson(*demonstration)},
+                                 {"features", VectorToJson(demonstration->features)},
+                                 {"reward", mean.dot(demonstration->features)}};
+  }
+  return out;
+}
+
 int Main(int argc, char** argv) {
   CLI::App app{"DemPref web interface: answer queries in a browser"};
   ServiceFlags service("info");
@@ -113,6 +171,10 @@ int Main(int argc, char** argv) {
   web.assets_dir = DEMPREF_WEB_ASSETS_DIR;
   std::string listen = "127.0.0.1:8765", netns, config, domain, domain_options_text, url_file,
               stats_path;
+  std::string demonstrate_path, session_out;
+  DemonstrationOptions robot_search;
+  robot_search.num_starts = 4;
+  robot_search.max_evaluations = 100;
   bool require_token = false, stay = false;
   double linger_seconds = 2.0;
   app.add_option("--listen", listen,
@@ -134,6 +196,18 @@ int Main(int argc, char** argv) {
       ->check(CLI::NonNegativeNumber);
   app.add_flag("--stay", stay, "keep serving after the session is done (until stopped)");
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
+  app.add_option("--demonstrate", demonstrate_path,
+                 "first let the person demonstrate in the page; the kept demonstrations go to "
+                 "this demonstrations file (takes to FILE.takes.json)");
+  app.add_option("--session-out", session_out,
+                 "with --demonstrate: once the person is done, write the session JSON (-c's, with "
+                 "demonstrations_path) to this file");
+  app.add_option("--robot-starts", robot_search.num_starts,
+                 "starts of the search for what the robot does now (default 4)")
+      ->check(CLI::Range(1, 100));
+  app.add_option("--robot-evaluations", robot_search.max_evaluations,
+                 "evaluations per start of that search (default 100)")
+      ->check(CLI::Range(1, 10000));
   service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
 
@@ -157,6 +231,30 @@ int Main(int argc, char** argv) {
     domain_options[domain] = parsed;
   }
   for (const auto& [name, options] : domain_options) MakeDomain(name, options);  // fail early
+  if (domain.empty()) domain = "driver";  // the coordinator's default
+  const nlohmann::json session_domain_options =
+      domain_options.count(domain) ? domain_options[domain] : nlohmann::json::object();
+  std::unique_ptr<DemonstrationRecorder> recorder;
+  if (!demonstrate_path.empty()) {
+    recorder = std::make_unique<DemonstrationRecorder>(DemonstrationRecorderOptions{
+        domain, session_domain_options, demonstrate_path, demonstrate_path + ".takes.json"});
+  } else if (!session_out.empty()) {
+    throw std::invalid_argument("--session-out needs --demonstrate");
+  }
+  // The demonstration the final view shows when the person gives none here: the config's file.
+  std::optional<Trajectory> config_demonstration;
+  if (!config.empty()) {
+    const nlohmann::json session = ReadJsonFile(config);
+    if (session.contains("demonstrations_path") && session["demonstrations_path"].is_string()) {
+      try {
+        const DemonstrationSet set =
+            LoadDemonstrations(session["demonstrations_path"].get<std::string>());
+        if (!set.demonstrations.empty()) config_demonstration = set.demonstrations.front();
+      } catch (const std::exception& e) {
+        spdlog::warn("web: the config's demonstrations cannot be shown: {}", e.what());
+      }
+    }
+  }
 
   ParseListen(listen, &web.host, &web.port);
   if (require_token || web.host != "127.0.0.1") web.token = MakeAccessToken();
@@ -164,6 +262,12 @@ int Main(int argc, char** argv) {
   // A peer that closes its connection mid-write must not end the process.
   signal(SIGPIPE, SIG_IGN);
   WebServer server(web);  // binds here, in the namespace we started in
+  if (recorder) {
+    nlohmann::json kept = nlohmann::json::array();
+    for (const Trajectory& t : recorder->Kept()) kept.push_back(TrajectoryToJson(t));
+    server.Update([&](WebState& s) { s.SetDemonstrations(std::move(kept)); });
+    server.SetRecorder(std::move(recorder));
+  }
   if (!netns.empty()) JoinNetns(netns);
   std::atomic<bool>& stop = InstallStopSignals();
   bus::Bus bus(bus_options);
@@ -231,15 +335,85 @@ int Main(int argc, char** argv) {
                web.token.empty() ? "no token" : "token required", bus.url());
 
   double done_since = -1.0;
+  bool session_written = false;
+  // What the robot does now: computed once the session is done, on a thread of its own.
+  std::thread robot_thread;
+  std::atomic<bool> robot_done{false};
+  RobotNow robot_now;
+  std::string robot_error;
+  const auto start_robot_now = [&] {
+    Eigen::VectorXd mean;
+    int64_t version = -1;
+    if (!learning.LatestMean(&mean, &version) || mean.norm() == 0.0) {
+      server.Update([](WebState& s) { s.SetFinal("failed: no posterior was heard"); });
+      robot_done = true;
+      return;
+    }
+    std::optional<Trajectory> demonstration = config_demonstration;
+    server.UpdateRecorder([&](DemonstrationRecorder* r) {
+      if (r && !r->Kept().empty()) demonstration = r->Kept().front();
+    });
+    server.Update([](WebState& s) { s.SetFinal("computing"); });
+    robot_thread = std::thread([&, mean, version, demonstration] {
+      try {
+        robot_now = ComputeRobotNow(domain, session_domain_options, mean, version, robot_search,
+                                    demonstration);
+      } catch (const std::exception& e) {
+        robot_error = e.what();
+      }
+      robot_done = true;
+      server.Wake();
+    });
+  };
+  bool robot_shown = false;
+  int kept_shown = -1;
   while (!stop.load()) {
     if (client.session_done()) {
       server.Update([](WebState& s) { s.SetDone(); });
-      if (done_since < 0.0) done_since = SteadyNow();
-      if (!stay && client.pending_answers() == 0 && SteadyNow() - done_since >= linger_seconds)
+      if (done_since < 0.0) {
+        done_since = SteadyNow();
+        start_robot_now();
+      }
+      if (robot_done && !robot_shown) {
+        robot_shown = true;
+        if (robot_error.empty()) {
+          spdlog::info("web: what the robot does now: {} s",
+                       robot_now.robot["seconds"].get<double>());
+          server.Update([&](WebState& s) {
+            s.SetFinal("ready", std::move(robot_now.view), std::move(robot_now.robot));
+          });
+        } else {
+          spdlog::warn("web: what the robot does now: {}", robot_error);
+          server.Update([&](WebState& s) { s.SetFinal("failed: " + robot_error); });
+        }
+        done_since = SteadyNow();  // the page gets linger seconds with it
+      }
+      if (!stay && robot_shown && client.pending_answers() == 0 &&
+          SteadyNow() - done_since >= linger_seconds)
         break;
     }
+    // A live take steps at its domain's rate; otherwise the loop waits for LCM or the page.
+    int timeout_ms = 100;
+    std::optional<nlohmann::json> kept_now;
+    server.UpdateRecorder([&](DemonstrationRecorder* r) {
+      if (!r) return;
+      if (static_cast<int>(r->Kept().size()) != kept_shown) {
+        kept_shown = static_cast<int>(r->Kept().size());
+        kept_now = nlohmann::json::array();
+        for (const Trajectory& t : r->Kept()) kept_now->push_back(TrajectoryToJson(t));
+      }
+      if (r->Advance(SteadyNow()) || r->recording())
+        timeout_ms = std::max(1, static_cast<int>(r->frame_seconds() * 1000.0 / 4.0));
+      if (r->finished() && !session_written && !session_out.empty()) {
+        WriteJsonFile(session_out, SessionWithDemonstrations(config, domain, demonstrate_path));
+        session_written = true;
+        spdlog::info("web: the person kept {} demonstration(s); session JSON in {}",
+                     r->Kept().size(), session_out);
+      }
+    });
+    if (kept_now) server.Update([&](WebState& s) { s.SetDemonstrations(std::move(*kept_now)); });
     pollfd fds[2] = {{client.fileno(), POLLIN, 0}, {server.wake_fd(), POLLIN, 0}};
-    ::poll(fds, 2, 100);
+    ::poll(fds, 2, timeout_ms);
     if (fds[1].revents & POLLIN) server.DrainWake();
     for (const WebOutgoingAnswer& out : server.TakeOutbox()) {
       try {
@@ -253,6 +427,7 @@ int Main(int argc, char** argv) {
   }
   // Give the last answer's acknowledgement a moment.
   for (int i = 0; i < 20 && client.pending_answers() > 0; ++i) client.Poll(100);
+  if (robot_thread.joinable()) robot_thread.join();
   bus.Unsubscribe(status_subscription);
   bus.Unsubscribe(heartbeat_subscription);
   server.Stop();

@@ -38,6 +38,7 @@ constexpr AssetFile kAssetFiles[] = {
     {"/fetch3d.js", "fetch3d.js", kJs},
     {"/answer.js", "answer.js", kJs},
     {"/learning.js", "learning.js", kJs},
+    {"/demo.js", "demo.js", kJs},
     {"/vendor/three.module.js", "node_modules/three/build/three.module.js", kJs},
     {"/vendor/three.core.js", "node_modules/three/build/three.core.js", kJs},
     {"/vendor/OrbitControls.js", "node_modules/three/examples/jsm/controls/OrbitControls.js", kJs},
@@ -265,6 +266,62 @@ bool WebServer::Authorised(const httplib::Request& req, httplib::Response& res) 
   return true;
 }
 
+void WebServer::Wake() {
+  const char byte = 1;
+  if (write(wake_pipe_[1], &byte, 1) < 0) {
+    // The pipe is full, so the poll loop is already awake.
+  }
+}
+
+void WebServer::RouteDemo() {
+  httplib::Server& s = *server_;
+  // Every demonstration request: none without a recorder; the body must be JSON.
+  const auto handle = [this](bool post, auto&& f) {
+    return [this, post, f](const httplib::Request& req, httplib::Response& res) {
+      if (post && req.get_header_value("Content-Type").rfind("application/json", 0) != 0) {
+        SetError(res, 415,
+                 "send application/json, got \"" +
+                     req.get_header_value("Content-Type").substr(0, 80) + "\"");
+        return;
+      }
+      DemoReply reply = UpdateRecorder([&](DemonstrationRecorder* r) {
+        if (!r) {
+          return DemoReply{404,
+                           {{"error",
+                             "no demonstrations here: dempref-web runs without "
+                             "--demonstrate"}}};
+        }
+        return f(*r, req);
+      });
+      if (reply.http_status < 300) Wake();
+      res.status = reply.http_status;
+      res.set_content(reply.body.dump(), kJson);
+    };
+  };
+  s.Get("/api/demo", handle(false, [](DemonstrationRecorder& r, const httplib::Request&) {
+          nlohmann::json body = r.StateJson();
+          body["viewer"] = r.viewer();
+          return DemoReply{200, std::move(body)};
+        }));
+  s.Post("/api/demo/start", handle(true, [](DemonstrationRecorder& r, const httplib::Request&) {
+           return r.Start(
+               std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch())
+                   .count());
+         }));
+  s.Post("/api/demo/input", handle(true, [](DemonstrationRecorder& r, const httplib::Request& q) {
+           return r.Input(q.body);
+         }));
+  s.Post("/api/demo/preview", handle(true, [](DemonstrationRecorder& r, const httplib::Request& q) {
+           return r.Preview(q.body);
+         }));
+  s.Post("/api/demo/keep", handle(true, [](DemonstrationRecorder& r, const httplib::Request& q) {
+           return r.Keep(q.body);
+         }));
+  s.Post("/api/demo/finish", handle(true, [](DemonstrationRecorder& r, const httplib::Request&) {
+           return r.Finish();
+         }));
+}
+
 void WebServer::Route() {
   httplib::Server& s = *server_;
   s.set_pre_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
@@ -311,6 +368,9 @@ void WebServer::Route() {
     res.set_header("Content-Disposition", "attachment; filename=\"dempref-result.json\"");
     res.set_content(Read([](const WebState& st) { return st.ResultJson().dump(1); }), kJson);
   });
+  s.Get("/api/final", [this](const httplib::Request&, httplib::Response& res) {
+    res.set_content(Read([](const WebState& st) { return st.FinalText(); }), kJson);
+  });
   s.Get("/api/query", [this](const httplib::Request&, httplib::Response& res) {
     res.set_content(Read([](const WebState& st) { return st.PageQueryText(); }), kJson);
   });
@@ -331,27 +391,46 @@ void WebServer::Route() {
       std::lock_guard<std::mutex> lock(mutex_);
       --open_streams_;
     });
-    auto last = std::make_shared<int64_t>(-1);
+    // What this stream sent last: the state's version, the demonstrations' and their geometry's.
+    struct Sent {
+      int64_t state = -1, demo = -1, viewer = -1;
+    };
+    auto last = std::make_shared<Sent>();
     res.set_header("X-Accel-Buffering", "no");
-    res.set_chunked_content_provider(
-        "text/event-stream", [this, slot, last](size_t, httplib::DataSink& sink) {
-          std::string event;
-          {
-            std::unique_lock<std::mutex> lock(mutex_);
-            changed_.wait_for(lock, std::chrono::seconds(5),
-                              [&] { return stopping_ || state_.version() != *last; });
-            if (stopping_) return false;
-            if (state_.version() != *last) {
-              // The first event also asks the browser to reconnect within a second.
-              event = *last < 0 ? "retry: 1000\n" : "";
-              event += "event: state\ndata: " + state_.StateJson().dump() + "\n\n";
-              *last = state_.version();
-            } else {
-              event = ": keep-alive\n\n";  // finds closed pages, so their slot is freed
-            }
-          }
-          return sink.write(event.data(), event.size());
+    res.set_chunked_content_provider("text/event-stream", [this, slot, last](
+                                                              size_t, httplib::DataSink& sink) {
+      std::string event;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        const auto demo_changed = [&] { return recorder_ && recorder_->version() != last->demo; };
+        changed_.wait_for(lock, std::chrono::seconds(5), [&] {
+          return stopping_ || state_.version() != last->state || demo_changed();
         });
+        if (stopping_) return false;
+        // The first event also asks the browser to reconnect within a second.
+        if (last->state < 0) event = "retry: 1000\n";
+        if (demo_changed()) {
+          nlohmann::json demo = recorder_->StateJson();
+          if (recorder_->viewer_version() != last->viewer) {
+            demo["viewer"] = recorder_->viewer();
+            last->viewer = recorder_->viewer_version();
+          }
+          // When it left here: the page measures the stream's latency from it.
+          demo["sent_utime"] = std::chrono::duration_cast<std::chrono::microseconds>(
+                                   std::chrono::system_clock::now().time_since_epoch())
+                                   .count();
+          event += "event: demo\ndata: " + demo.dump() + "\n\n";
+          last->demo = recorder_->version();
+        }
+        if (state_.version() != last->state) {
+          event += "event: state\ndata: " + state_.StateJson().dump() + "\n\n";
+          last->state = state_.version();
+        }
+        if (event.empty())
+          event = ": keep-alive\n\n";  // finds closed pages, so their slot is freed
+      }
+      return sink.write(event.data(), event.size());
+    });
   });
   s.Post("/api/answer", [this](const httplib::Request& req, httplib::Response& res) {
     const std::string type = req.get_header_value("Content-Type");
@@ -371,14 +450,12 @@ void WebServer::Route() {
     }
     if (verdict.publish) {
       changed_.notify_all();
-      const char byte = 1;
-      if (write(wake_pipe_[1], &byte, 1) < 0) {
-        // The pipe is full, so the LCM side is already awake.
-      }
+      Wake();
     }
     res.status = verdict.http_status;
     res.set_content(verdict.body.dump(), kJson);
   });
+  RouteDemo();
   s.Get(R"(/.*)", [this](const httplib::Request& req, httplib::Response& res) {
     const auto it = assets_.find(req.path);
     if (it == assets_.end()) {

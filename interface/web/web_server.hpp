@@ -8,7 +8,15 @@
 //   GET  /api/query   the open query with every option's geometry
 //   GET  /api/events  server-sent events: "state" with the state on every change
 //   POST /api/answer  {"session", "query_id", "answer": [indices, best first]}; validated again
-//   GET  /api/result  the download: every answered query with its features, what was learned
+//   GET  /api/result  the download: every answered query with its features, what was learned,
+//                     the demonstrations
+//
+// With a DemonstrationRecorder (SetRecorder), the demonstration view before the queries:
+//   GET  /api/demo            its state with the current take's geometry
+//   POST /api/demo/start      a new live take; /api/demo/input {"take", "input": [...]} the keys
+//   POST /api/demo/preview    {"controls": [...]}: Fetch's chunk editor, rolled out at once
+//   POST /api/demo/keep       {"take"}: keep a take (saved); /api/demo/finish {}: start the session
+// and /api/events adds "demo" events (the state, with the geometry whenever it changed).
 //
 // Security: 127.0.0.1 by default, and then the Host header must name the loopback (no DNS
 // rebinding). With a token (required for any other address) every request must carry it: as
@@ -26,6 +34,7 @@
 #include <thread>
 #include <vector>
 
+#include "interface/web/demonstration_recorder.hpp"
 #include "interface/web/web_state.hpp"
 
 namespace httplib {
@@ -100,10 +109,27 @@ class WebServer {
     return f(static_cast<const WebState&>(state_));
   }
 
+  // Turns the demonstration view on (before Start()).
+  void SetRecorder(std::unique_ptr<DemonstrationRecorder> recorder) {
+    recorder_ = std::move(recorder);
+  }
+  // f(DemonstrationRecorder*) under the lock (null without a recorder); wakes every event stream.
+  template <typename F>
+  auto UpdateRecorder(F&& f) {
+    struct Notify {
+      std::condition_variable* cv;
+      ~Notify() { cv->notify_all(); }
+    } notify{&changed_};
+    std::lock_guard<std::mutex> lock(mutex_);
+    return f(recorder_.get());
+  }
+
   // Answers accepted since the last call, oldest first. wake_fd() becomes readable when there are
   // some (for a poll loop); DrainWake() empties it.
   std::vector<WebOutgoingAnswer> TakeOutbox();
   int wake_fd() const { return wake_pipe_[0]; }
+  // Makes wake_fd() readable (a new answer to publish, a take to step, a result to show).
+  void Wake();
   void DrainWake();
 
   WebServerStats stats() const;
@@ -119,6 +145,8 @@ class WebServer {
   // The token and Host checks; on refusal the response is filled in.
   bool Authorised(const httplib::Request& request, httplib::Response& response);
   void Count(int http_status);
+  // The demonstration routes (SetRecorder).
+  void RouteDemo();
 
   WebServerOptions options_;
   std::unique_ptr<httplib::Server> server_;
@@ -130,6 +158,7 @@ class WebServer {
   mutable std::mutex mutex_;  // guards everything below
   std::condition_variable changed_;
   WebState state_;
+  std::unique_ptr<DemonstrationRecorder> recorder_;
   std::vector<WebOutgoingAnswer> outbox_;
   WebServerStats stats_;
   int open_streams_ = 0;

@@ -91,6 +91,19 @@ void WebState::SetLearning(nlohmann::json learning) {
   ++version_;
 }
 
+void WebState::SetDemonstrations(nlohmann::json demonstrations) {
+  if (demonstrations == demonstrations_) return;
+  demonstrations_ = std::move(demonstrations);
+  ++version_;
+}
+
+void WebState::SetFinal(const std::string& status, nlohmann::json view, nlohmann::json robot) {
+  final_status_ = status;
+  final_text_ = view.dump();
+  robot_ = std::move(robot);
+  ++version_;
+}
+
 void WebState::SetDone() {
   if (done_) return;
   done_ = true;
@@ -189,12 +202,15 @@ nlohmann::json WebState::ResultJson() const {
       {"done", done_},
       {"feature_names", feature_names},
       {"queries", queries},
-      {"learning", learning_}};
+      {"learning", learning_},
+      {"demonstrations", demonstrations_},
+      {"robot_now", robot_}};
 }
 
 nlohmann::json WebState::StateJson() const {
-  nlohmann::json state = {
-      {"version", version_}, {"done", done_}, {"status", status_}, {"learning", learning_}};
+  nlohmann::json state = {{"version", version_},    {"done", done_},
+                          {"status", status_},      {"learning", learning_},
+                          {"final", final_status_}, {"demonstrations", demonstrations_.size()}};
   if (query_) {
     state["session"] = bus::Hex(query_->session_id);
     state["query"] = {{"query_id", query_->query_id},

@@ -62,6 +62,14 @@ class WebState {
   void SetDone();
   // The "learned so far" panel (LearningView::Json), passed through to the page.
   void SetLearning(nlohmann::json learning);
+  // The person's demonstrations (TrajectoryToJson each), for the download and the final view.
+  void SetDemonstrations(nlohmann::json demonstrations);
+  // "What the robot does now", once the session is done: `status` is "computing", "ready" or
+  // "failed: why"; `view` (GET /api/final) holds the robot's and the demonstration's geometry,
+  // `robot` the robot's trajectory and the weights it was best for (for the download).
+  void SetFinal(const std::string& status, nlohmann::json view = nullptr,
+                nlohmann::json robot = nullptr);
+  const std::string& FinalText() const { return final_text_; }
 
   // Checks a posted answer (the request body) against the open query: JSON, its fields, the
   // session and query it names, the answer model's rules, and that this query has no answer yet.
@@ -89,6 +97,10 @@ class WebState {
   std::deque<WebAnswerRecord> answers_;  // oldest first
   nlohmann::json status_;                // null until the session reports
   nlohmann::json learning_;              // null until something is learned
+  nlohmann::json demonstrations_ = nlohmann::json::array();
+  std::string final_status_ = "none";
+  std::string final_text_ = "null";  // GET /api/final
+  nlohmann::json robot_;             // the robot's trajectory under the learned mean
   bool done_ = false;
   int64_t version_ = 0;
 };

@@ -2,6 +2,7 @@
 dempref_add_test(interface_client_test SOURCES interface_client_test.cpp LIBS dempref::interface)
 # dempref-web's state machine and page geometry, and its HTTP side over the loopback.
 dempref_add_test(web_state_test SOURCES web_state_test.cpp LIBS dempref::web LABELS web)
+dempref_add_test(demonstration_recorder_test SOURCES demonstration_recorder_test.cpp LIBS dempref::web LABELS web)
 dempref_add_test(learning_view_test SOURCES learning_view_test.cpp LIBS dempref::web LABELS web)
 dempref_add_test(web_server_test SOURCES web_server_test.cpp LIBS dempref::web PkgConfig::HTTPLIB LABELS web)
 
@@ -14,7 +15,7 @@ find_program(DEMPREF_CHROMIUM chromium)
 if(NOT DEMPREF_NODE OR NOT DEMPREF_CHROMIUM)
   message(WARNING "node or chromium not found: the web_page tests will fail (run scripts/install-deps.sh)")
 endif()
-foreach(case driver lander fetch token)
+foreach(case demonstrate driver lander fetch token)
   add_test(NAME web_page_${case}
     COMMAND ${DEMPREF_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/web/page_test.mjs ${case})
   set_tests_properties(web_page_${case} PROPERTIES LABELS web TIMEOUT 420

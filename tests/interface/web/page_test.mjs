@@ -2,7 +2,7 @@
 // against a real session (scripts/launch.sh --interface web: coordinator and worker over real LCM
 // in a private network namespace, dempref-web's page on this namespace's 127.0.0.1).
 //
-//   node page_test.mjs driver|lander|fetch|token|measure [--queries N] [--domain D]
+//   node page_test.mjs demonstrate|driver|lander|fetch|token|measure [--queries N] [--domain D]
 //
 // Every wait is on an event (a page selector, a process's line or exit); screenshots of each
 // domain's query view go to $DEMPREF_WEB_ARTEFACTS and are checked to be non-blank. Prints the
@@ -85,11 +85,11 @@ function start(command, args, name) {
 const outs = [];
 
 // A whole session through the launcher, with dempref-web on any free port.
-async function session(name, coordinatorArgs) {
+async function session(name, coordinatorArgs, { launcher = [], web = '' } = {}) {
   const out = fs.mkdtempSync(path.join(os.tmpdir(), `dempref-web-${name}-`));
   outs.push(out);
   const launch = start('bash', [path.join(source, 'scripts/launch.sh'), '--build', build, '--workers', '1',
-    '--interface', 'web', '--web-args', '--listen 127.0.0.1:0', '--out', out, '--', ...coordinatorArgs], `${name}-launch`);
+    '--interface', 'web', '--web-args', `--listen 127.0.0.1:0 ${web}`, '--out', out, ...launcher, '--', ...coordinatorArgs], `${name}-launch`);
   const [, url] = await launch.line(/launch\.sh: open (\S+) in a browser/);
   return { url, out, launch };
 }
@@ -131,9 +131,9 @@ async function saved(page, q) {
 
 // Screenshot of the views, kept; non-blank means a real spread of colours, measured in the page
 // itself (the PNG decoded by the browser onto a canvas).
-async function screenshot(page, name) {
+async function screenshot(page, name, selector = '#views') {
   const file = path.join(artefacts, `${name}.png`);
-  const png = await page.locator('#views').screenshot({ path: file });
+  const png = await page.locator(selector).screenshot({ path: file });
   const stats = await page.evaluate(async (b64) => {
     const img = new Image();
     img.src = `data:image/png;base64,${b64}`;
@@ -423,9 +423,125 @@ async function measureCase() {
   await b.close();
 }
 
+// A person's demonstration on Driver by keyboard, before the queries: bad teleop input is refused;
+// a take follows the keys held; a retry; a kept take and one finished after its page closed are on
+// disk; the session starts from the kept one, whose features the domain recomputes from the
+// recorded controls; at the end, what the robot does now beside it, and the download holds it.
+async function demonstrateCase() {
+  const s = await session('demonstrate', ['--domain', 'driver', '--queries', '1', '--samples', '2000',
+    '--starts', '2', '--evaluations', '20', '--seed', '5'], { launcher: ['--demonstrate'], web: '--linger 10' });
+  const b = await browser();
+  const context = await b.newContext({ viewport: { width: 1280, height: 900 } });
+  let page = await openPage(context, s.url);
+  await page.waitForSelector('body[data-demo="ready"]', { timeout: kStepMs });
+  const post = (url, body) => page.evaluate(async ([u, x]) => {
+    const r = await fetch(u, { method: 'POST', headers: { 'Content-Type': 'application/json' }, body: typeof x === 'string' ? x : JSON.stringify(x) });
+    return { status: r.status, body: await r.json() };
+  }, [url, body]);
+  const demoState = () => page.evaluate(() => window.dempref.demo);
+  // Each finished take the page has been told of.
+  const finishedTake = (p, take) => p.waitForFunction((t) => (window.dempref.demo?.takes || []).some((x) => x.take === t && x.finished) && !window.dempref.demo.recording,
+    take, { timeout: kStepMs });
+  const frameReached = (p, n) => p.waitForFunction((k) => window.dempref.demo?.recording && window.dempref.demo.frame >= k, n, { timeout: kStepMs });
+
+  // Bad teleop input: none recording, malformed, out of range, unknown keys.
+  const idle = await post('/api/demo/input', { take: 1, input: [0, 0] });
+  check(idle.status === 409 && idle.body.error.includes('not recording'), `input with no take is refused (${idle.body.error})`);
+  await page.keyboard.press('Enter');
+  await page.waitForSelector('body[data-demo="recording"]', { timeout: kStepMs });
+  const take1 = (await demoState()).take;
+  for (const [body, status, words] of [
+    ['{"take": 1, "input": [0', 400, 'malformed JSON'],
+    [{ take: take1, input: [5, 0] }, 422, '"input"[0] is 5'],
+    [{ take: take1, input: [0] }, 422, 'array of 2 numbers'],
+    [{ take: take1, input: [0, 0], turbo: true }, 400, 'unknown field "turbo"'],
+  ]) {
+    const r = await post('/api/demo/input', body);
+    check(r.status === status && r.body.error.includes(words), `bad teleop input gets ${status} naming it (${r.status} ${r.body.error})`);
+  }
+  // Take 1: straight on, then steer left from about step 10 to 25.
+  await frameReached(page, 10);
+  await page.keyboard.down('ArrowLeft');
+  await frameReached(page, 25);
+  await screenshot(page, 'driver-demonstration', '#demo');
+  await page.keyboard.up('ArrowLeft');
+  await finishedTake(page, take1);
+  const first = (await demoState()).takes.find((t) => t.take === take1);
+  const steered = first.controls.filter((x, k) => k % 2 === 0 && x === 1).length;
+  check(steered >= 5 && first.controls.every((x, k) => (k % 2 === 0 ? x === 0 || x === 1 : x === 0)),
+    `take 1 holds what the keys asked for (${steered} steps steering left)`);
+
+  // A retry: take 2, speeding up the whole time.
+  await page.keyboard.press('Enter');
+  await page.waitForFunction((t) => window.dempref.demo.recording && window.dempref.demo.take !== t, take1, { timeout: kStepMs });
+  const take2 = (await demoState()).take;
+  await page.keyboard.down('ArrowUp');
+  await finishedTake(page, take2);
+  await page.keyboard.up('ArrowUp');
+  let d = await demoState();
+  const second = d.takes.find((t) => t.take === take2);
+  const fast = second.controls.filter((x, k) => k % 2 === 1 && x === 1).length;
+  check(take2 !== take1 && fast >= 40 && !same(second.features, first.features), `the retry is a take of its own (${fast} of 50 steps speeding up)`);
+  const rate = { frames: second.frames, seconds: second.seconds, steps_per_second: second.frames / second.seconds, control_rate_hz: 1 / d.frame_seconds };
+  console.log(JSON.stringify({ teleop: rate }));
+  await page.click('#demo-keep');
+  await page.waitForFunction(() => window.dempref.demo.kept === 1);
+  await page.waitForSelector('#demo-status.saved');
+  check(true, 'take 2 is kept');
+
+  // Take 3, and the page closes while it records: the server finishes and keeps it on disk.
+  await page.keyboard.press('Enter');
+  await page.waitForFunction((t) => window.dempref.demo.recording && window.dempref.demo.take !== t, take2, { timeout: kStepMs });
+  const take3 = (await demoState()).take;
+  await page.keyboard.down('ArrowRight');
+  await frameReached(page, 5);
+  const latencies = await page.evaluate(() => window.dempref.demoLatencies.map((x) => x.ms));
+  await page.close();
+  page = await openPage(context, s.url);
+  await finishedTake(page, take3);
+  d = await demoState();
+  check(d.kept === 1 && d.takes.find((t) => t.take === take2).kept, 'a new page shows the kept take');
+  const takesFile = JSON.parse(fs.readFileSync(path.join(s.out, 'demonstrations.json.takes.json'), 'utf8'));
+  check(same(takesFile.takes.map((t) => t.take), [take1, take2, take3]), `every take is on disk, the one whose page closed too (${takesFile.takes.map((t) => t.take)})`);
+  const demos = JSON.parse(fs.readFileSync(path.join(s.out, 'demonstrations.json'), 'utf8'));
+  check(demos.domain === 'driver' && demos.demonstrations.length === 1 && same(demos.demonstrations[0].controls, second.controls),
+    'the demonstrations file holds the kept take');
+
+  // The features the session starts from are the domain's own recomputation of the controls.
+  const evaluated = path.join(s.out, 'evaluated.json');
+  fs.writeFileSync(path.join(s.out, 'evaluate.json'), JSON.stringify({ domain: 'driver', domain_options: demos.domain_options, controls: demos.demonstrations[0].controls }));
+  const evaluate = start(path.join(build, 'tools/dempref'), ['evaluate', '-i', path.join(s.out, 'evaluate.json'), '-o', evaluated], 'demonstrate-evaluate');
+  check((await evaluate.exited) === 0, 'dempref evaluate runs');
+  const recomputed = JSON.parse(fs.readFileSync(evaluated, 'utf8')).features;
+  const error = Math.max(...recomputed.map((x, k) => Math.abs(x - demos.demonstrations[0].features[k])));
+  check(error <= 1e-9 * Math.max(1, ...recomputed.map(Math.abs)), `the demonstration's features are the domain's recomputation (max difference ${error})`);
+
+  // Start learning: the coordinator starts from the file.
+  await page.click('#demo-finish');
+  const q = await drawnQuery(page);
+  await screenshot(page, 'driver-query-after-demonstration');
+  for (const key of ['1', '2', '3', 'Enter']) await page.keyboard.press(key);
+  await saved(page, q);
+  await page.waitForSelector('body[data-final="drawn"]', { timeout: kStepMs });
+  await screenshot(page, 'driver-final', '#final');
+  const download = await page.evaluate(async () => (await fetch('/api/result')).json());
+  check(download.demonstrations.length === 1 && same(download.demonstrations[0].features, demos.demonstrations[0].features) &&
+    download.robot_now && download.robot_now.features.length === 4 && download.queries.length === 1,
+  'the download holds the demonstration, the answer and what the robot does now');
+  const code = await s.launch.exited;
+  check(code === 0, `the launcher exits 0 (${code})`);
+  const result = readResult(s.out);
+  check(result.options.demonstrations_path === path.join(s.out, 'demonstrations.json') && result.completed,
+    `the coordinator's session started from the demonstrations file (${result.options.demonstrations_path})`);
+  const sorted = [...latencies].sort((x, y) => x - y);
+  const at = (p) => sorted[Math.min(sorted.length - 1, Math.floor(p * sorted.length))];
+  console.log(JSON.stringify({ teleop_event_latency_ms: { events: sorted.length, p50: at(0.5), p95: at(0.95) } }));
+  await b.close();
+}
+
 // ---- main --------------------------------------------------------------------------------------
 
-const cases = { driver: driverCase, lander: landerCase, fetch: fetchCase, token: tokenCase, measure: measureCase };
+const cases = { demonstrate: demonstrateCase, driver: driverCase, lander: landerCase, fetch: fetchCase, token: tokenCase, measure: measureCase };
 if (!cases[kind]) {
   console.error(`page_test: unknown case "${kind}" (${Object.keys(cases).join(', ')})`);
   process.exit(2);
