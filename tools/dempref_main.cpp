@@ -42,7 +42,8 @@ std::string Where(const std::string& path) { return path == "-" ? "stdin" : path
 // evaluate: {"domain", "domain_options"?, "scenario"?, "controls"} -> trajectory + viewer geometry.
 int Evaluate(const std::string& input, const std::string& output) {
   const std::string where = Where(input);
-  const nlohmann::json& in = ExpectJsonObject(ReadInput(input), where);
+  // A copy: ExpectJsonObject returns a reference to its argument, here a temporary.
+  const nlohmann::json in = ExpectJsonObject(ReadInput(input), where);
   CheckKnownKeys(in, where, {"domain", "domain_options", "scenario", "controls"});
   if (!in.contains("domain")) throw std::invalid_argument(where + ": needs \"domain\"");
   const std::string name = ReadDomainName(in["domain"], JsonPath(where, "domain"));

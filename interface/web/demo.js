@@ -96,6 +96,12 @@ export class DemoPanel {
     if (d.recording && d.sent_utime) this.probe.demoLatencies.push({ frame: d.frame, ms: Date.now() - d.sent_utime / 1000 });
     this.els.section.hidden = d.finished;
     document.body.dataset.demo = d.finished ? 'finished' : d.recording ? 'recording' : 'ready';
+    if (d.finished) {
+      // Nothing left to draw here (a hidden canvas has no size).
+      if (this.viewKey !== 'finished') this.timeline.setViews([], 0);
+      this.viewKey = 'finished';
+      return;
+    }
     if (first) {
       this.els.help.textContent = kHelp[d.domain] || '';
       if (d.mode === 'chunks') this.buildChunks();
@@ -138,7 +144,9 @@ export class DemoPanel {
       if (this.viewKey !== key) {
         this.els.views.replaceChildren();
         const frame = labelledFrame(this.els.views, kYou, `Take ${d.take}`);
-        this.timeline.setViews([domainView(d.domain, frame, [now], [full])].filter(Boolean), d.shown_seconds);
+        // The whole take's length, so the scrubber shows how far the take has come.
+        const length = d.control_steps * d.frames_per_control * d.frame_seconds;
+        this.timeline.setViews([domainView(d.domain, frame, [now], [full])].filter(Boolean), length);
         this.viewKey = key;
       } else {
         this.timeline.views.forEach((v) => { if (v.options) v.options = [now]; });

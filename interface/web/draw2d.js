@@ -83,7 +83,7 @@ export class DriverView {
     const l = len * T.s;
     const w = wid * T.s;
     ctx.beginPath();
-    ctx.roundRect(-l / 2, -w / 2, l, w, Math.min(l, w) * 0.25);
+    ctx.roundRect(-l / 2, -w / 2, l, w, Math.max(0, Math.min(l, w) * 0.25));
     ctx.fill();
     ctx.stroke();
     // windscreen: shows which way the car faces
