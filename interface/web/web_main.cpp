@@ -172,9 +172,12 @@ int Main(int argc, char** argv) {
   std::string listen = "127.0.0.1:8765", netns, config, domain, domain_options_text, url_file,
               stats_path;
   std::string demonstrate_path, session_out;
+  // What the robot does now must show in seconds: Fetch's finite-difference rollouts cost about
+  // 0.2 s per evaluation here, so it searches less (Driver's MPC ignores both).
   DemonstrationOptions robot_search;
-  robot_search.num_starts = 4;
-  robot_search.max_evaluations = 100;
+  robot_search.num_starts = -1;
+  robot_search.max_evaluations = -1;
+  double robot_wait_seconds = 120.0;
   bool require_token = false, stay = false;
   double linger_seconds = 2.0;
   app.add_option("--listen", listen,
@@ -203,11 +206,14 @@ int Main(int argc, char** argv) {
                  "with --demonstrate: once the person is done, write the session JSON (-c's, with "
                  "demonstrations_path) to this file");
   app.add_option("--robot-starts", robot_search.num_starts,
-                 "starts of the search for what the robot does now (default 4)")
+                 "starts of the search for what the robot does now (default 4; Fetch 2)")
       ->check(CLI::Range(1, 100));
   app.add_option("--robot-evaluations", robot_search.max_evaluations,
-                 "evaluations per start of that search (default 100)")
+                 "evaluations per start of that search (default 100; Fetch 10)")
       ->check(CLI::Range(1, 10000));
+  app.add_option("--robot-wait", robot_wait_seconds,
+                 "seconds to wait for what the robot does now before leaving without it (120)")
+      ->check(CLI::NonNegativeNumber);
   service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
 
@@ -232,6 +238,8 @@ int Main(int argc, char** argv) {
   }
   for (const auto& [name, options] : domain_options) MakeDomain(name, options);  // fail early
   if (domain.empty()) domain = "driver";  // the coordinator's default
+  if (robot_search.num_starts < 0) robot_search.num_starts = domain == "fetch" ? 2 : 4;
+  if (robot_search.max_evaluations < 0) robot_search.max_evaluations = domain == "fetch" ? 10 : 100;
   const nlohmann::json session_domain_options =
       domain_options.count(domain) ? domain_options[domain] : nlohmann::json::object();
   std::unique_ptr<DemonstrationRecorder> recorder;
@@ -336,17 +344,21 @@ int Main(int argc, char** argv) {
 
   double done_since = -1.0;
   bool session_written = false;
-  // What the robot does now: computed once the session is done, on a thread of its own.
+  // What the robot does now: computed once the session is done, on a thread of its own that
+  // owns what it touches (it is left behind if it takes longer than --robot-wait).
+  struct RobotJob {
+    std::atomic<bool> done{false};
+    RobotNow result;
+    std::string error;
+  };
+  auto robot_job = std::make_shared<RobotJob>();
   std::thread robot_thread;
-  std::atomic<bool> robot_done{false};
-  RobotNow robot_now;
-  std::string robot_error;
   const auto start_robot_now = [&] {
     Eigen::VectorXd mean;
     int64_t version = -1;
     if (!learning.LatestMean(&mean, &version) || mean.norm() == 0.0) {
-      server.Update([](WebState& s) { s.SetFinal("failed: no posterior was heard"); });
-      robot_done = true;
+      robot_job->error = "no posterior was heard";
+      robot_job->done = true;
       return;
     }
     std::optional<Trajectory> demonstration = config_demonstration;
@@ -354,15 +366,15 @@ int Main(int argc, char** argv) {
       if (r && !r->Kept().empty()) demonstration = r->Kept().front();
     });
     server.Update([](WebState& s) { s.SetFinal("computing"); });
-    robot_thread = std::thread([&, mean, version, demonstration] {
+    robot_thread = std::thread([job = robot_job, domain, session_domain_options, mean, version,
+                                robot_search, demonstration] {
       try {
-        robot_now = ComputeRobotNow(domain, session_domain_options, mean, version, robot_search,
-                                    demonstration);
+        job->result = ComputeRobotNow(domain, session_domain_options, mean, version, robot_search,
+                                      demonstration);
       } catch (const std::exception& e) {
-        robot_error = e.what();
+        job->error = e.what();
       }
-      robot_done = true;
-      server.Wake();
+      job->done = true;  // the poll loop looks at least every 100 ms
     });
   };
   bool robot_shown = false;
@@ -374,17 +386,22 @@ int Main(int argc, char** argv) {
         done_since = SteadyNow();
         start_robot_now();
       }
-      if (robot_done && !robot_shown) {
+      const bool gave_up = !robot_shown && SteadyNow() - done_since > robot_wait_seconds;
+      if ((robot_job->done || gave_up) && !robot_shown) {
         robot_shown = true;
-        if (robot_error.empty()) {
-          spdlog::info("web: what the robot does now: {} s",
-                       robot_now.robot["seconds"].get<double>());
+        if (!robot_job->done) {
+          spdlog::warn("web: what the robot does now took over {} s: leaving without it",
+                       robot_wait_seconds);
+          server.Update([&](WebState& s) { s.SetFinal("failed: not ready in time"); });
+        } else if (robot_job->error.empty()) {
+          spdlog::info("web: what the robot does now: {:.2f} s",
+                       robot_job->result.robot["seconds"].get<double>());
           server.Update([&](WebState& s) {
-            s.SetFinal("ready", std::move(robot_now.view), std::move(robot_now.robot));
+            s.SetFinal("ready", robot_job->result.view, robot_job->result.robot);
           });
         } else {
-          spdlog::warn("web: what the robot does now: {}", robot_error);
-          server.Update([&](WebState& s) { s.SetFinal("failed: " + robot_error); });
+          spdlog::warn("web: what the robot does now: {}", robot_job->error);
+          server.Update([&](WebState& s) { s.SetFinal("failed: " + robot_job->error); });
         }
         done_since = SteadyNow();  // the page gets linger seconds with it
       }
@@ -427,7 +444,13 @@ int Main(int argc, char** argv) {
   }
   // Give the last answer's acknowledgement a moment.
   for (int i = 0; i < 20 && client.pending_answers() > 0; ++i) client.Poll(100);
-  if (robot_thread.joinable()) robot_thread.join();
+  if (robot_thread.joinable()) {
+    if (robot_job->done) {
+      robot_thread.join();
+    } else {
+      robot_thread.detach();  // still searching: the process ends without it
+    }
+  }
   bus.Unsubscribe(status_subscription);
   bus.Unsubscribe(heartbeat_subscription);
   server.Stop();
