@@ -238,7 +238,7 @@ document.addEventListener('keydown', (e) => {
     e.preventDefault();
     return;
   }
-  if (demo.active() && e.key.startsWith('Arrow')) {
+  if (demo.active() && demo.state.mode === 'live' && e.key.startsWith('Arrow')) {
     e.preventDefault();
     return;
   }

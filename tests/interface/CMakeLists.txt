@@ -15,7 +15,7 @@ find_program(DEMPREF_CHROMIUM chromium)
 if(NOT DEMPREF_NODE OR NOT DEMPREF_CHROMIUM)
   message(WARNING "node or chromium not found: the web_page tests will fail (run scripts/install-deps.sh)")
 endif()
-foreach(case demonstrate driver lander fetch token)
+foreach(case demonstrate demonstrate-lander demonstrate-fetch driver lander fetch token)
   add_test(NAME web_page_${case}
     COMMAND ${DEMPREF_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/web/page_test.mjs ${case})
   set_tests_properties(web_page_${case} PROPERTIES LABELS web TIMEOUT 420

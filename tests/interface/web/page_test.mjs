@@ -2,7 +2,7 @@
 // against a real session (scripts/launch.sh --interface web: coordinator and worker over real LCM
 // in a private network namespace, dempref-web's page on this namespace's 127.0.0.1).
 //
-//   node page_test.mjs demonstrate|driver|lander|fetch|token|measure [--queries N] [--domain D]
+//   node page_test.mjs demonstrate|demonstrate-lander|demonstrate-fetch|driver|lander|fetch|token|measure [--queries N] [--domain D]
 //
 // Every wait is on an event (a page selector, a process's line or exit); screenshots of each
 // domain's query view go to $DEMPREF_WEB_ARTEFACTS and are checked to be non-blank. Prints the
@@ -539,9 +539,61 @@ async function demonstrateCase() {
   await b.close();
 }
 
+// Lander by keyboard (a chunk takes the keys held when it starts) and Fetch by its chunk editor
+// (each edit rolled out for the preview): a demonstration kept, the session started from it.
+async function demonstrateOtherCase(domain) {
+  const s = await session(`demonstrate-${domain}`, ['-c', path.join(source, `configs/${domain}.json`), '--queries', '1',
+    '--samples', '2000', '--starts', '2', '--evaluations', '10'], { launcher: ['--demonstrate'], web: '--linger 10' });
+  const b = await browser();
+  const page = await openPage(await b.newContext({ viewport: { width: 1280, height: 900 } }), s.url);
+  await page.waitForSelector('body[data-demo="ready"]', { timeout: kStepMs });
+  let take;
+  if (domain === 'lander') {
+    await page.keyboard.press('Enter');
+    await page.waitForSelector('body[data-demo="recording"]', { timeout: kStepMs });
+    take = await page.evaluate(() => window.dempref.demo.take);
+    await page.keyboard.down('ArrowUp');
+    await page.waitForFunction(() => window.dempref.demo.recording && window.dempref.demo.frame >= 40, null, { timeout: kStepMs });
+    await screenshot(page, 'lander-demonstration', '#demo');
+    await page.keyboard.up('ArrowUp');
+    await page.waitForFunction((t) => window.dempref.demo.takes.some((x) => x.take === t && x.finished), take, { timeout: kStepMs });
+    const controls = (await page.evaluate(() => window.dempref.demo)).takes.find((x) => x.take === take).controls;
+    const fired = controls.filter((x, k) => k % 2 === 0 && x === 1).length;
+    check(fired >= 2 && controls.every((x, k) => (k % 2 === 0 ? x === 1 || x === -1 : x === 0)), `the lander's chunks hold the keys held (${fired} chunks with the main engine)`);
+  } else {
+    // Chunk 1's "move z" slider to the top: the preview is the server's rollout of it.
+    const before = await page.evaluate(() => window.dempref.demo.viewer_version);
+    const slider = page.locator('#demo-chunks input[data-index="2"]');
+    await slider.focus();
+    await page.keyboard.press('End');
+    await page.waitForFunction((v) => window.dempref.demo.viewer_version > v && window.dempref.demo.takes.at(-1).controls[2] === 1, before, { timeout: kStepMs });
+    await page.waitForFunction(() => document.body.dataset.demoDrawn === `${window.dempref.demo.take}:${window.dempref.demo.viewer_version}`, null, { timeout: kStepMs });
+    await screenshot(page, 'fetch-demonstration', '#demo');
+    take = await page.evaluate(() => window.dempref.demo.take);
+    check(true, 'a slider edit is rolled out and drawn');
+  }
+  await page.click('#demo-keep');
+  await page.waitForFunction(() => window.dempref.demo.kept === 1);
+  const demos = JSON.parse(fs.readFileSync(path.join(s.out, 'demonstrations.json'), 'utf8'));
+  check(demos.domain === domain && demos.demonstrations.length === 1, `the ${domain} demonstration is saved`);
+  await page.click('#demo-finish');
+  await drawnQuery(page);
+  const n = await page.evaluate(() => window.dempref.state.query.num_options);
+  const model = await page.evaluate(() => window.dempref.state.query.answer_model);
+  for (let i = 1; i <= (model === 'ranking' ? n : 1); ++i) await page.keyboard.press(String(i));
+  await page.keyboard.press('Enter');
+  await page.waitForSelector('body[data-final="drawn"]', { timeout: kFirstQueryMs });
+  await screenshot(page, `${domain}-final`, '#final');
+  check((await s.launch.exited) === 0, 'the launcher exits 0');
+  const result = readResult(s.out);
+  check(result.options.demonstrations_path === path.join(s.out, 'demonstrations.json'), 'the session started from the demonstrations file');
+  await b.close();
+}
+
 // ---- main --------------------------------------------------------------------------------------
 
-const cases = { demonstrate: demonstrateCase, driver: driverCase, lander: landerCase, fetch: fetchCase, token: tokenCase, measure: measureCase };
+const cases = { demonstrate: demonstrateCase, 'demonstrate-lander': () => demonstrateOtherCase('lander'),
+  'demonstrate-fetch': () => demonstrateOtherCase('fetch'), driver: driverCase, lander: landerCase, fetch: fetchCase, token: tokenCase, measure: measureCase };
 if (!cases[kind]) {
   console.error(`page_test: unknown case "${kind}" (${Object.keys(cases).join(', ')})`);
   process.exit(2);
