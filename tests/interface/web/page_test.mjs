@@ -542,21 +542,24 @@ async function demonstrateCase() {
 // Lander by keyboard (a chunk takes the keys held when it starts) and Fetch by its chunk editor
 // (each edit rolled out for the preview): a demonstration kept, the session started from it.
 async function demonstrateOtherCase(domain) {
+  // Fetch keeps its config's budget (screening only: one evaluation per start).
+  const budget = domain === 'fetch' ? [] : ['--evaluations', '10'];
   const s = await session(`demonstrate-${domain}`, ['-c', path.join(source, `configs/${domain}.json`), '--queries', '1',
-    '--samples', '2000', '--starts', '2', '--evaluations', '10'], { launcher: ['--demonstrate'], web: '--linger 10' });
+    '--samples', '2000', '--starts', '2', ...budget], { launcher: ['--demonstrate'], web: '--linger 10' });
   const b = await browser();
   const page = await openPage(await b.newContext({ viewport: { width: 1280, height: 900 } }), s.url);
   await page.waitForSelector('body[data-demo="ready"]', { timeout: kStepMs });
   let take;
   if (domain === 'lander') {
+    // The main engine held from before the take starts: the page sends it with the take's first
+    // event, so every chunk after the first fires it (a loaded machine may step the first at once).
+    await page.keyboard.down('ArrowUp');
     await page.keyboard.press('Enter');
     await page.waitForSelector('body[data-demo="recording"]', { timeout: kStepMs });
     take = await page.evaluate(() => window.dempref.demo.take);
-    await page.keyboard.down('ArrowUp');
-    await page.waitForFunction(() => window.dempref.demo.recording && window.dempref.demo.frame >= 40, null, { timeout: kStepMs });
-    await screenshot(page, 'lander-demonstration', '#demo');
-    await page.keyboard.up('ArrowUp');
     await page.waitForFunction((t) => window.dempref.demo.takes.some((x) => x.take === t && x.finished), take, { timeout: kStepMs });
+    await page.keyboard.up('ArrowUp');
+    await screenshot(page, 'lander-demonstration', '#demo');
     const controls = (await page.evaluate(() => window.dempref.demo)).takes.find((x) => x.take === take).controls;
     const fired = controls.filter((x, k) => k % 2 === 0 && x === 1).length;
     check(fired >= 2 && controls.every((x, k) => (k % 2 === 0 ? x === 1 || x === -1 : x === 0)), `the lander's chunks hold the keys held (${fired} chunks with the main engine)`);
