@@ -419,7 +419,13 @@ int Main(int argc, char** argv) {
         kept_now = nlohmann::json::array();
         for (const Trajectory& t : r->Kept()) kept_now->push_back(TrajectoryToJson(t));
       }
-      if (r->Advance(SteadyNow()) || r->recording())
+      try {
+        r->Advance(SteadyNow());
+      } catch (const std::exception& e) {
+        // The take is finished in memory and shown; only its file could not be written.
+        spdlog::error("web: a finished take could not be saved: {}", e.what());
+      }
+      if (r->recording())
         timeout_ms = std::max(1, static_cast<int>(r->frame_seconds() * 1000.0 / 4.0));
       if (r->finished() && !session_written && !session_out.empty()) {
         WriteJsonFile(session_out, SessionWithDemonstrations(config, domain, demonstrate_path));

@@ -6,6 +6,9 @@
 
 #include <gtest/gtest.h>
 #include <poll.h>
+#include <unistd.h>
+
+#include <filesystem>
 
 #include "bus/ids.hpp"
 // After Eigen: <resolv.h>, which httplib.h includes, defines a macro _res that Eigen's headers use
@@ -186,6 +189,44 @@ TEST(WebServer, TheEventStreamSendsTheStateOnEveryChange) {
   EXPECT_EQ(versions[0], 0);
   EXPECT_EQ(versions[1], 1);
   server.Stop();  // ends the streams still open; returns
+}
+
+TEST(WebServer, TheDemonstrationRoutesNeedARecorderJsonAndValidInput) {
+  WebServer plain(Options());
+  plain.Start();
+  httplib::Client p("127.0.0.1", plain.port());
+  const auto none = p.Post("/api/demo/start", "{}", "application/json");
+  ASSERT_TRUE(none);
+  EXPECT_EQ(none->status, 404);
+  EXPECT_NE(none->body.find("--demonstrate"), std::string::npos);
+
+  const std::string dir = ::testing::TempDir() + "web_server_demo_" + std::to_string(getpid());
+  std::filesystem::create_directories(dir);
+  WebServer server(Options());
+  server.SetRecorder(std::make_unique<DemonstrationRecorder>(DemonstrationRecorderOptions{
+      "driver", nlohmann::json::object(), dir + "/demos.json", dir + "/takes.json"}));
+  server.Start();
+  httplib::Client c("127.0.0.1", server.port());
+  const auto form = c.Post("/api/demo/start", "take=1", "application/x-www-form-urlencoded");
+  ASSERT_TRUE(form);
+  EXPECT_EQ(form->status, 415);
+  const auto started = c.Post("/api/demo/start", "{}", "application/json");
+  ASSERT_TRUE(started);
+  ASSERT_EQ(started->status, 200) << started->body;
+  const auto bad = c.Post("/api/demo/input", R"({"take": 1, "input": [0, 9]})", "application/json");
+  ASSERT_TRUE(bad);
+  EXPECT_EQ(bad->status, 422);
+  EXPECT_NE(nlohmann::json::parse(bad->body)["error"].get<std::string>().find("\"input\"[1] is 9"),
+            std::string::npos)
+      << bad->body;
+  const auto state = c.Get("/api/demo");
+  ASSERT_TRUE(state);
+  const nlohmann::json j = nlohmann::json::parse(state->body);
+  EXPECT_EQ(j["mode"], "live");
+  EXPECT_TRUE(j["recording"].get<bool>());
+  EXPECT_EQ(j["viewer"]["domain"], "driver");
+  server.Stop();
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace
