@@ -545,7 +545,12 @@ async function demonstrateOtherCase(domain) {
   // Fetch keeps its config's budget (screening only: one evaluation per start).
   const budget = domain === 'fetch' ? [] : ['--evaluations', '10'];
   const s = await session(`demonstrate-${domain}`, ['-c', path.join(source, `configs/${domain}.json`), '--queries', '1',
-    '--samples', '2000', '--starts', '2', ...budget], { launcher: ['--demonstrate'], web: '--linger 10' });
+    '--samples', '2000', '--starts', '2', ...budget], {
+    launcher: ['--demonstrate'],
+    // Fetch's search for what the robot does now costs 36 rollouts an evaluation: the test checks
+    // that it is shown, not how good it is.
+    web: domain === 'fetch' ? '--linger 10 --robot-starts 1 --robot-evaluations 3' : '--linger 10',
+  });
   const b = await browser();
   const page = await openPage(await b.newContext({ viewport: { width: 1280, height: 900 } }), s.url);
   await page.waitForSelector('body[data-demo="ready"]', { timeout: kStepMs });
