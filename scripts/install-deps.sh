@@ -20,6 +20,8 @@ PACKAGES=(
   iproute2 util-linux procps
   # dempref-web: HTTP + server-sent events; the page's npm packages (npm ci); the browser of its tests
   libcpp-httplib-dev nodejs chromium
+  # dempref reproduce: the figures (matplotlib)
+  python3-matplotlib
 )
 
 missing=()

@@ -1,7 +1,10 @@
 #include "session/session.hpp"
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <stdexcept>
 
@@ -32,6 +35,52 @@ std::string Join(const Eigen::VectorXd& v) {
   std::string s;
   for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ";" : "") + Number(v[i]);
   return s;
+}
+
+// A simulated demonstration depends only on the demonstration domain, w_true, the budget and the
+// seed, so sessions that share these (the conditions of one seed in `dempref reproduce`) can make
+// it once: it is kept in `folder` under a hash of that key, and the key stored beside it is
+// checked on reading (a damaged or colliding file is made again).
+Trajectory CachedDemonstration(const std::string& folder, const Domain& demo_domain,
+                               const Eigen::VectorXd& w_true, const DemonstrationOptions& demo) {
+  const nlohmann::json key = {{"domain", demo_domain.Name()},
+                              {"domain_options", demo_domain.Options()},
+                              {"w_true", VectorToJson(w_true)},
+                              {"num_starts", demo.num_starts},
+                              {"max_evaluations", demo.max_evaluations},
+                              {"seed", demo.seed}};
+  std::uint64_t hash = 1469598103934665603ull;  // FNV-1a: stable across builds and runs
+  for (const unsigned char c : key.dump()) hash = (hash ^ c) * 1099511628211ull;
+  char name[48];
+  std::snprintf(name, sizeof name, "demonstration-%016llx.json",
+                static_cast<unsigned long long>(hash));
+  const std::string path = folder + "/" + name;
+  if (std::ifstream in(path); in) {
+    try {
+      const nlohmann::json stored = nlohmann::json::parse(in);
+      if (stored.at("key") == key) {
+        Trajectory t = TrajectoryFromJson(stored.at("demonstration"), path);
+        ValidateTrajectory(demo_domain, t, path);
+        return t;
+      }
+    } catch (const std::exception&) {
+      // Not a whole cache entry (an interrupted writer cannot leave one, but a person might).
+    }
+  }
+  const Trajectory made = SimulateDemonstration(demo_domain, w_true, demo);
+  std::error_code error;
+  std::filesystem::create_directories(folder, error);
+  // A name of this process's own: sessions running side by side may make the same entry.
+  const std::string tmp = path + "." + std::to_string(::getpid()) + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    out << nlohmann::json({{"key", key}, {"demonstration", TrajectoryToJson(made)}}).dump() << '\n';
+    out.flush();
+    if (!out) throw std::runtime_error("session.demonstration_cache: cannot write " + tmp);
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0)
+    throw std::runtime_error("session.demonstration_cache: cannot rename " + tmp + " to " + path);
+  return made;
 }
 
 }  // namespace
@@ -112,6 +161,7 @@ const JsonFields<SessionOptions>& SessionOptionsFields() {
               "demonstration_evaluations",
               [](auto& o) -> auto& { return o.demonstrations.max_evaluations; }, 1, 100000000)
           .Integer("seed", &O::seed)
+          .Text("demonstration_cache", &O::demonstration_cache)
           .Text("csv_path", &O::csv_path)
           .Text("answers_path", &O::answers_path);
   return fields;
@@ -230,7 +280,10 @@ const IterationRecord& Session::Start() {
     const auto demo_domain = MakeDomain(options_.domain, domain_->DemonstrationOptions());
     DemonstrationOptions demo = options_.demonstrations;
     demo.seed = MixSeed(options_.seed, kDemonstrationStream);
-    const Trajectory d = SimulateDemonstration(*demo_domain, w_true_, demo);
+    const Trajectory d =
+        options_.demonstration_cache.empty()
+            ? SimulateDemonstration(*demo_domain, w_true_, demo)
+            : CachedDemonstration(options_.demonstration_cache, *demo_domain, w_true_, demo);
     // Simulated demonstrations are deterministic given the seed: n copies, as in the reference.
     for (int i = 0; i < options_.num_demonstrations; ++i) demonstrations_.push_back(d);
   }

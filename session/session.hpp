@@ -45,6 +45,9 @@ struct SessionOptions {
   QueryOptimizerOptions optimizer;
   DemonstrationOptions demonstrations;
   std::uint64_t seed = 0;
+  // A folder that keeps simulated demonstrations by what they depend on, so that sessions sharing
+  // them make them once (`dempref reproduce`); empty = none. Results are the same either way.
+  std::string demonstration_cache;
   std::string csv_path;      // per-iteration records; empty = none
   std::string answers_path;  // every answer appended as it arrives (JSON lines); empty = none
 

@@ -4,6 +4,8 @@ target_link_libraries(dempref_cli_json PUBLIC dempref::session)
 
 add_executable(dempref dempref_main.cpp)
 target_link_libraries(dempref PRIVATE dempref_cli_json CLI11::CLI11)
+target_compile_definitions(dempref PRIVATE
+  DEMPREF_REPRODUCE_SCRIPT="${DEMPREF_SOURCE_DIR}/scripts/reproduce.py")
 
 if(DEMPREF_BUILD_BENCHMARKS)
   add_executable(bench_query bench_query.cpp)

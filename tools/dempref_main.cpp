@@ -1,8 +1,13 @@
 // `dempref`: the user-facing tool. Every subcommand reads and writes JSON files (see the README).
 
+#include <unistd.h>
+
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cerrno>
+#include <climits>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <iostream>
 
@@ -276,6 +281,28 @@ int SelectDemos(const std::string& input, const std::vector<double>& weight, int
   return 0;
 }
 
+// reproduce: scripts/reproduce.py with every argument, told where this binary is so that its runs
+// use the same build. Debian's python3, the one its python3-matplotlib is for (a python3 earlier
+// on PATH, such as pyenv's, does not see it).
+int Reproduce(const std::vector<std::string>& args) {
+  char self[PATH_MAX];
+  const ssize_t n = ::readlink("/proc/self/exe", self, sizeof self - 1);
+  if (n <= 0) throw std::runtime_error("reproduce: cannot find this binary (/proc/self/exe)");
+  self[n] = '\0';
+  const std::string script = DEMPREF_REPRODUCE_SCRIPT;
+  if (::access(script.c_str(), R_OK) != 0)
+    throw std::runtime_error("reproduce: " + script + ": " + std::strerror(errno));
+  const char* python = "/usr/bin/python3";
+  std::vector<std::string> argv_strings = {python, script, std::string("--dempref=") + self};
+  argv_strings.insert(argv_strings.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : argv_strings) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  ::execv(python, argv.data());
+  throw std::runtime_error(std::string("reproduce: cannot run ") + python + ": " +
+                           std::strerror(errno) + " (scripts/install-deps.sh installs it)");
+}
+
 int Main(int argc, char** argv) {
   CLI::App app{"DemPref: learn a reward function from demonstrations and ranked queries"};
   app.require_subcommand(1);
@@ -341,7 +368,16 @@ int Main(int argc, char** argv) {
   select->add_option("--samples", select_samples, "posterior samples per demonstration");
   select->add_option("-o,--output", output, "JSON to write; - for stdout");
 
+  auto* reproduce = app.add_subcommand(
+      "reproduce",
+      "The paper's simulation experiments: every condition, CSVs, figures, report (--help: its "
+      "options)");
+  reproduce->set_help_flag();  // --help goes to the script, which has the options
+  reproduce->allow_extras();
+  reproduce->prefix_command();
+
   CLI11_PARSE(app, argc, argv);
+  if (reproduce->parsed()) return Reproduce(reproduce->remaining());
   if (demonstrate->parsed()) {
     return Demonstrate(domain, weight, demo_count, demo_starts, std::max(1, threads),
                        static_cast<std::uint64_t>(std::max(0LL, seed)), demo_output);

@@ -4,3 +4,8 @@ dempref_add_test(cli_json_test SOURCES cli_json_test.cpp LIBS dempref_cli_json L
 dempref_add_test(dempref_tool_test SOURCES dempref_tool_test.cpp LIBS nlohmann_json::nlohmann_json LABELS tools)
 target_compile_definitions(dempref_tool_test PRIVATE DEMPREF_TOOL_BIN="$<TARGET_FILE:dempref>")
 add_dependencies(dempref_tool_test dempref)
+# `dempref reproduce --quick` end to end (every experiment's files, resuming): label reproduce.
+dempref_add_test(reproduce_test SOURCES reproduce_test.cpp LIBS nlohmann_json::nlohmann_json
+                 LABELS reproduce TIMEOUT 900)
+target_compile_definitions(reproduce_test PRIVATE DEMPREF_TOOL_BIN="$<TARGET_FILE:dempref>")
+add_dependencies(reproduce_test dempref)
