@@ -98,7 +98,7 @@ def settings_of(args):
     """What decides the runs' results: a folder holds one setting, checked on resume."""
     if args.quick:
         return {"quick": True, "seeds": args.seeds or 2, "queries": args.queries or 4,
-                "samples": args.samples or 1000, "burn_in": 200, "random_demonstrations": 4,
+                "samples": args.samples or 1000, "burn_in": 1000, "random_demonstrations": 4,
                 "demonstration_starts": 2, "demonstration_evaluations": 40, "starts": 1,
                 "evaluations": 10, "fetch_candidates": 2, "search_samples": 500}
     return {"quick": False, "seeds": args.seeds or 8, "queries": args.queries or 25,

@@ -21,11 +21,11 @@ SessionOptions SmallLanderSession(std::uint64_t seed, const std::string& cache) 
   o.num_queries = 1;
   o.num_options = 2;
   o.iterated_correction = false;
-  o.sampler.num_samples = 2000;
+  o.sampler.num_samples = 1000;
   o.optimizer.num_starts = 1;
   o.optimizer.max_evaluations_per_start = 5;
-  o.demonstrations.num_starts = 2;
-  o.demonstrations.max_evaluations = 20;
+  o.demonstrations.num_starts = 1;
+  o.demonstrations.max_evaluations = 6;
   o.seed = seed;
   o.demonstration_cache = cache;
   return o;

@@ -154,7 +154,9 @@ TEST_F(Reproduce, ASecondCallRunsNothingAgainAndAnInterruptedRunRunsAgain) {
   const auto after = Results(out_);
   EXPECT_EQ(after.size(), before.size());
   for (const auto& [path, time] : before) {
-    if (path != stopped && path != cut) EXPECT_EQ(after.at(path), time) << path;
+    if (path != stopped && path != cut) {
+      EXPECT_EQ(after.at(path), time) << path;
+    }
   }
 }
 
