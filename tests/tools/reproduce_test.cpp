@@ -53,32 +53,30 @@ std::map<fs::path, fs::file_time_type> Results(const fs::path& out) {
   return results;
 }
 
+// A fresh output folder, removed when the test passes (kept to look at when it fails).
 class Reproduce : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
+  void SetUp() override {
     out_ = fs::temp_directory_path() / ("dempref_reproduce_" + std::to_string(::getpid()));
     fs::remove_all(out_);
-    first_ = new Finished(Dempref("reproduce --quick --out " + out_.string()));
   }
-  static void TearDownTestSuite() {
-    if (!::testing::Test::HasFailure()) fs::remove_all(out_);  // kept to look at when one fails
-    delete first_;
+  void TearDown() override {
+    if (!HasFailure()) fs::remove_all(out_);
   }
-  static fs::path out_;
-  static Finished* first_;
+  fs::path out_;
 };
-fs::path Reproduce::out_;
-Finished* Reproduce::first_ = nullptr;
 
 // 28 conditions (main: 4 per domain on 3 domains; update and IC: 4 per domain on 2) x 2 methods.
 constexpr int kConditionsAndMethods = 56;
 constexpr int kQuickSeeds = 2, kQuickQueries = 4;
 
-TEST_F(Reproduce, QuickRunWritesEveryCsvFigureAndTheReport) {
-  ASSERT_EQ(first_->status, 0) << first_->output;
-  EXPECT_NE(first_->output.find("checked 56 CSVs, 3 figures and the report"), std::string::npos)
-      << first_->output;
-  EXPECT_NE(first_->output.find("report " + (out_ / "report.md").string()), std::string::npos);
+// One test: ctest runs every TEST in a process of its own, and the quick run is the costly part.
+TEST_F(Reproduce, QuickRunWritesEveryFileResumesWithoutRerunningAndRefusesOtherSettings) {
+  const Finished first = Dempref("reproduce --quick --out " + out_.string());
+  ASSERT_EQ(first.status, 0) << first.output;
+  EXPECT_NE(first.output.find("checked 56 CSVs, 3 figures and the report"), std::string::npos)
+      << first.output;
+  EXPECT_NE(first.output.find("report " + (out_ / "report.md").string()), std::string::npos);
   EXPECT_EQ(Results(out_).size(), static_cast<size_t>(kConditionsAndMethods * kQuickSeeds));
 
   int csvs = 0;
@@ -121,10 +119,8 @@ TEST_F(Reproduce, QuickRunWritesEveryCsvFigureAndTheReport) {
   EXPECT_EQ(session("volume_removal")["answer_model"], "approx_pair");
   EXPECT_EQ(session("information_gain")["answer_model"], "ranking");
   EXPECT_EQ(session("information_gain")["num_options"], 2);
-}
 
-TEST_F(Reproduce, ASecondCallRunsNothingAgainAndAnInterruptedRunRunsAgain) {
-  ASSERT_EQ(first_->status, 0) << first_->output;
+  // A second call runs nothing again.
   const auto before = Results(out_);
   const Finished again = Dempref("reproduce --quick --out " + out_.string());
   ASSERT_EQ(again.status, 0) << again.output;
@@ -158,10 +154,8 @@ TEST_F(Reproduce, ASecondCallRunsNothingAgainAndAnInterruptedRunRunsAgain) {
       EXPECT_EQ(after.at(path), time) << path;
     }
   }
-}
 
-TEST_F(Reproduce, AFolderOfOtherSettingsIsRefusedWithWhatDiffers) {
-  ASSERT_EQ(first_->status, 0) << first_->output;
+  // A folder of other settings is refused with what differs; a bad flag is named.
   const Finished other = Dempref("reproduce --quick --queries 3 --out " + out_.string());
   EXPECT_NE(other.status, 0);
   EXPECT_NE(other.output.find("holds runs made with other settings (queries: [4] there, [3] now)"),
