@@ -512,13 +512,22 @@ def main():
         if unknown:
             parser.error("%s: unknown %s (known: %s)" % (flag, ", ".join(unknown), ", ".join(known)))
 
+    try:
+        import matplotlib  # noqa: F401 (checked before hours of runs, used at the end)
+    except ImportError:
+        raise SystemExit("reproduce: %s has no matplotlib: scripts/install-deps.sh installs Debian's "
+                         "python3-matplotlib" % sys.executable)
     settings = settings_of(args)
     out = os.path.abspath(args.out)
     os.makedirs(out, exist_ok=True)
     plan_path = os.path.join(out, "settings.json")
     if os.path.exists(plan_path):
-        with open(plan_path) as f:
-            before = json.load(f)
+        try:
+            with open(plan_path) as f:
+                before = json.load(f)
+        except ValueError as e:
+            raise SystemExit("reproduce: %s: not the settings this command writes (%s); remove it to "
+                             "start again, or choose another --out" % (plan_path, e))
         if before != settings:
             changed = sorted(k for k in set(before) | set(settings) if before.get(k) != settings.get(k))
             raise SystemExit("reproduce: %s holds runs made with other settings (%s: %s there, %s "
@@ -552,13 +561,13 @@ def main():
                     run.state = "todo"
                 runs.append(run)
     runs.sort(key=lambda r: (-DOMAIN_COST[r.cond.domain], -r.cond.session["num_options"]))
+    given = [shlex.quote(a) for a in sys.argv[1:] if not a.startswith("--dempref")]
+    resume = " ".join([shlex.quote(args.dempref), "reproduce"] + given)
     todo = sum(r.state != "done" for r in runs)
-    resume = "dempref reproduce " + " ".join(shlex.quote(a) for a in sys.argv[1:]
-                                             if not a.startswith("--dempref"))
     print("reproduce: %d runs (%d conditions x %d methods x %d seeds), %d finished already, %d to "
-          "run on %d cores; outputs in %s" % (len(runs), len(conds), len(METHODS),
-                                              settings["seeds"], len(runs) - todo, todo, args.jobs,
-                                              out), flush=True)
+          "run on %d cores; outputs in %s\nreproduce: stop it any time (Ctrl-C); this command "
+          "resumes it: %s" % (len(runs), len(conds), len(METHODS), settings["seeds"],
+                              len(runs) - todo, todo, args.jobs, out, resume), flush=True)
     progress = Progress(runs, args.jobs, settings["queries"], sys.stderr)
     progress.done = len(runs) - todo
     try:
