@@ -361,7 +361,7 @@ def write_outputs(out, settings, conds, results):
             path = os.path.join(csv_dir, "%s-%s.csv" % (cond.name(), method))
             rows = results[(cond.name(), method)]
             with open(path + ".tmp", "w", newline="") as f:
-                w = csv.writer(f)
+                w = csv.writer(f, lineterminator="\n")
                 w.writerow(["query"] + ["seed_%d" % s for s in range(seeds)])
                 for q in range(queries + 1):
                     w.writerow([q] + ["%.6f" % rows[s][q] for s in range(seeds)])
