@@ -2,12 +2,18 @@
 // processes and answered by an interface process (dempref-human, dempref-terminal), all over LCM.
 // See the README section "The distributed service".
 
+#include <signal.h>
 #include <spdlog/spdlog.h>
+#include <unistd.h>
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cstdio>
+#include <functional>
 #include <memory>
+#include <optional>
 #include <stdexcept>
+#include <vector>
 
 #include "bus/bus.hpp"
 #include "bus/ids.hpp"
@@ -19,9 +25,38 @@
 #include "service/service_flags.hpp"
 #include "session/session.hpp"
 #include "session/session_flags.hpp"
+#include "session/session_journal.hpp"
 
 namespace dempref {
 namespace {
+
+// --test-crash-at POINT:QUERY: the process kills itself with SIGKILL at that named point of the
+// session (Session::set_crash_hook), for the crash-and-resume tests.
+std::function<void(const char*, int)> CrashHook(const std::string& spec) {
+  const auto colon = spec.rfind(':');
+  int query = -1;
+  try {
+    if (colon == std::string::npos) throw std::invalid_argument("");
+    query = std::stoi(spec.substr(colon + 1));
+  } catch (const std::exception&) {
+    throw std::invalid_argument("--test-crash-at \"" + spec +
+                                "\": expected POINT:QUERY, e.g. answer_journaled:2");
+  }
+  const std::string point = spec.substr(0, colon);
+  const std::vector<std::string> points = {"query_journaled", "answer_torn", "answer_journaled",
+                                           "answered", "posterior_journaled"};
+  if (std::find(points.begin(), points.end(), point) == points.end()) {
+    throw std::invalid_argument("--test-crash-at: unknown point \"" + point +
+                                "\" (query_journaled, answer_torn, answer_journaled, answered, "
+                                "posterior_journaled)");
+  }
+  return [point, query](const char* at, int k) {
+    if (k != query || point != at) return;
+    std::fprintf(stderr, "coordinator: test crash at %s of query %d\n", at, k);
+    std::fflush(stderr);
+    ::kill(::getpid(), SIGKILL);
+  };
+}
 
 // Thrown from the pump loops when SIGINT/SIGTERM arrived.
 struct Interrupted : std::runtime_error {
@@ -31,7 +66,7 @@ struct Interrupted : std::runtime_error {
 int Main(int argc, char** argv) {
   CLI::App app{
       "DemPref coordinator: a learning session over LCM (workers optimise, an interface answers)"};
-  std::string result_path, interface = "lcm";
+  std::string result_path, interface = "lcm", resume_path, crash_at;
   SessionFlags flags;
   bool in_process = false;
   int wait_workers = 0;
@@ -63,19 +98,36 @@ int Main(int argc, char** argv) {
                  "seconds to wait for an answer (0 = forever)");
   app.add_option("--linger", linger_seconds,
                  "seconds to keep acknowledging late answers at the end");
+  app.add_option("--resume", resume_path,
+                 "go on with the session of this journal (written with --journal) after a crash: "
+                 "its settings, answers and session id; no -c or session flags");
+  app.add_option("--test-crash-at", crash_at,
+                 "tests only: SIGKILL this process at POINT:QUERY (e.g. answer_journaled:2)");
   service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
   const bus::BusOptions bus_options = service.Apply("coordinator");
   if (deadline > 0.0) generator_options.deadline_seconds = deadline;
 
-  const SessionOptions options = flags.Options();
+  std::optional<SessionJournal> journal;
+  if (!resume_path.empty()) {
+    if (flags.ToJson() != nlohmann::json::object()) {
+      throw std::invalid_argument(
+          "--resume takes the session's settings from the journal: drop -c and the session flags");
+    }
+    journal = ReadSessionJournal(resume_path);
+    if (!journal->torn.empty()) spdlog::warn("coordinator: {}", journal->torn);
+  }
+  const SessionOptions options = journal ? journal->options : flags.Options();
 
   std::atomic<bool>& stop = InstallStopSignals();
   auto check_stop = [&stop]() {
     if (stop.load()) throw Interrupted();
   };
   bus::Bus bus(bus_options);
-  const int64_t session_id = bus::NewSessionId();
+  // A resumed session keeps its id, so that workers and interfaces follow it at once (and an
+  // interface's unacknowledged answer is taken by the resumed run).
+  const int64_t journaled_id = journal ? journal->meta.value("session_id", int64_t{0}) : int64_t{0};
+  const int64_t session_id = journaled_id != 0 ? journaled_id : bus::NewSessionId();
   spdlog::info(
       "coordinator: session {} on {} (prefix '{}'): {} on {}, {} queries of {} options, {} "
       "samples, "
@@ -91,6 +143,8 @@ int Main(int argc, char** argv) {
   if (!in_process) {
     distributed = std::make_unique<DistributedQueryGenerator>(&bus, session_id, generator_options);
     distributed->set_poll_hook(check_stop);
+    // Run r of a session numbers its requests from r * 2^32, above every id of the runs before.
+    if (journal) distributed->set_next_request_id(int64_t{journal->resumes + 1} << 32);
     generator = distributed.get();
   }
   std::unique_ptr<LcmAnswerSource> lcm_answers;
@@ -113,9 +167,26 @@ int Main(int argc, char** argv) {
   }
 
   Session session(options, generator, answer_source);
+  session.set_journal_meta({{"session_id", session_id}});
+  if (!crash_at.empty()) session.set_crash_hook(CrashHook(crash_at));
+  if (lcm_answers) {
+    lcm_answers->set_on_accept([&session](int64_t query_id, const Answer& a) {
+      session.CommitAnswer(static_cast<int>(query_id), a);
+    });
+    if (journal) {
+      for (const auto& q : journal->queries)
+        if (q.answer) lcm_answers->RestoreAnswered(q.shown.query_index, *q.answer);
+    }
+  }
   if (distributed) distributed->set_samples(&session.samples());
   nlohmann::json result = {
       {"session_id", session_id}, {"options", options.ToJson()}, {"completed", false}};
+  if (journal) {
+    result["resumed"] = {{"journal", journal->path},
+                         {"answers", journal->answers()},
+                         {"resumes_before", journal->resumes},
+                         {"torn", journal->torn}};
+  }
   auto write_result = [&](const std::string& error) {
     if (result_path.empty()) return;
     result["records"] = IterationRecordsJson(session.records());
@@ -134,13 +205,22 @@ int Main(int argc, char** argv) {
 
   int exit_code = 0;
   try {
-    status.SetState("demonstrations");
-    session.Start();
     std::printf("%5s %7s %9s %9s %6s  %s\n", "query", "m", "query_s", "objective", "starts",
                 "answer");
-    print(session.records().back());
+    if (journal) {
+      status.SetState("resuming");
+      session.Resume(*journal);
+      spdlog::info("coordinator: resumed session {} from {}: {} answer(s), going on at query {}",
+                   bus::Hex(session_id), journal->path, journal->answers(),
+                   session.records().size());
+      for (const auto& r : session.records()) print(r);
+    } else {
+      status.SetState("demonstrations");
+      session.Start();
+      print(session.records().back());
+    }
     status.SetM(session.records().back().m);
-    status.SetProgress(0, 0);
+    status.SetProgress(session.records().back().iteration, session.records().back().iteration);
     if (distributed && wait_workers > 0) {
       status.SetState("waiting_for_workers");
       const int n = distributed->WaitForWorkers(wait_workers, wait_seconds);
@@ -151,9 +231,9 @@ int Main(int argc, char** argv) {
         spdlog::info("coordinator: {} worker(s) ready", n);
       }
     }
-    for (int q = 0; q < options.num_queries; ++q) {
+    while (!session.Finished()) {
       check_stop();
-      status.SetState("generating", "query " + std::to_string(q + 1));
+      status.SetState("generating", "query " + std::to_string(session.records().size()));
       if (distributed) status.SetWorkersAlive(distributed->AvailableWorkers());
       const IterationRecord& r = session.Step();
       print(r);

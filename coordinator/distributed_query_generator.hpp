@@ -140,6 +140,10 @@ class DistributedQueryGenerator : public QueryGenerator {
   // Grants starts to at most n workers per query (the first that ask; a lost one frees its place);
   // 0 = all. Lets a benchmark compare worker counts on one pool, query by query.
   void set_max_workers(int n) { scheduler_.set_max_workers(n); }
+  // The next query request's id (0 at first). A coordinator resuming a session under the same
+  // session id starts above every id the crashed run can have used: workers drop a request id
+  // below the one they hold as stale.
+  void set_next_request_id(int64_t id) { next_request_id_ = id; }
   // Called on every pump step; throw from it to abort a Generate() (e.g. on SIGTERM).
   void set_poll_hook(std::function<void()> hook) { poll_hook_ = std::move(hook); }
 

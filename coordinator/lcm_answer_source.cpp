@@ -131,8 +131,11 @@ void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
     Ack(msg, false, why);
     return;
   }
-  p.answer = Answer(msg.answer_indices.begin(), msg.answer_indices.end());
-  answered_[msg.query_id] = *p.answer;
+  const Answer answer(msg.answer_indices.begin(), msg.answer_indices.end());
+  // Stored (journaled) first, acknowledged after: an acknowledged answer is never lost.
+  if (on_accept_) on_accept_(msg.query_id, answer);
+  p.answer = answer;
+  answered_[msg.query_id] = answer;
   ++stats_.answers_accepted;
   spdlog::info("coordinator: query {} answered {} by {}", msg.query_id, FormatAnswer(*p.answer),
                msg.interface_id);

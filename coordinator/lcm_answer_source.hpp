@@ -53,6 +53,15 @@ class LcmAnswerSource : public AnswerSource {
   void set_poll_hook(std::function<void()> hook) { poll_hook_ = std::move(hook); }
   // Called once per query, just before it is first published.
   void set_on_ask(std::function<void(const ShownQuery&)> hook) { on_ask_ = std::move(hook); }
+  // Called with each valid answer before it is stored and acknowledged (the session journals it
+  // there, so an acknowledged answer is on disk). When it throws, the answer is neither stored
+  // nor acknowledged (the interface resends it) and the exception leaves Ask().
+  void set_on_accept(std::function<void(int64_t query_id, const Answer&)> hook) {
+    on_accept_ = std::move(hook);
+  }
+  // An answer stored by an earlier run of this session (resumed from its journal): a resend of
+  // it is acknowledged as already stored.
+  void RestoreAnswered(int64_t query_id, const Answer& answer) { answered_[query_id] = answer; }
 
   const LcmAnswerSourceStats& stats() const { return stats_; }
   nlohmann::json StatsJson() const;
@@ -78,6 +87,7 @@ class LcmAnswerSource : public AnswerSource {
   std::map<int64_t, Answer> answered_;  // query_id -> stored answer
   std::function<void()> poll_hook_;
   std::function<void(const ShownQuery&)> on_ask_;
+  std::function<void(int64_t, const Answer&)> on_accept_;
   bus::Bus::SubscriptionId subscription_ = 0;
   LcmAnswerSourceStats stats_;
 };

@@ -9,6 +9,7 @@
 #include "learning/posterior_summary.hpp"
 #include "learning/simulated_human.hpp"
 #include "optimisation/random.hpp"
+#include "session/session_journal.hpp"
 
 namespace dempref {
 namespace {
@@ -113,7 +114,8 @@ const JsonFields<SessionOptions>& SessionOptionsFields() {
               [](auto& o) -> auto& { return o.demonstrations.max_evaluations; }, 1, 100000000)
           .Integer("seed", &O::seed)
           .Text("csv_path", &O::csv_path)
-          .Text("answers_path", &O::answers_path);
+          .Text("answers_path", &O::answers_path)
+          .Text("journal_path", &O::journal_path);
   return fields;
 }
 
@@ -158,6 +160,16 @@ class SimulatedAnswerSource : public AnswerSource {
       : human_(std::move(human)) {}
   Answer Ask(const ShownQuery& query) override {
     return human_->Respond(query.features, query.model);
+  }
+  void Replay(const ShownQuery& query, const Answer& answer) override {
+    // The same draw as before the crash, so the next answers are the ones it would have given.
+    const Answer again = human_->Respond(query.features, query.model);
+    if (again != answer) {
+      throw std::runtime_error("resume: the simulated person answers query " +
+                               std::to_string(query.query_index) + " with " + FormatAnswer(again) +
+                               ", the journal says " + FormatAnswer(answer) +
+                               " (another person, w_true or seed?)");
+    }
   }
 
  private:
@@ -210,7 +222,26 @@ void Session::Resample(IterationRecord* record) {
   record->sample_seconds = summary.seconds;
 }
 
+struct Session::OpenQuery {
+  JournaledQuery query;
+};
+
+Session::~Session() = default;
+
+void Session::AppendJournal(const nlohmann::json& payload) {
+  if (journal_) journal_->Append(payload);
+}
+
+void Session::JournalPosterior(const IterationRecord& record) {
+  AppendJournal({{"type", "posterior"},
+                 {"version", record.iteration},
+                 {"record", IterationRecordToJson(record)}});
+}
+
 const IterationRecord& Session::Start() {
+  if (journal_) throw std::logic_error("session: Start() runs once with a journal");
+  if (!options_.journal_path.empty())
+    journal_ = std::make_unique<JournalWriter>(JournalWriter::Create(options_.journal_path));
   records_.clear();
   demonstrations_.clear();
   if (!options_.demonstrations_path.empty()) {
@@ -240,10 +271,19 @@ const IterationRecord& Session::Start() {
     if (options_.iterated_correction)
       incumbents_.push_back(domain_->IncumbentFromDemonstration(*workspace_, d));
   }
+  if (journal_) {
+    nlohmann::json demonstrations = nlohmann::json::array();
+    for (const auto& d : demonstrations_) demonstrations.push_back(TrajectoryToJson(d));
+    AppendJournal({{"type", "session"},
+                   {"options", options_.ToJson()},
+                   {"meta", journal_meta_},
+                   {"demonstrations", demonstrations}});
+  }
   IterationRecord record;
   record.iteration = 0;
   Resample(&record);
   records_.push_back(record);
+  JournalPosterior(record);
   if (!options_.csv_path.empty()) {
     std::ofstream out(options_.csv_path, std::ios::trunc);
     if (!out) throw std::runtime_error(options_.csv_path + ": cannot open for writing");
@@ -255,46 +295,14 @@ const IterationRecord& Session::Start() {
   return records_.back();
 }
 
-const IterationRecord& Session::Step() {
-  if (records_.empty()) throw std::logic_error("session: Start() must come before Step()");
-  const int iteration = static_cast<int>(records_.size());
-  const int posterior_version = iteration - 1;
-
+int Session::DrawIncumbentSlot() {
   // IC: one option is a stored trajectory (drawn at random among the demonstrations' slots).
-  int slot = -1;
-  QueryProblem problem;
-  problem.domain = domain_.get();
-  if (options_.iterated_correction && !incumbents_.empty()) {
-    SplitMix64 rng(MixSeed(MixSeed(options_.seed, kIncumbentStream), incumbent_draws_++));
-    slot = static_cast<int>(rng.Next() % incumbents_.size());
-    problem.fixed_options = incumbents_[static_cast<size_t>(slot)].features.transpose();
-  }
-  const QueryObjective objective(options_.objective, options_.answer_model, options_.beta_pref,
-                                 options_.num_options, &samples_);
-  problem.objective = &objective;
-  QueryOptimizerOptions optimizer = options_.optimizer;
-  optimizer.seed = MixSeed(options_.seed, kQueryStream + static_cast<std::uint64_t>(iteration));
-  const QueryOptimizerSummary result = generator_->Generate(problem, optimizer, posterior_version);
-  if (result.best.x.size() == 0) throw std::runtime_error("session: no query candidate came back");
+  if (!options_.iterated_correction || incumbents_.empty()) return -1;
+  SplitMix64 rng(MixSeed(MixSeed(options_.seed, kIncumbentStream), incumbent_draws_++));
+  return static_cast<int>(rng.Next() % incumbents_.size());
+}
 
-  ShownQuery shown;
-  shown.query_index = iteration;
-  shown.posterior_version = posterior_version;
-  shown.model = options_.answer_model;
-  if (slot >= 0) shown.options.push_back(incumbents_[static_cast<size_t>(slot)]);
-  const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
-  for (int j = 0; j < problem.NumNew(); ++j) {
-    shown.options.push_back(
-        domain_->Rollout(*workspace_, scenario, problem.ControlsOf(result.best.x, j)));
-  }
-  shown.features.resize(static_cast<Eigen::Index>(shown.options.size()), domain_->FeatureDim());
-  for (size_t i = 0; i < shown.options.size(); ++i) {
-    shown.features.row(static_cast<Eigen::Index>(i)) = shown.options[i].features.transpose();
-  }
-
-  const Answer answer = answers_->Ask(shown);
-  ValidateAnswer(options_.answer_model, options_.num_options, answer);
-  JournalAnswer(shown, answer);
+void Session::Learn(const ShownQuery& shown, int slot, const Answer& answer) {
   posterior_.AddAnswer({shown.features, answer, options_.answer_model});
   if (options_.iterated_correction) {
     const Trajectory& chosen = shown.options[static_cast<size_t>(answer.front())];
@@ -303,17 +311,201 @@ const IterationRecord& Session::Step() {
     else
       incumbents_.push_back(chosen);  // no demonstration: the first pick becomes the stored one
   }
+}
+
+const IterationRecord& Session::Step() {
+  if (records_.empty()) throw std::logic_error("session: Start() must come before Step()");
+  if (Finished()) throw std::logic_error("session: every query is answered");
+  const int iteration = static_cast<int>(records_.size());
+  const int posterior_version = iteration - 1;
+
+  JournaledQuery q;
+  if (resumed_query_) {
+    // The query the person had in front of them when the session crashed: shown again as it was.
+    q = std::move(resumed_query_->query);
+    resumed_query_.reset();
+  } else {
+    q.incumbent_slot = DrawIncumbentSlot();
+    const int slot = q.incumbent_slot;
+    QueryProblem problem;
+    problem.domain = domain_.get();
+    if (slot >= 0)
+      problem.fixed_options = incumbents_[static_cast<size_t>(slot)].features.transpose();
+    const QueryObjective objective(options_.objective, options_.answer_model, options_.beta_pref,
+                                   options_.num_options, &samples_);
+    problem.objective = &objective;
+    QueryOptimizerOptions optimizer = options_.optimizer;
+    optimizer.seed = MixSeed(options_.seed, kQueryStream + static_cast<std::uint64_t>(iteration));
+    const QueryOptimizerSummary result =
+        generator_->Generate(problem, optimizer, posterior_version);
+    if (result.best.x.size() == 0)
+      throw std::runtime_error("session: no query candidate came back");
+    q.query_seconds = result.seconds;
+    q.objective = result.best.value;
+    q.evaluations = result.evaluations;
+    q.starts_done = result.starts_done;
+
+    ShownQuery& shown = q.shown;
+    shown.query_index = iteration;
+    shown.posterior_version = posterior_version;
+    shown.model = options_.answer_model;
+    if (slot >= 0) shown.options.push_back(incumbents_[static_cast<size_t>(slot)]);
+    const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
+    for (int j = 0; j < problem.NumNew(); ++j) {
+      shown.options.push_back(
+          domain_->Rollout(*workspace_, scenario, problem.ControlsOf(result.best.x, j)));
+    }
+    shown.features.resize(static_cast<Eigen::Index>(shown.options.size()), domain_->FeatureDim());
+    for (size_t i = 0; i < shown.options.size(); ++i) {
+      shown.features.row(static_cast<Eigen::Index>(i)) = shown.options[i].features.transpose();
+    }
+    if (journal_) {
+      // Journaled before it is shown: what the person sees can always be shown again.
+      nlohmann::json options = nlohmann::json::array();
+      for (const auto& t : shown.options) options.push_back(TrajectoryToJson(t));
+      AppendJournal({{"type", "query"},
+                     {"query_index", iteration},
+                     {"posterior_version", posterior_version},
+                     {"incumbent_slot", slot},
+                     {"options", options},
+                     {"query_seconds", q.query_seconds},
+                     {"objective", q.objective},
+                     {"evaluations", q.evaluations},
+                     {"starts_done", q.starts_done}});
+    }
+    Crash("query_journaled", iteration);
+  }
+
+  asking_ = &q.shown;
+  Answer answer;
+  try {
+    answer = answers_->Ask(q.shown);
+    if (committed_query_ != iteration) CommitAnswer(iteration, answer);
+  } catch (...) {
+    asking_ = nullptr;
+    throw;
+  }
+  asking_ = nullptr;
+  Crash("answered", iteration);
+  Learn(q.shown, q.incumbent_slot, answer);
 
   IterationRecord record;
   record.iteration = iteration;
-  record.query_seconds = result.seconds;
-  record.objective = result.best.value;
-  record.evaluations = result.evaluations;
-  record.starts_done = result.starts_done;
+  record.query_seconds = q.query_seconds;
+  record.objective = q.objective;
+  record.evaluations = q.evaluations;
+  record.starts_done = q.starts_done;
   record.answer = answer;
   Resample(&record);
   records_.push_back(record);
+  JournalPosterior(record);
+  Crash("posterior_journaled", iteration);
   AppendCsv(records_.back());
+  return records_.back();
+}
+
+void Session::CommitAnswer(int query_index, const Answer& answer) {
+  if (!asking_ || asking_->query_index != query_index) {
+    throw std::logic_error("session: an answer to query " + std::to_string(query_index) +
+                           ", which is not being asked");
+  }
+  ValidateAnswer(options_.answer_model, options_.num_options, answer);
+  if (committed_query_ == query_index) return;
+  JournalAnswer(*asking_, answer);
+  if (journal_) {
+    const nlohmann::json payload = {
+        {"type", "answer"}, {"query_index", query_index}, {"answer", answer}};
+    if (crash_hook_) {
+      journal_->Append(payload, [&] { Crash("answer_torn", query_index); });
+    } else {
+      journal_->Append(payload);
+    }
+  }
+  committed_query_ = query_index;
+  Crash("answer_journaled", query_index);
+}
+
+const IterationRecord& Session::Resume(const SessionJournal& journal) {
+  if (!records_.empty() || journal_) throw std::logic_error("session: Resume() instead of Start()");
+  auto comparable = [](SessionOptions o) {
+    o.journal_path.clear();
+    return o.ToJson();
+  };
+  if (comparable(options_) != comparable(journal.options)) {
+    throw std::invalid_argument("session: resumed with options other than the journal's " +
+                                journal.path);
+  }
+  demonstrations_ = journal.demonstrations;
+  incumbents_.clear();
+  for (const auto& d : demonstrations_) {
+    posterior_.AddDemonstration(d.features);
+    if (options_.iterated_correction)
+      incumbents_.push_back(domain_->IncumbentFromDemonstration(*workspace_, d));
+  }
+  const int answered = journal.answers();
+  // The record of posterior version v: the journal's, or sampled again where the crash came
+  // before it was written (the last version only); the last one is sampled again in any case,
+  // for the samples the next query needs, and must equal what the journal says.
+  std::vector<IterationRecord> missing;
+  auto record_of = [&](int version, IterationRecord record) {
+    const auto it = journal.posteriors.find(version);
+    if (version == answered) {
+      Resample(&record);
+      if (it != journal.posteriors.end() &&
+          (it->second.m != record.m || it->second.mean != record.mean)) {
+        throw std::runtime_error(journal.path + ": posterior version " + std::to_string(version) +
+                                 " sampled again gives m = " + Number(record.m) +
+                                 ", the journal says " + Number(it->second.m) +
+                                 " (written by another build?)");
+      }
+      if (it == journal.posteriors.end()) missing.push_back(record);
+      return record;
+    }
+    if (it != journal.posteriors.end()) return it->second;
+    Resample(&record);  // not journaled: only the last version's record can be missing
+    return record;
+  };
+  IterationRecord first;
+  first.iteration = 0;
+  records_.push_back(record_of(0, first));
+  for (const JournaledQuery& q : journal.queries) {
+    const int slot = DrawIncumbentSlot();
+    if (slot != q.incumbent_slot) {
+      throw std::runtime_error(journal.path + ": query " + std::to_string(q.shown.query_index) +
+                               " used IC slot " + std::to_string(q.incumbent_slot) +
+                               ", the session draws " + std::to_string(slot));
+    }
+    if (!q.answer) {
+      resumed_query_ = std::make_unique<OpenQuery>(OpenQuery{q});
+      break;
+    }
+    answers_->Replay(q.shown, *q.answer);
+    Learn(q.shown, slot, *q.answer);
+    IterationRecord record;
+    record.iteration = q.shown.query_index;
+    record.query_seconds = q.query_seconds;
+    record.objective = q.objective;
+    record.evaluations = q.evaluations;
+    record.starts_done = q.starts_done;
+    record.answer = *q.answer;
+    records_.push_back(record_of(record.iteration, record));
+  }
+  committed_query_ = answered;
+  options_.journal_path = journal.path;
+  journal_ =
+      std::make_unique<JournalWriter>(JournalWriter::Reopen(journal.path, journal.valid_bytes));
+  AppendJournal(
+      {{"type", "resume"}, {"meta", journal_meta_}, {"answers", answered}, {"torn", journal.torn}});
+  for (const auto& r : missing) JournalPosterior(r);
+  if (!options_.csv_path.empty()) {
+    // The CSV is rewritten whole: the crashed run's may end in the middle of a line.
+    std::ofstream out(options_.csv_path, std::ios::trunc);
+    if (!out) throw std::runtime_error(options_.csv_path + ": cannot open for writing");
+    out << "iteration,m,mean,variance,acceptance_rate,effective_sample_size,sample_seconds,query_"
+           "seconds,objective,evaluations,starts_done,answer\n";
+    out.close();
+    for (const auto& r : records_) AppendCsv(r);
+  }
   return records_.back();
 }
 

@@ -47,6 +47,9 @@ struct SessionOptions {
   std::uint64_t seed = 0;
   std::string csv_path;      // per-iteration records; empty = none
   std::string answers_path;  // every answer appended as it arrives (JSON lines); empty = none
+  // The crash-safe session journal (session_journal.hpp) to create; empty = none. A session
+  // resumed from a journal goes on writing to it.
+  std::string journal_path;
 
   // Every value in its field's range (SessionOptionsFields) and the rules between fields.
   bool IsValid(std::string* why) const;
@@ -94,6 +97,12 @@ class AnswerSource {
  public:
   virtual ~AnswerSource() = default;
   virtual Answer Ask(const ShownQuery& query) = 0;
+  // An answer given before a crash, met again while a session resumes from its journal: a
+  // simulated person draws what it drew then (its random stream goes on where it was).
+  virtual void Replay(const ShownQuery& query, const Answer& answer) {
+    (void)query;
+    (void)answer;
+  }
 };
 
 // Makes the simulated person SessionOptions asks for.
@@ -118,10 +127,14 @@ struct IterationRecord {
 //   "starts_done", "answer"} per record]: the records of a session's result file.
 nlohmann::json IterationRecordsJson(const std::vector<IterationRecord>& records);
 
+struct SessionJournal;
+class JournalWriter;
+
 class Session {
  public:
   // The generator and answer source must outlive the session.
   Session(SessionOptions options, QueryGenerator* generator, AnswerSource* answers);
+  ~Session();
 
   // Makes (or loads) the demonstrations, samples the demonstration posterior: iteration 0.
   const IterationRecord& Start();
@@ -129,6 +142,28 @@ class Session {
   const IterationRecord& Step();
   // Start() then num_queries Step()s; `progress` (may be empty) sees each record.
   void Run(const std::function<void(const IterationRecord&)>& progress = {});
+  // Instead of Start(): rebuilds the session a journal recorded (the same options: a session
+  // made from journal.options), so that it goes on exactly as the uncrashed one would have: the
+  // demonstrations, every answer, the IC incumbents and draws, the answer source's stream
+  // (Replay), the records. A query shown but not answered is shown again by the next Step().
+  // Goes on writing to the journal. Returns the last record.
+  const IterationRecord& Resume(const SessionJournal& journal);
+  // Every query answered.
+  bool Finished() const { return static_cast<int>(records_.size()) > options_.num_queries; }
+  // Journals the answer to the query being asked (fsync) before anyone is told it is stored: an
+  // answer source that acknowledges answers (over LCM) calls this first; Step() calls it for the
+  // others. Throws std::invalid_argument for an answer that does not fit, std::logic_error when
+  // query_index is not the query being asked, std::runtime_error when the journal cannot be
+  // written (then nothing may be acknowledged).
+  void CommitAnswer(int query_index, const Answer& answer);
+  // The owner's JSON kept in the journal (the coordinator's session id); set before Start().
+  void set_journal_meta(nlohmann::json meta) { journal_meta_ = std::move(meta); }
+  // Tests: called at named points of each query ("query_journaled", "answer_torn" (half the
+  // answer record written), "answer_journaled", "answered", "posterior_journaled"), so a test can
+  // kill the process exactly there.
+  void set_crash_hook(std::function<void(const char* point, int query_index)> hook) {
+    crash_hook_ = std::move(hook);
+  }
 
   const std::vector<IterationRecord>& records() const { return records_; }
   const Eigen::MatrixXd& samples() const { return samples_; }
@@ -143,6 +178,14 @@ class Session {
   void Resample(IterationRecord* record);
   void AppendCsv(const IterationRecord& record) const;
   void JournalAnswer(const ShownQuery& query, const Answer& answer) const;
+  int DrawIncumbentSlot();
+  void Learn(const ShownQuery& shown, int slot, const Answer& answer);
+  void AppendJournal(const nlohmann::json& payload);
+  void JournalPosterior(const IterationRecord& record);
+  void Crash(const char* point, int query_index) const {
+    if (crash_hook_) crash_hook_(point, query_index);
+  }
+  struct OpenQuery;
 
   SessionOptions options_;
   QueryGenerator* generator_;
@@ -156,6 +199,12 @@ class Session {
   std::vector<Trajectory> incumbents_;  // IC: one stored trajectory per demonstration
   std::vector<IterationRecord> records_;
   std::uint64_t incumbent_draws_ = 0;
+  std::unique_ptr<JournalWriter> journal_;
+  nlohmann::json journal_meta_ = nlohmann::json::object();
+  std::function<void(const char*, int)> crash_hook_;
+  std::unique_ptr<OpenQuery> resumed_query_;  // shown before the crash, unanswered: shown again
+  const ShownQuery* asking_ = nullptr;        // the query Ask() is out with
+  int committed_query_ = 0;                   // the last query whose answer is journaled
 };
 
 }  // namespace dempref

@@ -155,6 +155,11 @@ class SessionFlags {
          Kind::kText,
          "append every answer to this JSON-lines journal",
          {}},
+        {"--journal",
+         "/journal_path",
+         Kind::kText,
+         "crash-safe session journal to create (resume from it with --resume)",
+         {}},
     };
     return specs;
   }

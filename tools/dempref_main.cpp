@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <fstream>
 #include <iostream>
+#include <optional>
 
 #include "domains/trajectory_io.hpp"
 #include "learning/posterior_summary.hpp"
@@ -12,6 +13,7 @@
 #include "session/demonstration_quality.hpp"
 #include "session/session.hpp"
 #include "session/session_flags.hpp"
+#include "session/session_journal.hpp"
 #include "tools/cli_json.hpp"
 
 namespace dempref {
@@ -131,7 +133,18 @@ std::string Format(const Eigen::VectorXd& v) {
 }
 
 // simulate: a whole session with a simulated person, printing per-query progress.
-int Simulate(SessionOptions options, const std::string& result_path) {
+int Simulate(const SessionFlags& flags, const std::string& resume_path,
+             const std::string& result_path) {
+  std::optional<SessionJournal> journal;
+  if (!resume_path.empty()) {
+    if (flags.ToJson() != nlohmann::json::object()) {
+      throw std::invalid_argument(
+          "--resume takes the session's settings from the journal: drop -c and the session flags");
+    }
+    journal = ReadSessionJournal(resume_path);
+    if (!journal->torn.empty()) std::fprintf(stderr, "dempref: %s\n", journal->torn.c_str());
+  }
+  const SessionOptions options = journal ? journal->options : flags.Options();
   InProcessQueryGenerator generator;
   const Eigen::VectorXd w_true = options.w_true.size() > 0
                                      ? Eigen::VectorXd(options.w_true.normalized())
@@ -148,12 +161,20 @@ int Simulate(SessionOptions options, const std::string& result_path) {
       options.optimizer.num_starts, static_cast<unsigned long long>(options.seed));
   std::printf("%5s %7s %9s %9s %7s %7s  %s\n", "query", "m", "query_s", "objective", "accept",
               "ess", "answer");
-  session.Run([](const IterationRecord& r) {
+  auto print = [](const IterationRecord& r) {
     std::printf("%5d %7.4f %9.3f %9.4f %7.3f %7.0f  %s\n", r.iteration, r.m, r.query_seconds,
                 r.objective, r.acceptance_rate, r.effective_sample_size,
                 FormatAnswer(r.answer).c_str());
     std::fflush(stdout);
-  });
+  };
+  if (journal) {
+    session.Resume(*journal);
+    std::printf("resumed from %s: %d answer(s)\n", journal->path.c_str(), journal->answers());
+    for (const auto& r : session.records()) print(r);
+    while (!session.Finished()) print(session.Step());
+  } else {
+    session.Run(print);
+  }
   const IterationRecord& last = session.records().back();
   std::printf("result: m = %.4f after %d queries; posterior mean %s; true weight %s\n", last.m,
               last.iteration, Format(last.mean).c_str(), Format(session.w_true()).c_str());
@@ -299,17 +320,19 @@ int Main(int argc, char** argv) {
 
   auto* simulate = app.add_subcommand("simulate", "Run a simulated learning session");
   SessionFlags flags;
-  std::string result;
+  std::string result, resume;
   flags.AddTo(simulate);
   simulate->add_option("--result", result, "JSON result to write");
+  simulate->add_option("--resume", resume,
+                       "go on with the session of this journal (--journal) after a crash");
 
   auto* experiment =
       app.add_subcommand("experiment", "Run the session for seeds s..s+n-1 and average m");
   int seeds = 8;
   std::string experiment_csv;
   SessionFlags experiment_flags;
-  experiment_flags.AddTo(experiment,
-                         {"--csv"});  // one CSV per session does not fit n sessions: --mean-csv
+  // One CSV or journal per session does not fit n sessions (--mean-csv writes the curve).
+  experiment_flags.AddTo(experiment, {"--csv", "--journal"});
   experiment
       ->add_option("--seeds", seeds,
                    "number of seeds n: sessions with seeds s..s+n-1, s = the session seed (0)")
@@ -352,7 +375,7 @@ int Main(int argc, char** argv) {
   if (query->parsed()) return Query(input, output);
 
   if (experiment->parsed()) return Experiment(experiment_flags.Options(), seeds, experiment_csv);
-  return Simulate(flags.Options(), result);
+  return Simulate(flags, resume, result);
 }
 
 }  // namespace
