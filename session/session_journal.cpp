@@ -65,7 +65,11 @@ JournalFile ReadJournalFile(const std::string& path) {
   // a frame is a torn last record; anything else that does not fit is damage.
   while (pos < bytes.size()) {
     const std::string where = Where(path, index, static_cast<std::int64_t>(pos));
+    // A write cut short leaves a prefix of one record, which holds no newline (the payload is
+    // compact JSON): a cut-off frame with lines after it was damaged, not torn.
     auto torn = [&](const std::string& what) {
+      if (bytes.find('\n', pos) != std::string::npos)
+        throw JournalError(where + ": " + what + ", and more lines follow: the journal is damaged");
       file.torn = where + ": " + what + " (the last record was cut short by a crash; ignored)";
     };
     std::size_t p = pos;
@@ -336,7 +340,13 @@ SessionJournal ReadSessionJournal(const std::string& path) {
         for (std::size_t i = 0; i < list.size(); ++i) {
           const std::string w = JsonPath("demonstrations", i);
           Trajectory t = TrajectoryFromJson(list[i], w);
-          ValidateTrajectory(*domain, t, w);
+          // Demonstrations may have another horizon than queries (their own domain options):
+          // only what the posterior and IC use is checked.
+          if (t.domain != domain->Name() || t.features.size() != domain->FeatureDim() ||
+              !t.features.allFinite()) {
+            throw std::invalid_argument(w + ": not a " + domain->Name() + " trajectory with " +
+                                        std::to_string(domain->FeatureDim()) + " finite features");
+          }
           journal.demonstrations.push_back(std::move(t));
         }
         have_session = true;

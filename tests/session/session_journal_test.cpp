@@ -163,13 +163,17 @@ TEST_F(JournalFileTest, ABadChecksumIsAnErrorNamingTheRecordEvenAtTheEnd) {
 TEST_F(JournalFileTest, AMalformedFrameOrALengthThatLiesIsAnError) {
   WriteBytes(path_, Frame(kHeader) + "garbage\n" + Frame({{"type", "a"}}));
   EXPECT_NE(ErrorOf([&] { ReadJournalFile(path_); }).find("record 1 (byte "), std::string::npos);
-  std::string lying = Frame({{"type", "a"}});
-  lying.replace(2, 2, "99");  // a length longer than the record, with records after it
-  WriteBytes(path_, Frame(kHeader) + lying + Frame({{"type", "b"}}) + Frame({{"type", "c"}}));
-  EXPECT_NE(ErrorOf([&] {
-              ReadJournalFile(path_);
-            }).find("record 1 (byte " + std::to_string(Frame(kHeader).size()) + ")"),
-            std::string::npos);
+  // A length running past the end of the file with whole lines after it is damage, not a tear
+  // (a torn record holds no newline); so is one that ends before its newline.
+  for (const std::string length : {"99", "10"}) {
+    std::string lying = Frame({{"type", "a"}});
+    lying.replace(2, 2, length);
+    WriteBytes(path_, Frame(kHeader) + lying + Frame({{"type", "b"}}) + Frame({{"type", "c"}}));
+    const std::string error = ErrorOf([&] { ReadJournalFile(path_); });
+    EXPECT_NE(error.find("record 1 (byte " + std::to_string(Frame(kHeader).size()) + ")"),
+              std::string::npos)
+        << length << ": " << error;
+  }
 }
 
 TEST_F(JournalFileTest, AnotherVersionOrAFileThatIsNoJournalIsRefused) {

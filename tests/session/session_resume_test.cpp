@@ -164,13 +164,15 @@ TEST_F(SessionResumeTest, WithoutDemonstrationsTheFirstPickBecomesTheIncumbentAg
   ExpectSame(Run(o, "torn-second", {{"answer_torn", 2}}), want, "torn second answer");
 }
 
+// The torn answer's query is shown again from the journal (not optimised again), and its answer
+// crashes again once it is given.
 TEST_F(SessionResumeTest, CrashingAgainWhileResumedStillEndsTheSame) {
   const SessionOptions o = SmallSession(1, AnswerModel::kRanking);
   const Outcome want = Run(o, "reference");
   ExpectSame(Run(o, "twice",
                  {{"answer_journaled", 1},
                   {"answer_torn", 2},
-                  {"query_journaled", 2},
+                  {"answered", 2},
                   {"posterior_journaled", 4}}),
              want, "four crashes");
 }
