@@ -62,8 +62,9 @@ class CoordinatorResume : public ::testing::Test {
   }
 
   std::vector<std::string> WorkerArgs(const std::string& id) const {
-    return {kWorker, "--id",  id, "--threads", "1", "--url", kUdpm, "--stats",
-            dir_ + "/" + id + ".json"};
+    return {kWorker,     "--id",    id,
+            "--threads", "1",       "--url",
+            kUdpm,       "--stats", dir_ + "/" + id + ".json"};
   }
 
   // One session: run, crash as told, resume, compare. `name` names its files.
@@ -75,9 +76,10 @@ class CoordinatorResume : public ::testing::Test {
     WriteText(config_path, config.dump());
     const std::string journal = base + ".journal";
     Process human({kHuman, "--url", kUdpm, "--stats", base + "-human.json"}, base + "-human.log");
-    std::vector<std::string> args = {kCoordinator, "-c",    config_path, "--url",   kUdpm,
-                                     "--journal",  journal, "--result",  base + "-a.json",
-                                     "--linger",   "0.5"};
+    std::vector<std::string> args = {
+        kCoordinator, "-c",       config_path,      "--url",    kUdpm, "--journal",
+        journal,      "--result", base + "-a.json", "--linger", "0.5", "--wait-workers",
+        "2"};
     if (!crash.hook.empty()) {
       args.push_back("--test-crash-at");
       args.push_back(crash.hook);
@@ -95,7 +97,8 @@ class CoordinatorResume : public ::testing::Test {
           << *status << "\n"
           << ReadText(base + "-a.log");
     }
-    const std::map<int, std::string> acked_before = AcknowledgedAnswers(ReadText(base + "-human.log"));
+    const std::map<int, std::string> acked_before =
+        AcknowledgedAnswers(ReadText(base + "-human.log"));
     const SessionJournal crashed = ReadSessionJournal(journal);
     for (const auto& [query, answer] : acked_before) {
       // Acknowledged means journaled: it is in the journal the crash left, as given.
@@ -105,7 +108,14 @@ class CoordinatorResume : public ::testing::Test {
       EXPECT_EQ(FormatAnswer(*q.answer), answer) << "query " << query;
     }
 
-    Process b({kCoordinator, "--resume", journal, "--url", kUdpm, "--result", base + "-b.json"},
+    const bool open = !crashed.queries.empty() && !crashed.queries.back().answer;
+    std::printf("%s: %s: crashed with %d answer(s) journaled, %zu acknowledged%s%s\n", name.c_str(),
+                crash.Describe().c_str(), crashed.answers(), acked_before.size(),
+                open ? ", a query open" : "", crashed.torn.empty() ? "" : ", a torn record");
+    std::fflush(stdout);
+    // --wait-workers: a resumed run is ready in a fraction of a second, before a heartbeat.
+    Process b({kCoordinator, "--resume", journal, "--url", kUdpm, "--result", base + "-b.json",
+               "--wait-workers", "2"},
               base + "-b.log");
     ASSERT_EQ(b.WaitFor(120.0), 0) << ReadText(base + "-a.log") << ReadText(base + "-b.log");
     EXPECT_EQ(human.WaitFor(30.0), 0) << ReadText(base + "-human.log");  // followed, no restart
