@@ -124,9 +124,11 @@ int Main(int argc, char** argv) {
     if (stop.load()) throw Interrupted();
   };
   bus::Bus bus(bus_options);
-  // A resumed session keeps its id, so that workers and interfaces follow it at once (and an
-  // interface's unacknowledged answer is taken by the resumed run).
-  const int64_t journaled_id = journal ? journal->meta.value("session_id", int64_t{0}) : int64_t{0};
+  // A crashed session resumes under its id, so that workers and interfaces follow it at once (and
+  // an interface's unacknowledged answer is taken by the resumed run). One that was stopped told
+  // them it is over, and they never take that id again: it goes on under a new one.
+  const int64_t journaled_id =
+      journal && !journal->stopped ? journal->meta.value("session_id", int64_t{0}) : int64_t{0};
   const int64_t session_id = journaled_id != 0 ? journaled_id : bus::NewSessionId();
   spdlog::info(
       "coordinator: session {} on {} (prefix '{}'): {} on {}, {} queries of {} options, {} "
@@ -203,6 +205,13 @@ int Main(int argc, char** argv) {
     std::fflush(stdout);
   };
 
+  auto journal_stopped = [&session](const std::string& why) {
+    try {
+      session.JournalStopped(why);
+    } catch (const std::exception& e) {
+      spdlog::error("coordinator: journal: {}", e.what());
+    }
+  };
   int exit_code = 0;
   try {
     std::printf("%5s %7s %9s %9s %6s  %s\n", "query", "m", "query_s", "objective", "starts",
@@ -256,11 +265,13 @@ int Main(int argc, char** argv) {
     write_result("");
   } catch (const Interrupted& e) {
     spdlog::warn("coordinator: {}", e.what());
+    journal_stopped(e.what());
     status.SetState("stopped", e.what());
     write_result(e.what());
     exit_code = 130;
   } catch (const std::exception& e) {
     spdlog::error("coordinator: {}", e.what());
+    journal_stopped(e.what());
     status.SetState("stopped", e.what());
     write_result(e.what());
     exit_code = 1;

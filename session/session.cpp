@@ -404,6 +404,10 @@ const IterationRecord& Session::Step() {
   return records_.back();
 }
 
+void Session::JournalStopped(const std::string& why) {
+  AppendJournal({{"type", "stopped"}, {"reason", why}});
+}
+
 void Session::CommitAnswer(int query_index, const Answer& answer) {
   if (!asking_ || asking_->query_index != query_index) {
     throw std::logic_error("session: an answer to query " + std::to_string(query_index) +

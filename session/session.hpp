@@ -156,6 +156,9 @@ class Session {
   // query_index is not the query being asked, std::runtime_error when the journal cannot be
   // written (then nothing may be acknowledged).
   void CommitAnswer(int query_index, const Answer& answer);
+  // Journals that the session was stopped on purpose (a signal, an error), so that a resumed run
+  // knows the others were told it is over (SessionJournal::stopped). No-op without a journal.
+  void JournalStopped(const std::string& why);
   // The owner's JSON kept in the journal (the coordinator's session id); set before Start().
   void set_journal_meta(nlohmann::json meta) { journal_meta_ = std::move(meta); }
   // Tests: called at named points of each query ("query_journaled", "answer_torn" (half the

@@ -410,10 +410,15 @@ SessionJournal ReadSessionJournal(const std::string& path) {
         journal.queries.back().answer = answer;
       } else if (type == "resume") {
         ++journal.resumes;
+        journal.stopped = false;
+        // The latest run's meta (its session id) is the one a next run follows on from.
+        if (p.contains("meta") && p["meta"].is_object()) journal.meta = p["meta"];
+      } else if (type == "stopped") {
+        journal.stopped = true;
       } else {
         throw std::invalid_argument("unknown record type \"" + type +
                                     "\" (known: journal, session, posterior, query, "
-                                    "answer, resume)");
+                                    "answer, resume, stopped)");
       }
     } catch (const JournalError&) {
       throw;

@@ -94,11 +94,12 @@ struct JournaledQuery {
 struct SessionJournal {
   std::string path;
   SessionOptions options;
-  nlohmann::json meta;  // the owner's (the coordinator's session id), written at creation
+  nlohmann::json meta;  // the owner's (the coordinator's session id): the latest run's
   std::vector<Trajectory> demonstrations;
   std::vector<JournaledQuery> queries;        // in order, query_index 1, 2, ...
   std::map<int, IterationRecord> posteriors;  // by posterior version (= answers learned from)
   int resumes = 0;                            // how many times it was resumed before
+  bool stopped = false;  // the last run ended on purpose (said "stopped"), not by a crash
   std::int64_t valid_bytes = 0;
   std::string torn;  // ReadJournalFile's
 

@@ -17,9 +17,13 @@ namespace dempref::testing {
 namespace {
 
 struct Crash {
-  std::string hook;   // --test-crash-at POINT:QUERY, or empty
-  std::string event;  // else: the coordinator log line after which the test kills it
-  std::string Describe() const { return hook.empty() ? "kill after \"" + event + "\"" : hook; }
+  std::string hook;      // --test-crash-at POINT:QUERY, or empty
+  std::string event;     // else: the coordinator log line after which the test signals it
+  int signal = SIGKILL;  // SIGTERM: stopped on purpose (it says "stopped"), not crashed
+  std::string Describe() const {
+    if (!hook.empty()) return hook;
+    return std::string(signal == SIGKILL ? "SIGKILL" : "SIGTERM") + " after \"" + event + "\"";
+  }
 };
 
 // Answers the person saw acknowledged, by query id, from dempref-human's log.
@@ -75,7 +79,10 @@ class CoordinatorResume : public ::testing::Test {
     const std::string config_path = base + ".json";
     WriteText(config_path, config.dump());
     const std::string journal = base + ".journal";
-    Process human({kHuman, "--url", kUdpm, "--stats", base + "-human.json"}, base + "-human.log");
+    // After a SIGTERM the person was told the session is over: --stay keeps it for the next one.
+    std::vector<std::string> human_args = {kHuman, "--url", kUdpm, "--stats", base + "-human.json"};
+    if (crash.signal != SIGKILL) human_args.push_back("--stay");
+    Process human(human_args, base + "-human.log");
     std::vector<std::string> args = {
         kCoordinator, "-c",       config_path,      "--url",    kUdpm, "--journal",
         journal,      "--result", base + "-a.json", "--linger", "0.5", "--wait-workers",
@@ -88,12 +95,13 @@ class CoordinatorResume : public ::testing::Test {
       Process a(args, base + "-a.log");
       if (crash.hook.empty()) {
         ASSERT_TRUE(WaitForText(base + "-a.log", crash.event, 90.0)) << ReadText(base + "-a.log");
-        a.Signal(SIGKILL);
+        a.Signal(crash.signal);
       }
       const auto status = a.WaitFor(90.0);
       ASSERT_TRUE(status.has_value()) << ReadText(base + "-a.log");
       // A kill that came after the last query is a finished session: resuming it is a no-op.
-      ASSERT_TRUE(*status == 128 + SIGKILL || (crash.hook.empty() && *status == 0))
+      const int killed = crash.signal == SIGKILL ? 128 + SIGKILL : 130;
+      ASSERT_TRUE(*status == killed || (crash.hook.empty() && *status == 0))
           << *status << "\n"
           << ReadText(base + "-a.log");
     }
@@ -118,7 +126,11 @@ class CoordinatorResume : public ::testing::Test {
                "--wait-workers", "2"},
               base + "-b.log");
     ASSERT_EQ(b.WaitFor(120.0), 0) << ReadText(base + "-a.log") << ReadText(base + "-b.log");
-    EXPECT_EQ(human.WaitFor(30.0), 0) << ReadText(base + "-human.log");  // followed, no restart
+    if (crash.signal == SIGKILL) {
+      EXPECT_EQ(human.WaitFor(30.0), 0) << ReadText(base + "-human.log");  // followed, no restart
+    } else {
+      EXPECT_EQ(human.Stop(), 0) << ReadText(base + "-human.log");
+    }
 
     const auto result = ReadJson(base + "-b.json");
     ExpectCompleted(result, config.at("num_queries").get<int>());
@@ -126,8 +138,12 @@ class CoordinatorResume : public ::testing::Test {
     ASSERT_EQ(records.size(), reference.size());
     for (std::size_t i = 0; i < reference.size(); ++i)
       EXPECT_EQ(records[i].at("m").get<double>(), reference[i]) << "iteration " << i;
-    // The same session (id) went on: the person and the workers followed it as they were.
-    EXPECT_EQ(result.at("session_id").get<int64_t>(), crashed.meta.at("session_id").get<int64_t>());
+    // A crashed session went on under its id: the person and the workers followed it as they
+    // were. A stopped one had said it was over: it goes on under a new id.
+    EXPECT_EQ(
+        result.at("session_id").get<int64_t>() == crashed.meta.at("session_id").get<int64_t>(),
+        !crashed.stopped);
+    EXPECT_EQ(crashed.stopped, crash.signal != SIGKILL && crashed.answers() < 4);
     EXPECT_EQ(result.at("resumed").at("answers").get<int>(), crashed.answers());
     // Every answer the person saw acknowledged, in either run, is the one the session learned.
     for (const auto& [query, answer] : AcknowledgedAnswers(ReadText(base + "-human.log")))
@@ -183,6 +199,15 @@ TEST_F(CoordinatorResume, KilledOnRandomEventsInItsLogItResumesToTheUncrashedSes
     CrashAndResume("event" + std::to_string(i), Config(seed), {"", events[rng() % events.size()]},
                    reference[seed]);
   }
+}
+
+TEST_F(CoordinatorResume, StoppedWithSigtermItResumesUnderANewSessionIdToTheSameSession) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::vector<double> reference = ReferenceM(Config(3));
+  CrashAndResume("term-answered", Config(3), {"", "coordinator: query 2 answered", SIGTERM},
+                 reference);
+  CrashAndResume("term-searching", Config(3), {"", "request 2 (posterior version", SIGTERM},
+                 reference);
 }
 
 }  // namespace
