@@ -121,6 +121,7 @@ int Main(int argc, char** argv) {
   so.num_queries = 0;
   so.csv_path.clear();
   so.answers_path.clear();
+  so.journal_path.clear();
   domain_name = so.domain;
   objective_name = ToString(so.objective);
   samples = so.sampler.num_samples;

@@ -79,10 +79,9 @@ class CoordinatorResume : public ::testing::Test {
     const std::string config_path = base + ".json";
     WriteText(config_path, config.dump());
     const std::string journal = base + ".journal";
-    // After a SIGTERM the person was told the session is over: --stay keeps it for the next one.
-    std::vector<std::string> human_args = {kHuman, "--url", kUdpm, "--stats", base + "-human.json"};
-    if (crash.signal != SIGKILL) human_args.push_back("--stay");
-    Process human(human_args, base + "-human.log");
+    auto human = std::make_unique<Process>(
+        std::vector<std::string>{kHuman, "--url", kUdpm, "--stats", base + "-human.json"},
+        base + "-human.log");
     std::vector<std::string> args = {
         kCoordinator, "-c",       config_path,      "--url",    kUdpm, "--journal",
         journal,      "--result", base + "-a.json", "--linger", "0.5", "--wait-workers",
@@ -107,6 +106,14 @@ class CoordinatorResume : public ::testing::Test {
     }
     const std::map<int, std::string> acked_before =
         AcknowledgedAnswers(ReadText(base + "-human.log"));
+    if (crash.signal != SIGKILL) {
+      // A stopped session told the person it is over: that interface has left, another one
+      // serves the session resumed under its new id.
+      EXPECT_EQ(human->WaitFor(30.0), 0) << ReadText(base + "-human.log");
+      human = std::make_unique<Process>(
+          std::vector<std::string>{kHuman, "--url", kUdpm, "--stats", base + "-human2.json"},
+          base + "-human2.log");
+    }
     const SessionJournal crashed = ReadSessionJournal(journal);
     for (const auto& [query, answer] : acked_before) {
       // Acknowledged means journaled: it is in the journal the crash left, as given.
@@ -126,11 +133,8 @@ class CoordinatorResume : public ::testing::Test {
                "--wait-workers", "2"},
               base + "-b.log");
     ASSERT_EQ(b.WaitFor(120.0), 0) << ReadText(base + "-a.log") << ReadText(base + "-b.log");
-    if (crash.signal == SIGKILL) {
-      EXPECT_EQ(human.WaitFor(30.0), 0) << ReadText(base + "-human.log");  // followed, no restart
-    } else {
-      EXPECT_EQ(human.Stop(), 0) << ReadText(base + "-human.log");
-    }
+    // After a crash the same person process followed the resumed session (no restart).
+    EXPECT_EQ(human->WaitFor(30.0), 0) << ReadText(base + "-human.log");
 
     const auto result = ReadJson(base + "-b.json");
     ExpectCompleted(result, config.at("num_queries").get<int>());
@@ -146,8 +150,10 @@ class CoordinatorResume : public ::testing::Test {
     EXPECT_EQ(crashed.stopped, crash.signal != SIGKILL && crashed.answers() < 4);
     EXPECT_EQ(result.at("resumed").at("answers").get<int>(), crashed.answers());
     // Every answer the person saw acknowledged, in either run, is the one the session learned.
-    for (const auto& [query, answer] : AcknowledgedAnswers(ReadText(base + "-human.log")))
-      EXPECT_EQ(AnswerText(records.at(static_cast<std::size_t>(query)).at("answer")), answer);
+    for (const std::string log : {"-human.log", "-human2.log"}) {
+      for (const auto& [query, answer] : AcknowledgedAnswers(ReadText(base + log)))
+        EXPECT_EQ(AnswerText(records.at(static_cast<std::size_t>(query)).at("answer")), answer);
+    }
     // The queries the crash left to do were optimised by the two workers, not in-process (a
     // query shown before the crash is shown again as journaled, not optimised again).
     const auto& per_query = result.at("generator").at("per_query");
