@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include "../error_of.hpp"
 #include "bus/ids.hpp"
 #include "optimisation/query_optimizer.hpp"
 
@@ -98,6 +99,57 @@ TEST(LcmAnswerSource, PublishesTheQueryAcknowledgesEveryAnswerAndReturnsTheFirst
   ASSERT_EQ(acks.size(), 5U);
   EXPECT_TRUE(acks.back().accepted);
   EXPECT_THROW(source.Ask(MakeShown(1)), std::logic_error);
+}
+
+// The journal hook (on_accept) runs before the acknowledgement: when it fails, the answer is
+// neither stored nor acknowledged (the interface resends it) and the failure leaves Ask(); an
+// answer restored from a journal is acknowledged as already stored.
+TEST(LcmAnswerSource, AnAnswerIsAcknowledgedOnlyOnceTheJournalHookTookIt) {
+  bus::BusOptions o;
+  o.url = "memq://";
+  bus::Bus bus(o);
+  LcmAnswerSource source(&bus, kSession, "driver", nlohmann::json::object());
+  std::vector<query_t> queries;
+  std::vector<answer_ack_t> acks;
+  std::vector<std::pair<int64_t, Answer>> journaled;
+  bus.Subscribe<query_t>([&](const query_t& q) { queries.push_back(q); });
+  bus.Subscribe<answer_ack_t>([&](const answer_ack_t& a) { acks.push_back(a); });
+  bool disk_full = true;
+  source.set_on_accept([&](int64_t query_id, const Answer& a) {
+    EXPECT_TRUE(acks.empty() || acks.back().query_id != query_id || !acks.back().accepted);
+    if (disk_full) throw std::runtime_error("journal write failed: no space left");
+    journaled.emplace_back(query_id, a);
+  });
+  source.RestoreAnswered(1, {0, 1, 2});
+  bool sent = false;
+  source.set_poll_hook([&] {
+    if (queries.empty() || sent) return;
+    sent = true;
+    bus.Publish(AnswerTo(queries.front(), {1, 2, 0}));
+  });
+  EXPECT_NE(testing::ErrorOf([&] { source.Ask(MakeShown(2)); }).find("no space left"),
+            std::string::npos);
+  EXPECT_TRUE(acks.empty());  // not acknowledged: the interface goes on resending
+  EXPECT_TRUE(journaled.empty());
+  // The resend, once the journal can be written: stored, journaled first, then acknowledged.
+  disk_full = false;
+  bus.Publish(AnswerTo(queries.front(), {1, 2, 0}));
+  for (int i = 0; i < 4; ++i) bus.HandleFor(0);  // the answer, then the acknowledgement
+  ASSERT_EQ(journaled.size(), 1U);
+  EXPECT_EQ(journaled[0].first, 2);
+  EXPECT_EQ(journaled[0].second, (Answer{1, 2, 0}));
+  ASSERT_EQ(acks.size(), 1U);
+  EXPECT_TRUE(acks[0].accepted);
+  // A resend of an answer an earlier run journaled: acknowledged as stored, not journaled again.
+  answer_t old = AnswerTo(queries.front(), {0, 1, 2});
+  old.query_id = 1;
+  bus.Publish(old);
+  for (int i = 0; i < 4; ++i) bus.HandleFor(0);
+  ASSERT_EQ(acks.size(), 2U);
+  EXPECT_EQ(acks[1].query_id, 1);
+  EXPECT_TRUE(acks[1].accepted);
+  EXPECT_EQ(acks[1].message, "already stored");
+  EXPECT_EQ(journaled.size(), 1U);
 }
 
 TEST(LcmAnswerSource, TimesOutWhenNobodyAnswers) {
