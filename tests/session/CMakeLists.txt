@@ -3,3 +3,5 @@ dempref_add_test(all_domains_session_test SOURCES all_domains_session_test.cpp L
 dempref_add_test(demonstration_quality_test SOURCES demonstration_quality_test.cpp LIBS dempref::session)
 dempref_add_test(session_flags_test SOURCES session_flags_test.cpp LIBS dempref::session CLI11::CLI11)
 dempref_add_test(demonstration_cache_test SOURCES demonstration_cache_test.cpp LIBS dempref::session)
+dempref_add_test(session_journal_test SOURCES session_journal_test.cpp LIBS dempref::session)
+dempref_add_test(session_resume_test SOURCES session_resume_test.cpp LIBS dempref::session)
