@@ -40,7 +40,7 @@ std::string FormatAnswer(const Answer& answer, char separator) {
   std::string text;
   for (std::size_t i = 0; i < answer.size(); ++i) {
     if (i > 0) text += separator;
-    text += std::to_string(answer[i]);
+    text += answer[i] == kAboutTheSame ? "same" : std::to_string(answer[i]);
   }
   return text;
 }
@@ -53,16 +53,40 @@ std::string ToString(AnswerModel model) {
       return "ranking";
     case AnswerModel::kApproxPair:
       return "approx_pair";
+    case AnswerModel::kPickBestWeak:
+      return "pick_best_weak";
+    case AnswerModel::kApproxPairWeak:
+      return "approx_pair_weak";
   }
   return "unknown";
+}
+
+bool AllowsAboutTheSame(AnswerModel model) {
+  return model == AnswerModel::kPickBestWeak || model == AnswerModel::kApproxPairWeak;
+}
+
+AnswerModel StrictModel(AnswerModel model) {
+  if (model == AnswerModel::kPickBestWeak) return AnswerModel::kPickBest;
+  if (model == AnswerModel::kApproxPairWeak) return AnswerModel::kApproxPair;
+  return model;
+}
+
+double ApproxPairTieLogProbability(double scaled_difference) {
+  // 2 cosh(d/2) + ν = e^{|d|/2} (1 + e^{−|d|} + ν e^{−|d|/2}).
+  const double half = 0.5 * std::abs(scaled_difference);
+  return std::log(kAboutTheSameWeight) - half -
+         std::log1p(std::exp(-2.0 * half) + kAboutTheSameWeight * std::exp(-half));
 }
 
 AnswerModel AnswerModelFromString(const std::string& text) {
   if (text == "pick_best") return AnswerModel::kPickBest;
   if (text == "ranking") return AnswerModel::kRanking;
   if (text == "approx_pair") return AnswerModel::kApproxPair;
-  throw std::invalid_argument("unknown answer model \"" + text +
-                              "\" (expected pick_best, ranking or approx_pair)");
+  if (text == "pick_best_weak") return AnswerModel::kPickBestWeak;
+  if (text == "approx_pair_weak") return AnswerModel::kApproxPairWeak;
+  throw std::invalid_argument(
+      "unknown answer model \"" + text +
+      "\" (expected pick_best, ranking, approx_pair, pick_best_weak or approx_pair_weak)");
 }
 
 void ValidateNumOptions(AnswerModel model, int num_options, const std::string& where) {
@@ -70,9 +94,9 @@ void ValidateNumOptions(AnswerModel model, int num_options, const std::string& w
     throw std::invalid_argument(Prefix(where) + "a query needs at least 2 options, got " +
                                 std::to_string(num_options));
   }
-  if (model == AnswerModel::kApproxPair && num_options != 2) {
-    throw std::invalid_argument(Prefix(where) +
-                                "the approx_pair model needs exactly 2 options, got " +
+  if (StrictModel(model) == AnswerModel::kApproxPair && num_options != 2) {
+    throw std::invalid_argument(Prefix(where) + "the " + ToString(model) +
+                                " model needs exactly 2 options, got " +
                                 std::to_string(num_options));
   }
 }
@@ -82,6 +106,7 @@ std::vector<Answer> AllAnswers(AnswerModel model, int num_options) {
   std::vector<Answer> answers;
   if (model != AnswerModel::kRanking) {
     for (int i = 0; i < num_options; ++i) answers.push_back({i});
+    if (AllowsAboutTheSame(model)) answers.push_back({kAboutTheSame});
     return answers;
   }
   if (num_options > kMaxRankingOptions) {
@@ -100,11 +125,23 @@ std::vector<Answer> AllAnswers(AnswerModel model, int num_options) {
 void ValidateAnswer(AnswerModel model, int num_options, const Answer& answer) {
   ValidateNumOptions(model, num_options, "answer " + AnswerText(answer));
   const size_t expected = model == AnswerModel::kRanking ? static_cast<size_t>(num_options) : 1;
+  if (answer.empty() && expected == 1) {
+    throw std::invalid_argument(
+        "answer (): a " + ToString(model) + " answer holds one index" +
+        (AllowsAboutTheSame(model) ? " (or -1 for \"about the same\")" : "") + ", got none");
+  }
   if (answer.size() != expected) {
     throw std::invalid_argument("answer " + AnswerText(answer) + ": a " + ToString(model) +
                                 " answer for " + std::to_string(num_options) +
                                 " options must hold " + std::to_string(expected) +
                                 " index(es), got " + std::to_string(answer.size()));
+  }
+  if (answer[0] == kAboutTheSame) {
+    if (AllowsAboutTheSame(model)) return;
+    throw std::invalid_argument("answer " + AnswerText(answer) + ": \"about the same\" (index " +
+                                std::to_string(kAboutTheSame) + ") is not an answer of the " +
+                                ToString(model) +
+                                " model (only pick_best_weak and approx_pair_weak allow it)");
   }
   std::vector<int> seen_at(num_options, -1);
   for (size_t k = 0; k < answer.size(); ++k) {
@@ -138,6 +175,21 @@ double AnswerLogLikelihoodFromRewards(AnswerModel model, double beta,
       const Eigen::ArrayXd scaled = beta * rewards.array();
       const double top = scaled.maxCoeff();
       return scaled[answer[0]] - top - std::log((scaled - top).exp().sum());
+    }
+    case AnswerModel::kPickBestWeak: {
+      // The tie is one more choice, of logit log ν + β mean(r) (Davidson–Luce's tie of all n).
+      Eigen::ArrayXd scaled(n + 1);
+      scaled.head(n) = beta * rewards.array();
+      scaled[n] = std::log(kAboutTheSameWeight) + beta * rewards.mean();
+      const double top = scaled.maxCoeff();
+      const int chosen = answer[0] == kAboutTheSame ? n : answer[0];
+      return scaled[chosen] - top - std::log((scaled - top).exp().sum());
+    }
+    case AnswerModel::kApproxPairWeak: {
+      if (answer[0] == kAboutTheSame)
+        return ApproxPairTieLogProbability(beta * (rewards[0] - rewards[1]));
+      const int best = answer[0];
+      return std::min(0.0, beta * (rewards[best] - rewards[1 - best]));
     }
     case AnswerModel::kRanking: {
       // Backwards over the ranking: tail_lse = log Σ_{l≥k} exp(β r_σ(l)), one stable step at a

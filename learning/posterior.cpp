@@ -103,10 +103,21 @@ CompiledPosterior::CompiledPosterior(const PosteriorModel& model) {
   demo_weight_ = model.beta_demo * model.demo_feature_sum;
   int total_rows = 0;
   for (const AnsweredQuery& query : model.queries) {
-    total_rows +=
-        query.model == AnswerModel::kApproxPair ? 1 : static_cast<int>(query.options.rows());
+    const int n = static_cast<int>(query.options.rows());
+    switch (query.model) {
+      case AnswerModel::kApproxPair:
+      case AnswerModel::kApproxPairWeak:
+        total_rows += 1;
+        break;
+      case AnswerModel::kPickBestWeak:
+        total_rows += n + 1;  // the tie is one more row
+        break;
+      default:
+        total_rows += n;
+    }
   }
   rows_.resize(total_rows, dim_);
+  row_bias_ = Eigen::VectorXd::Zero(total_rows);
   int row = 0;
   for (const AnsweredQuery& query : model.queries) {
     const int n = static_cast<int>(query.options.rows());
@@ -128,10 +139,39 @@ CompiledPosterior::CompiledPosterior(const PosteriorModel& model) {
         row += n;
         break;
       }
-      case AnswerModel::kApproxPair: {
+      case AnswerModel::kPickBestWeak: {
+        // A pick-best term over n + 1 choices: the tie's row is β mean(Φ) with bias log ν.
+        const Eigen::RowVectorXd tie = beta * query.options.colwise().mean();
+        const double tie_bias = std::log(kAboutTheSameWeight);
+        const int pick = query.answer[0];
+        int next = row + 1;
+        if (pick == kAboutTheSame) {
+          rows_.row(row) = tie;
+          row_bias_[row] = tie_bias;
+          for (int i = 0; i < n; ++i) rows_.row(next++) = beta * query.options.row(i);
+        } else {
+          rows_.row(row) = beta * query.options.row(pick);
+          for (int i = 0; i < n; ++i) {
+            if (i != pick) rows_.row(next++) = beta * query.options.row(i);
+          }
+          rows_.row(next) = tie;
+          row_bias_[next] = tie_bias;
+        }
+        has_bias_ = has_bias_ || tie_bias != 0.0;
+        terms_.push_back({AnswerModel::kPickBest, row, n + 1});
+        row += n + 1;
+        break;
+      }
+      case AnswerModel::kApproxPair:
+      case AnswerModel::kApproxPairWeak: {
         const int best = query.answer[0];
-        rows_.row(row) = beta * (query.options.row(best) - query.options.row(1 - best));
-        terms_.push_back({query.model, row, 1});
+        if (best == kAboutTheSame) {
+          rows_.row(row) = beta * (query.options.row(0) - query.options.row(1));
+          terms_.push_back({AnswerModel::kApproxPairWeak, row, 1});
+        } else {
+          rows_.row(row) = beta * (query.options.row(best) - query.options.row(1 - best));
+          terms_.push_back({AnswerModel::kApproxPair, row, 1});
+        }
         row += 1;
         break;
       }
@@ -149,6 +189,7 @@ double CompiledPosterior::LogDensity(const Eigen::Ref<const Eigen::VectorXd>& w,
   Eigen::VectorXd& rewards = *scratch;
   rewards.resize(rows_.rows());
   rewards.noalias() = rows_ * w;
+  if (has_bias_) rewards += row_bias_;
   double log_density = demo_weight_.dot(w);
   const double* r = rewards.data();
   for (const Term& term : terms_) {
@@ -157,6 +198,11 @@ double CompiledPosterior::LogDensity(const Eigen::Ref<const Eigen::VectorXd>& w,
     switch (term.model) {
       case AnswerModel::kApproxPair:
         log_density += std::min(0.0, t[0]);
+        break;
+      case AnswerModel::kApproxPairWeak:  // only "about the same" terms (picks are kApproxPair)
+        log_density += ApproxPairTieLogProbability(t[0]);
+        break;
+      case AnswerModel::kPickBestWeak:  // compiled as kPickBest terms
         break;
       case AnswerModel::kPickBest: {
         double top = t[0];

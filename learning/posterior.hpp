@@ -37,8 +37,9 @@ struct PosteriorModel {
 
 // The same log density, laid out for the sampler's inner loop: every option row pre-scaled by β_R
 // and stacked in answer order (ranking order, the pick first, or Φ_best − Φ_other for approx
-// pairs), so one evaluation is one matrix-vector product plus a few exp/log per query. Immutable
-// after construction; one scratch vector per thread.
+// pairs; a weak pick-best query adds the tie's row β mean(Φ)), so one evaluation is one
+// matrix-vector product plus a few exp/log per query. Immutable after construction; one scratch
+// vector per thread.
 class CompiledPosterior {
  public:
   // Throws std::invalid_argument if the model is not valid.
@@ -57,6 +58,8 @@ class CompiledPosterior {
   int dim_ = 0;
   Eigen::VectorXd demo_weight_;  // β_D Σ_i Φ(ξ_i^D)
   Eigen::MatrixXd rows_;         // β_R-scaled option rows, one block per answered query
+  Eigen::VectorXd row_bias_;     // added to rows_ w: log ν on the tie rows of pick_best_weak terms
+  bool has_bias_ = false;        // some bias is non-zero (ν != 1)
   std::vector<Term> terms_;
 };
 

@@ -59,14 +59,22 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
                                 std::to_string(beta_));
   }
   ValidateNumOptions(model_, num_options_, "QueryObjective");
-  if (kind_ == ObjectiveKind::kInformationGain && model_ == AnswerModel::kApproxPair) {
+  if (kind_ == ObjectiveKind::kInformationGain && StrictModel(model_) == AnswerModel::kApproxPair) {
     throw std::invalid_argument(
-        "QueryObjective: information_gain needs a normalised answer model (pick_best or ranking); "
-        "approx_pair's min(1, exp(·)) probabilities do not sum to 1");
+        "QueryObjective: information_gain needs a normalised answer model "
+        "(pick_best, pick_best_weak or ranking); " +
+        ToString(model_) + "'s min(1, exp(·)) probabilities do not sum to 1");
   }
   answers_ = AllAnswers(model_, num_options_);
   chunk_rows_ = kMaxChunkRows;
-  if (model_ == AnswerModel::kApproxPair) return;
+  num_columns_ = num_options_;
+  if (StrictModel(model_) == AnswerModel::kApproxPair) return;
+  // A weak pick-best query is a pick-best query over n + 1 choices: the tie is a pseudo-option
+  // whose features are the options' mean and whose reward carries log ν.
+  const bool weak = model_ == AnswerModel::kPickBestWeak;
+  num_columns_ = weak ? num_options_ + 1 : num_options_;
+  column_bias_ = Eigen::VectorXd::Zero(num_columns_);
+  if (weak) column_bias_[num_options_] = std::log(kAboutTheSameWeight);
 
   std::map<unsigned, int> subset_index;
   auto index_of = [&](unsigned mask) {
@@ -77,19 +85,20 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
     subset_index.emplace(mask, index);
     return index;
   };
-  const unsigned all_options = (1u << num_options_) - 1u;
-  steps_per_answer_ = model_ == AnswerModel::kRanking ? num_options_ - 1 : 1;
+  const unsigned all_options = (1u << num_columns_) - 1u;
+  steps_per_answer_ = model_ == AnswerModel::kRanking ? num_columns_ - 1 : 1;
   for (const Answer& answer : answers_) {
     unsigned remaining = all_options;
     for (int k = 0; k < steps_per_answer_; ++k) {
-      steps_.push_back({answer[k], index_of(remaining)});
-      remaining &= ~(1u << answer[k]);
+      const int item = answer[k] == kAboutTheSame ? num_options_ : answer[k];
+      steps_.push_back({item, index_of(remaining)});
+      remaining &= ~(1u << item);
     }
   }
   subset_members_.resize(subsets_.size());
-  subsets_of_item_.resize(num_options_);
+  subsets_of_item_.resize(num_columns_);
   for (size_t m = 0; m < subsets_.size(); ++m) {
-    for (int i = 0; i < num_options_; ++i) {
+    for (int i = 0; i < num_columns_; ++i) {
       if (subsets_[m] & (1u << i)) {
         subset_members_[m].push_back(i);
         subsets_of_item_[i].push_back(static_cast<int>(m));
@@ -107,7 +116,7 @@ bool QueryObjective::ChunkIsSafe(const ObjectiveWorkspace& ws, Eigen::Index begi
                                  Eigen::Index rows) const {
   if (force_exact_) return false;
   const auto reference = ws.rewards.col(0).segment(begin, rows).array();
-  for (int i = 1; i < num_options_; ++i) {
+  for (int i = 1; i < num_columns_; ++i) {
     // Written so that a NaN fails the test.
     if (!((ws.rewards.col(i).segment(begin, rows).array() - reference).abs().maxCoeff() <=
           kSafeSpread)) {
@@ -123,7 +132,7 @@ void QueryObjective::PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Ei
   // within [exp(−600), n exp(600)] and every factor e_i / sum <= 1.
   ws.exp_rewards.col(0).segment(offset, rows).setOnes();
   const auto reference = ws.rewards.col(0).segment(begin, rows).array();
-  for (int i = 1; i < num_options_; ++i) {
+  for (int i = 1; i < num_columns_; ++i) {
     auto e = ws.exp_rewards.col(i).segment(offset, rows);
     e.array() = ws.rewards.col(i).segment(begin, rows).array() - reference;
     vector_math::ExpInPlace(e.data(), rows);
@@ -246,7 +255,7 @@ void QueryObjective::GradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin, E
     }
   }
   auto through_subsets = ws.answer_log_probability.head(rows).array();
-  for (int i = 0; i < num_options_; ++i) {
+  for (int i = 0; i < num_columns_; ++i) {
     const std::vector<int>& subsets = subsets_of_item_[i];
     through_subsets = ws.subset_weights.col(subsets[0]).head(rows).array() *
                       ws.inverse_sums.col(subsets[0]).segment(offset, rows).array();
@@ -281,7 +290,7 @@ void QueryObjective::GradientChunkExact(ObjectiveWorkspace& ws, Eigen::Index beg
         ws.sample_subset_weights[step[k].subset] += weight;
       }
     }
-    for (int i = 0; i < num_options_; ++i) {
+    for (int i = 0; i < num_columns_; ++i) {
       double through_subsets = 0.0;
       for (int m : subsets_of_item_[i]) {
         through_subsets +=
@@ -304,6 +313,13 @@ void QueryObjective::RewardsChunk(const Eigen::Ref<const Eigen::MatrixXd>& optio
     for (Eigen::Index j = 1; j < dim; ++j)
       r += (beta_ * options(i, j)) * samples.col(j).segment(begin, rows);
   }
+  if (num_columns_ > num_options_) {
+    // The tie pseudo-option: β w·mean(Φ) + log ν = mean of the options' rewards + log ν.
+    auto tie = ws.rewards.col(num_options_).segment(begin, rows);
+    tie = ws.rewards.col(0).segment(begin, rows);
+    for (int i = 1; i < num_options_; ++i) tie += ws.rewards.col(i).segment(begin, rows);
+    tie.array() = tie.array() * (1.0 / num_options_) + column_bias_[num_options_];
+  }
 }
 
 void QueryObjective::AddGradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin,
@@ -324,6 +340,9 @@ double QueryObjective::EvaluateApproxPair(const Eigen::Ref<const Eigen::MatrixXd
   const Eigen::Index num_samples = samples.rows();
   const Eigen::Index chunk = chunk_rows_;
   const double count = static_cast<double>(num_samples);
+  // approx_pair_weak: "about the same" never removes the least volume, since its mean probability
+  // ν / (2 cosh(d/2) + ν) <= 1/3 while max(P̄_0, P̄_1) >= 1/2 (one of P_0, P_1 is 1 for every w):
+  // its value and gradient are approx_pair's.
   ws.rewards.resize(num_samples, 2);
   ws.exp_rewards.resize(num_samples, 2);
   ws.mean_probabilities.setZero(2);
@@ -380,8 +399,9 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
         "QueryObjective::Evaluate: options too large (β w·Φ could overflow)");
   }
   const Eigen::Index num_samples = samples.rows();
-  if (model_ == AnswerModel::kApproxPair) return EvaluateApproxPair(options, ws, gradient);
-  ws.rewards.resize(num_samples, num_options_);
+  if (StrictModel(model_) == AnswerModel::kApproxPair)
+    return EvaluateApproxPair(options, ws, gradient);
+  ws.rewards.resize(num_samples, num_columns_);
 
   const Eigen::Index num_answers = static_cast<Eigen::Index>(answers_.size());
   const Eigen::Index num_subsets = static_cast<Eigen::Index>(subsets_.size());
@@ -390,21 +410,21 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
   const bool information_gain = kind_ == ObjectiveKind::kInformationGain;
   const bool need_gradient = gradient != nullptr;
   // Keep the per-sample terms from the value pass for the gradient pass when they fit.
-  const Eigen::Index per_sample = num_options_ + (information_gain ? 2 : 1) * num_subsets;
+  const Eigen::Index per_sample = num_columns_ + (information_gain ? 2 : 1) * num_subsets;
   const bool stored = need_gradient && num_samples * per_sample <= max_stored_doubles_;
   const Eigen::Index buffer_rows = stored ? num_samples : chunk;
   ws.probabilities.resize(chunk, num_answers);
-  ws.exp_rewards.resize(buffer_rows, num_options_);
+  ws.exp_rewards.resize(buffer_rows, num_columns_);
   ws.inverse_sums.resize(buffer_rows, num_subsets);
   ws.log_sums.resize(information_gain ? buffer_rows : 0, information_gain ? num_subsets : 0);
-  ws.item_weights.resize(chunk, num_options_);
+  ws.item_weights.resize(chunk, num_columns_);
   ws.subset_weights.resize(chunk, num_subsets);
   ws.answer_probability.resize(chunk);
   ws.answer_log_probability.resize(chunk);
   ws.mean_probabilities.setZero(num_answers);
   ws.log_mean_probabilities.setZero(num_answers);
   ws.sample_log_sums.resize(num_subsets);
-  ws.sample_item_weights.resize(num_options_);
+  ws.sample_item_weights.resize(num_columns_);
   ws.sample_subset_weights.resize(num_subsets);
   ws.chunk_is_fast.resize(static_cast<size_t>(num_chunks));
 
@@ -448,7 +468,7 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
   }
 
   if (need_gradient) {
-    ws.d_rewards.resize(chunk, num_options_);
+    ws.d_rewards.resize(chunk, num_columns_);
     ws.gradient_sum.setZero(num_options_, samples.cols());
     for (Eigen::Index c = 0; c < num_chunks; ++c) {
       const Eigen::Index begin = c * chunk;
@@ -459,6 +479,12 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
         GradientChunk(ws, begin, rows, offset, best);
       } else {
         GradientChunkExact(ws, begin, rows, best);
+      }
+      if (num_columns_ > num_options_) {
+        // The tie's reward is the mean of the options': each option gets 1/n of its derivative.
+        const auto tie = ws.d_rewards.col(num_options_).head(rows);
+        for (int i = 0; i < num_options_; ++i)
+          ws.d_rewards.col(i).head(rows) += tie * (1.0 / num_options_);
       }
       AddGradientChunk(ws, begin, rows);
     }

@@ -19,7 +19,8 @@ enum class ObjectiveKind {
   // (pick_best, ranking) a query of identical options scores 1 − 1/|answers|, the largest possible
   // value, although it teaches nothing; information gain scores it 0.
   kVolumeRemoval,
-  kInformationGain,  // I(answer; w) = H(answer) − E_w H(answer | w)
+  kInformationGain,  // I(answer; w) = H(answer) − E_w H(answer | w), over every answer (the tie
+                     // too)
 };
 std::string ToString(ObjectiveKind kind);
 ObjectiveKind ObjectiveKindFromString(
@@ -53,8 +54,8 @@ struct ObjectiveWorkspace {
 class QueryObjective {
  public:
   // `samples` (S x F) must outlive the objective. Throws std::invalid_argument when the combination
-  // is not defined (information gain with kApproxPair, approx pair with n != 2, n < 2, ranking with
-  // n > kMaxRankingOptions), for β < 0, and for null, empty or non-finite samples.
+  // is not defined (information gain with kApproxPair(Weak), approx pair with n != 2, n < 2,
+  // ranking with n > kMaxRankingOptions), for β < 0, and for null, empty or non-finite samples.
   QueryObjective(ObjectiveKind kind, AnswerModel model, double beta, int num_options,
                  const Eigen::MatrixXd* samples);
 
@@ -118,6 +119,10 @@ class QueryObjective {
   AnswerModel model_;
   double beta_;
   int num_options_;
+  // Choices per query: the options, plus the tie pseudo-option for pick_best_weak (its reward is
+  // the options' mean reward + log ν, column_bias_'s last entry).
+  int num_columns_ = 0;
+  Eigen::VectorXd column_bias_;
   const Eigen::MatrixXd* samples_;
   std::vector<Answer> answers_;
   std::vector<unsigned> subsets_;                  // bit masks of options

@@ -32,6 +32,10 @@ void CheckWeight(const Eigen::VectorXd& w_true, const char* who) {
   }
 }
 
+// Our own uniform in [0, 1) from the raw engine bits, so draws do not depend on the standard
+// library.
+double Uniform(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+
 }  // namespace
 
 OptimalHuman::OptimalHuman(Eigen::VectorXd w_true) : w_true_(std::move(w_true)) {
@@ -60,6 +64,18 @@ NoisyHuman::NoisyHuman(Eigen::VectorXd w_true, double beta, std::uint64_t seed)
 
 Answer NoisyHuman::Respond(const Eigen::Ref<const Eigen::MatrixXd>& options, AnswerModel model) {
   const Eigen::VectorXd rewards = Rewards(w_true_, options, model, "NoisyHuman");
+  if (AllowsAboutTheSame(model)) {
+    const std::vector<Answer> answers =
+        AllAnswers(AnswerModel::kPickBestWeak, static_cast<int>(rewards.size()));
+    const Eigen::VectorXd p = AnswerProbabilities(AnswerModel::kPickBestWeak, beta_, rewards);
+    const double u = Uniform(rng_) * p.sum();
+    double total = 0.0;
+    for (size_t a = 0; a + 1 < answers.size(); ++a) {
+      total += p[static_cast<Eigen::Index>(a)];
+      if (u < total) return answers[a];
+    }
+    return answers.back();
+  }
   // Plackett–Luce as repeated softmax picks from the options left; a pick (also for approx pairs,
   // whose min(1, ·) is not a distribution) is the first of them.
   std::vector<int> left(rewards.size());
@@ -76,14 +92,42 @@ Answer NoisyHuman::Respond(const Eigen::Ref<const Eigen::MatrixXd>& options, Ans
       total += std::exp(beta_ * rewards[i] - top);
       weights.push_back(total);
     }
-    // Our own uniform from the raw engine bits, so draws do not depend on the standard library.
-    const double u = static_cast<double>(rng_() >> 11) * 0x1.0p-53 * total;
+    const double u = Uniform(rng_) * total;
     size_t chosen = 0;
     while (chosen + 1 < left.size() && !(u < weights[chosen])) ++chosen;
     answer.push_back(left[chosen]);
     left.erase(left.begin() + static_cast<long>(chosen));
   }
   return answer;
+}
+
+UnsureHuman::UnsureHuman(std::unique_ptr<SimulatedHuman> clear, Eigen::VectorXd w_true,
+                         double threshold, std::uint64_t seed)
+    : clear_(std::move(clear)), w_true_(std::move(w_true)), threshold_(threshold), rng_(seed) {
+  if (!clear_) throw std::invalid_argument("UnsureHuman: needs a person for clear queries");
+  CheckWeight(w_true_, "UnsureHuman");
+  if (!std::isfinite(threshold_) || threshold_ < 0.0) {
+    throw std::invalid_argument("UnsureHuman: threshold must be finite and >= 0, got " +
+                                std::to_string(threshold_));
+  }
+}
+
+Answer UnsureHuman::Respond(const Eigen::Ref<const Eigen::MatrixXd>& options, AnswerModel model) {
+  const Eigen::VectorXd rewards = Rewards(w_true_, options, model, "UnsureHuman");
+  if (!(rewards.maxCoeff() - rewards.minCoeff() < threshold_)) {
+    return clear_->Respond(options, model);
+  }
+  if (AllowsAboutTheSame(model)) return {kAboutTheSame};
+  // Forced to choose between options they cannot tell apart: a uniformly random order (its first
+  // entry for a pick), by Fisher–Yates on our own uniform.
+  Answer order(rewards.size());
+  std::iota(order.begin(), order.end(), 0);
+  for (std::size_t i = order.size() - 1; i > 0; --i) {
+    const auto j = static_cast<std::size_t>(Uniform(rng_) * static_cast<double>(i + 1));
+    std::swap(order[i], order[std::min(j, i)]);
+  }
+  if (model != AnswerModel::kRanking) order.resize(1);
+  return order;
 }
 
 }  // namespace dempref

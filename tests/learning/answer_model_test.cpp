@@ -81,8 +81,13 @@ TEST(AnswerModelTest, ValidateAnswerSaysWhatIsWrong) {
   EXPECT_NE(message.find("must hold 3"), std::string::npos) << message;
   message = ErrorOf([] { ValidateAnswer(AnswerModel::kPickBest, 3, {0, 1}); });
   EXPECT_NE(message.find("must hold 1"), std::string::npos) << message;
-  message = ErrorOf([] { ValidateAnswer(AnswerModel::kPickBest, 3, {-1}); });
+  message = ErrorOf([] { ValidateAnswer(AnswerModel::kPickBest, 3, {-2}); });
   EXPECT_NE(message.find("out of range"), std::string::npos) << message;
+  // -1 is "about the same", refused by name where the model has no such answer.
+  message = ErrorOf([] { ValidateAnswer(AnswerModel::kPickBest, 3, {-1}); });
+  EXPECT_NE(message.find("\"about the same\" (index -1) is not an answer of the pick_best"),
+            std::string::npos)
+      << message;
   message = ErrorOf([] { ValidateAnswer(AnswerModel::kApproxPair, 3, {0}); });
   EXPECT_NE(message.find("exactly 2 options"), std::string::npos) << message;
   EXPECT_NO_THROW(ValidateAnswer(AnswerModel::kPickBest, 3, {2}));

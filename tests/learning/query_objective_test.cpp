@@ -46,11 +46,13 @@ std::string Name(const Case& c) {
 std::vector<Case> AllCases() {
   std::vector<Case> cases;
   for (ObjectiveKind kind : {ObjectiveKind::kVolumeRemoval, ObjectiveKind::kInformationGain}) {
-    for (AnswerModel model : {AnswerModel::kPickBest, AnswerModel::kRanking}) {
+    for (AnswerModel model :
+         {AnswerModel::kPickBest, AnswerModel::kRanking, AnswerModel::kPickBestWeak}) {
       for (int n = 2; n <= 4; ++n) cases.push_back({kind, model, n});
     }
   }
   cases.push_back({ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPair, 2});
+  cases.push_back({ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPairWeak, 2});
   return cases;
 }
 
@@ -205,7 +207,8 @@ TEST(QueryObjectiveTest, IdenticalOptionsTeachNothing) {
     ObjectiveWorkspace workspace;
     const Eigen::MatrixXd options = phi.replicate(c.n, 1);
     const double value = objective.Evaluate(options, workspace);
-    if (c.kind == ObjectiveKind::kInformationGain || c.model == AnswerModel::kApproxPair) {
+    if (c.kind == ObjectiveKind::kInformationGain ||
+        StrictModel(c.model) == AnswerModel::kApproxPair) {
       EXPECT_NEAR(value, 0.0, 1e-12) << Name(c);
     } else {
       // With a normalised model every answer has probability 1/|answers| for every w, so the
@@ -317,6 +320,12 @@ TEST(QueryObjectiveTest, RejectsWhatIsNotDefined) {
   const Eigen::MatrixXd samples = Samples(10, 3, 0.5, 18);
   EXPECT_THROW(
       QueryObjective(ObjectiveKind::kInformationGain, AnswerModel::kApproxPair, 5.0, 2, &samples),
+      std::invalid_argument);
+  EXPECT_THROW(QueryObjective(ObjectiveKind::kInformationGain, AnswerModel::kApproxPairWeak, 5.0, 2,
+                              &samples),
+               std::invalid_argument);
+  EXPECT_THROW(
+      QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPairWeak, 5.0, 3, &samples),
       std::invalid_argument);
   EXPECT_THROW(
       QueryObjective(ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPair, 5.0, 3, &samples),
