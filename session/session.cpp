@@ -18,6 +18,7 @@ enum SeedStream : std::uint64_t {
   kHumanStream = 1,
   kIncumbentStream = 2,
   kDemonstrationStream = 3,
+  kUnsureStream = 4,
   kSamplerStream = 1000,
   kQueryStream = 1000000,
 };
@@ -38,7 +39,8 @@ std::string Join(const Eigen::VectorXd& v) {
 
 const std::vector<std::pair<std::string, AnswerModel>>& AnswerModelNames() {
   static const auto names =
-      NamesByToString({AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair});
+      NamesByToString({AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair,
+                       AnswerModel::kPickBestWeak, AnswerModel::kApproxPairWeak});
   return names;
 }
 
@@ -102,6 +104,7 @@ const JsonFields<SessionOptions>& SessionOptionsFields() {
           .Number("beta_pref", &O::beta_pref, Interval::Above(0.0))
           .Text("human", &O::human, {"optimal", "noisy"})
           .Number("human_beta", &O::human_beta, Interval::Above(0.0))
+          .Number("human_same_threshold", &O::human_same_threshold, Interval::AtLeast(0.0))
           .Nested("sampler", &O::sampler, SessionSamplerFields())
           // The session seed sets every query's optimiser seed.
           .Nested("optimizer", &O::optimizer, QueryOptimizerOptionsFields().Without({"seed"}))
@@ -123,8 +126,8 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = m;
     return false;
   };
-  if (answer_model == AnswerModel::kApproxPair && num_options != 2) {
-    return fail("the approx_pair answer model needs num_options = 2, got " +
+  if (StrictModel(answer_model) == AnswerModel::kApproxPair && num_options != 2) {
+    return fail("the " + ToString(answer_model) + " answer model needs num_options = 2, got " +
                 std::to_string(num_options));
   }
   std::string sub;
@@ -168,11 +171,18 @@ class SimulatedAnswerSource : public AnswerSource {
 
 std::unique_ptr<AnswerSource> MakeSimulatedAnswerSource(const SessionOptions& options,
                                                         const Eigen::VectorXd& w_true) {
+  std::unique_ptr<SimulatedHuman> person;
   if (options.human == "noisy") {
-    return std::make_unique<SimulatedAnswerSource>(std::make_unique<NoisyHuman>(
-        w_true, options.human_beta, MixSeed(options.seed, kHumanStream)));
+    person = std::make_unique<NoisyHuman>(w_true, options.human_beta,
+                                          MixSeed(options.seed, kHumanStream));
+  } else {
+    person = std::make_unique<OptimalHuman>(w_true);
   }
-  return std::make_unique<SimulatedAnswerSource>(std::make_unique<OptimalHuman>(w_true));
+  if (options.human_same_threshold > 0.0) {
+    person = std::make_unique<UnsureHuman>(std::move(person), w_true, options.human_same_threshold,
+                                           MixSeed(options.seed, kUnsureStream));
+  }
+  return std::make_unique<SimulatedAnswerSource>(std::move(person));
 }
 
 Session::Session(SessionOptions options, QueryGenerator* generator, AnswerSource* answers)
@@ -296,7 +306,8 @@ const IterationRecord& Session::Step() {
   ValidateAnswer(options_.answer_model, options_.num_options, answer);
   JournalAnswer(shown, answer);
   posterior_.AddAnswer({shown.features, answer, options_.answer_model});
-  if (options_.iterated_correction) {
+  // IC keeps the stored trajectory when the person found the options about the same.
+  if (options_.iterated_correction && answer.front() != kAboutTheSame) {
     const Trajectory& chosen = shown.options[static_cast<size_t>(answer.front())];
     if (slot >= 0)
       incumbents_[static_cast<size_t>(slot)] = chosen;

@@ -41,6 +41,10 @@ struct SessionOptions {
   double beta_pref = 5.0;
   std::string human = "optimal";  // "optimal" or "noisy" (simulated people)
   double human_beta = 5.0;        // the noisy person's rationality
+  // The simulated person cannot tell options apart whose true rewards all lie within this: they
+  // answer "about the same" where the answer model allows it, else choose at random (UnsureHuman).
+  // 0 = never.
+  double human_same_threshold = 0.0;
   SamplerOptions sampler;
   QueryOptimizerOptions optimizer;
   DemonstrationOptions demonstrations;

@@ -41,7 +41,9 @@ class SessionFlags {
         flag.option = app->add_flag(flag.spec->name, flag.spec->help);
       } else {
         flag.option = app->add_option(flag.spec->name, flag.value, flag.spec->help)
-                          ->type_name(flag.spec->kind == Kind::kInteger ? "INT" : "TEXT");
+                          ->type_name(flag.spec->kind == Kind::kInteger  ? "INT"
+                                      : flag.spec->kind == Kind::kNumber ? "NUMBER"
+                                                                         : "TEXT");
       }
     }
   }
@@ -90,7 +92,8 @@ class SessionFlags {
   const std::string& config() const { return config_; }
 
  private:
-  enum class Kind { kInteger, kText, kSwitch };  // kInteger: read as a JSON number (1000, 1e3)
+  // kInteger and kNumber: read as a JSON number (1000, 1e3); they differ in the help's type name.
+  enum class Kind { kInteger, kNumber, kText, kSwitch };
   struct Spec {
     std::string name;     // "--samples"
     std::string pointer;  // the session JSON key it sets, "/sampler/num_samples"
@@ -127,7 +130,8 @@ class SessionFlags {
         {"--answer-model",
          "/answer_model",
          Kind::kText,
-         "ranking (the default), pick_best or approx_pair",
+         "ranking (the default), pick_best, approx_pair, or pick_best_weak / approx_pair_weak "
+         "(\"about the same\" allowed)",
          {}},
         {"--objective",
          "/objective",
@@ -135,6 +139,11 @@ class SessionFlags {
          "information_gain (the default) or volume_removal",
          {}},
         {"--human", "/human", Kind::kText, "optimal or noisy (simulated person)", {}},
+        {"--same-threshold",
+         "/human_same_threshold",
+         Kind::kNumber,
+         "the simulated person finds options about the same when their rewards differ by less",
+         {}},
         {"--no-ic", "/iterated_correction", Kind::kSwitch, "turn iterated correction off", {}},
         {"--samples", "/sampler/num_samples", Kind::kInteger, "posterior samples", {}},
         {"--starts", "/optimizer/num_starts", Kind::kInteger, "optimisation starts per query", {}},
@@ -168,6 +177,7 @@ class SessionFlags {
       case Kind::kText:
         return flag.value;
       case Kind::kInteger:
+      case Kind::kNumber:
         break;
     }
     const nlohmann::json number = nlohmann::json::parse(flag.value, nullptr, false);
