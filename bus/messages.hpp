@@ -85,6 +85,10 @@ struct DefaultChannel<dempref_lcm::session_status_t> {
 inline constexpr char kAnswerModelPickBest[] = "pick_best";
 inline constexpr char kAnswerModelRanking[] = "ranking";
 inline constexpr char kAnswerModelApproxPair[] = "approx_pair";
+// The weak models: the same single pick, or answer_indices = {kAnswerAboutTheSame}.
+inline constexpr char kAnswerModelPickBestWeak[] = "pick_best_weak";
+inline constexpr char kAnswerModelApproxPairWeak[] = "approx_pair_weak";
+inline constexpr int32_t kAnswerAboutTheSame = -1;
 
 // Set every length field from the size of the vector it counts, so encode() never reads past a
 // vector. Throws std::length_error when a vector is longer than an int32 length can say.

@@ -120,9 +120,11 @@ class Checker {
   bool AnswerModel(const char* field, const std::string& model) {
     if (!ok_) return false;
     if (model != kAnswerModelPickBest && model != kAnswerModelRanking &&
-        model != kAnswerModelApproxPair) {
-      return Fail(field, "\"{}\" is not \"{}\", \"{}\" or \"{}\"", Excerpt(model),
-                  kAnswerModelRanking, kAnswerModelPickBest, kAnswerModelApproxPair);
+        model != kAnswerModelApproxPair && model != kAnswerModelPickBestWeak &&
+        model != kAnswerModelApproxPairWeak) {
+      return Fail(field, "\"{}\" is not \"{}\", \"{}\", \"{}\", \"{}\" or \"{}\"", Excerpt(model),
+                  kAnswerModelRanking, kAnswerModelPickBest, kAnswerModelApproxPair,
+                  kAnswerModelPickBestWeak, kAnswerModelApproxPairWeak);
     }
     return true;
   }
@@ -130,8 +132,9 @@ class Checker {
   // The paper's pair approximation is only defined for two options.
   bool OptionsFitModel(const std::string& model, int32_t num_options) {
     if (!ok_) return false;
-    if (model == kAnswerModelApproxPair && num_options != 2) {
-      return Fail("num_options", "{} but \"{}\" needs 2", num_options, kAnswerModelApproxPair);
+    if ((model == kAnswerModelApproxPair || model == kAnswerModelApproxPairWeak) &&
+        num_options != 2) {
+      return Fail("num_options", "{} but \"{}\" needs 2", num_options, model);
     }
     return true;
   }
@@ -397,7 +400,19 @@ bool IsValid(const dempref_lcm::answer_t& m, std::string* why) {
   if (!c.ok()) return false;
   const int64_t expected = m.answer_model == kAnswerModelRanking ? m.num_options : 1;
   c.Length("answer_indices", m.num_answers, m.answer_indices, expected);
-  for (int32_t i : m.answer_indices) c.Range("answer_indices", i, 0, m.num_options - 1);
+  const bool weak =
+      m.answer_model == kAnswerModelPickBestWeak || m.answer_model == kAnswerModelApproxPairWeak;
+  for (int32_t i : m.answer_indices) {
+    // A weak model's one index may be kAnswerAboutTheSame ("about the same").
+    if (weak && i == kAnswerAboutTheSame) continue;
+    if (i == kAnswerAboutTheSame) {
+      // answer_model passed its check above, so it is one of the known names.
+      c.Fail("answer_indices",
+             "{} (\"about the same\") is no answer of \"{}\" (only \"{}\" and \"{}\")", i,
+             m.answer_model, kAnswerModelPickBestWeak, kAnswerModelApproxPairWeak);
+    }
+    c.Range("answer_indices", i, 0, m.num_options - 1);
+  }
   // With "ranking", distinct and num_options long means a permutation.
   c.Distinct("answer_indices", m.answer_indices);
   return c.ok();

@@ -45,7 +45,7 @@ int Main(int argc, char** argv) {
   ServiceFlags service;
   InterfaceClientOptions options;
   std::string domain = "driver", w_text, kind = "optimal", stats_path;
-  double beta = 5.0, think_seconds = 0.0;
+  double beta = 5.0, think_seconds = 0.0, same_threshold = 0.0;
   std::uint64_t seed = 0;
   bool stay = false;
   app.add_option("--domain", domain,
@@ -53,7 +53,11 @@ int Main(int argc, char** argv) {
   app.add_option("--w-true", w_text, "true weight, e.g. 0.5,-0.2,0.2,-0.7 (default: the domain's)");
   app.add_option("--human", kind, "optimal or noisy")->check(CLI::IsMember({"optimal", "noisy"}));
   app.add_option("--beta", beta, "the noisy person's rationality")->check(CLI::PositiveNumber);
-  app.add_option("--seed", seed, "the noisy person's seed");
+  app.add_option("--seed", seed, "the noisy (and unsure) person's seed");
+  app.add_option("--same-threshold", same_threshold,
+                 "options whose rewards differ by less are about the same (a weak answer, or a "
+                 "random choice where the query allows none); 0 = never")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--think", think_seconds, "seconds to wait before answering");
   app.add_option("--id", options.interface_id, "interface id (default host:pid:random)");
   app.add_flag("--stay", stay, "keep running after the session is done");
@@ -68,6 +72,10 @@ int Main(int argc, char** argv) {
     person = std::make_unique<NoisyHuman>(w_true, beta, seed);
   } else {
     person = std::make_unique<OptimalHuman>(w_true);
+  }
+  if (same_threshold > 0.0) {
+    person =
+        std::make_unique<UnsureHuman>(std::move(person), w_true, same_threshold, MixSeed(seed, 1));
   }
   std::atomic<bool>& stop = InstallStopSignals();
   bus::Bus bus(bus_options);

@@ -5,6 +5,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -204,6 +205,12 @@ nlohmann::json InterfaceClient::StatsJson() const {
           {"session_done", session_done()}};
 }
 
+bool IsAboutTheSameText(const std::string& token) {
+  std::string lower = token;
+  for (char& c : lower) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return lower == "s" || lower == "same" || lower == "=";
+}
+
 Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_options) {
   std::string cleaned = text;
   std::replace(cleaned.begin(), cleaned.end(), ',', ' ');
@@ -211,6 +218,17 @@ Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_optio
   std::string token;
   Answer answer;
   while (in >> token) {
+    if (IsAboutTheSameText(token)) {
+      if (!AllowsAboutTheSame(model)) {
+        throw std::invalid_argument(
+            "\"" + token + "\" (about the same) is not an answer to this query: " +
+            (model == AnswerModel::kRanking ? "rank the options" : "name one option"));
+      }
+      if (!answer.empty() || in >> token) {
+        throw std::invalid_argument("\"about the same\" is an answer on its own");
+      }
+      return {kAboutTheSame};
+    }
     std::size_t used = 0;
     long value = 0;
     try {
@@ -237,7 +255,9 @@ Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_optio
         model == AnswerModel::kRanking
             ? "rank all " + std::to_string(num_options) + " options, best first (got " +
                   std::to_string(answer.size()) + ")"
-            : "name one option (got " + std::to_string(answer.size()) + ")");
+            : "name one option" +
+                  std::string(AllowsAboutTheSame(model) ? " or \"s\" (about the same)" : "") +
+                  " (got " + std::to_string(answer.size()) + ")");
   }
   ValidateAnswer(model, num_options, answer);
   return answer;

@@ -111,9 +111,14 @@ class InterfaceClient {
 };
 
 // Parses what a person typed: option numbers 1..n, best first, separated by spaces or commas; a
-// full ranking for kRanking, one number otherwise. Returns 0-based indices; throws
-// std::invalid_argument saying what is wrong (not a number, out of range, repeated, too few).
+// full ranking for kRanking, one number otherwise; for the weak models also "s", "same" or "="
+// alone (about the same: {kAboutTheSame}). Returns 0-based indices; throws
+// std::invalid_argument saying what is wrong (not a number, out of range, repeated, too few, "s"
+// where the query does not allow it).
 Answer ParseAnswerText(const std::string& text, AnswerModel model, int num_options);
+
+// True for what a person types to say "about the same": "s", "same" or "=" (any case).
+bool IsAboutTheSameText(const std::string& token);
 
 // The (x, y) path of each option for the sketch: Driver's agent, Fetch's end effector, else the
 // first two state columns.

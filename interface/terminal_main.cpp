@@ -35,6 +35,10 @@ std::string Prompt(const ReceivedQuery& q) {
     for (int i = n; i >= 1; --i) example += std::to_string(i) + (i > 1 ? " " : "");
     return "Rank the options, best first (e.g. \"" + example + "\"): ";
   }
+  if (AllowsAboutTheSame(q.model)) {
+    return "Which option is best? (1.." + std::to_string(n) +
+           ", or s if they are about the same): ";
+  }
   return "Which option is best? (1.." + std::to_string(n) + "): ";
 }
 

@@ -302,6 +302,39 @@ TEST(Validation, QueryAnswerAck) {
   ExpectRefused<K>(ValidAnswerAck(), "message", [](K& m) { m.message = std::string(5000, 'x'); });
 }
 
+TEST(Validation, WeakAnswers) {
+  using A = dempref_lcm::answer_t;
+  A same = ValidAnswer();
+  same.num_options = 2;
+  same.answer_indices = {bus::kAnswerAboutTheSame};
+  same.num_answers = 1;
+  for (const char* model : {bus::kAnswerModelPickBestWeak, bus::kAnswerModelApproxPairWeak}) {
+    same.answer_model = model;
+    std::string why;
+    EXPECT_TRUE(IsValid(same, &why)) << model << ": " << why;
+  }
+  // "About the same" where the model has no such answer is refused by name.
+  for (const char* model : {bus::kAnswerModelPickBest, bus::kAnswerModelApproxPair}) {
+    A m = same;
+    m.answer_model = model;
+    std::string why;
+    EXPECT_FALSE(IsValid(m, &why)) << model;
+    EXPECT_NE(why.find("answer_indices: -1 (\"about the same\") is no answer of"),
+              std::string::npos)
+        << why;
+  }
+  ExpectRefused<A>(same, "answer_indices", [](A& m) { m.answer_indices = {-2}; });
+  ExpectRefused<A>(same, "answer_indices", [](A& m) {
+    m.answer_indices = {bus::kAnswerAboutTheSame, 0};
+    m.num_answers = 2;
+  });
+  ExpectRefused<A>(same, "num_options", [](A& m) {
+    m.answer_model = bus::kAnswerModelApproxPairWeak;
+    m.num_options = 3;
+  });
+  ExpectRefused<A>(same, "answer_model", [](A& m) { m.answer_model = "pick_best_maybe"; });
+}
+
 TEST(Validation, SessionStatus) {
   using S = dempref_lcm::session_status_t;
   ExpectRefused<S>(ValidSessionStatus(), "m", [](S& m) { m.m = 1.5; });

@@ -35,6 +35,25 @@ TEST(ServiceInterface, SaysWhatIsWrongWithAnAnswer) {
             std::string::npos);
 }
 
+TEST(ServiceInterface, WeakQueriesTakeAboutTheSame) {
+  for (AnswerModel model : {AnswerModel::kPickBestWeak, AnswerModel::kApproxPairWeak}) {
+    for (const char* text : {"s", " S ", "same", "="}) {
+      EXPECT_EQ(ParseAnswerText(text, model, 2), Answer{kAboutTheSame}) << text;
+    }
+    EXPECT_EQ(ParseAnswerText("2", model, 2), Answer{1});
+    EXPECT_NE(ErrorOf("1 s", model, 2).find("an answer on its own"), std::string::npos);
+    EXPECT_NE(ErrorOf("s 1", model, 2).find("an answer on its own"), std::string::npos);
+    EXPECT_NE(ErrorOf("", model, 2).find("or \"s\" (about the same)"), std::string::npos);
+  }
+  // Queries without the weak answer say so.
+  EXPECT_NE(ErrorOf("s", AnswerModel::kPickBest, 2)
+                .find("\"s\" (about the same) is not an answer to this query: name one option"),
+            std::string::npos);
+  EXPECT_NE(ErrorOf("same", AnswerModel::kRanking, 3).find("rank the options"), std::string::npos);
+  // Only weak queries mention it.
+  EXPECT_EQ(ErrorOf("", AnswerModel::kPickBest, 3).find("about the same"), std::string::npos);
+}
+
 TEST(ServiceInterface, SketchDrawsEveryOptionOnOneScale) {
   const nlohmann::json display = {
       {"feature_names", {"a", "b"}},
