@@ -31,3 +31,4 @@ endfunction()
 dempref_add_service_test(service_session_test)
 dempref_add_service_test(service_three_hosts_test)
 
+dempref_add_service_test(service_weak_answers_test)
