@@ -100,7 +100,8 @@ TEST(CliJson, BadValuesNameTheirPathAndTheValueAsWritten) {
       PosteriorError(
           {{"feature_dim", 2},
            {"queries", {{{"options", {{1, 0}, {0, 1}}}, {"answer", {1}}, {"model", "best"}}}}}),
-      "spec.json.queries[0].model must be one of \"ranking\", \"pick_best\", \"approx_pair\", got "
+      "spec.json.queries[0].model must be one of \"ranking\", \"pick_best\", \"approx_pair\", "
+      "\"pick_best_weak\", \"approx_pair_weak\", got "
       "\"best\"");
   EXPECT_EQ(PosteriorError({{"feature_dim", 4}, {"demonstrations", json::object()}}),
             "spec.json.demonstrations must be an array, got {}");
