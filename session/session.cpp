@@ -22,6 +22,7 @@ enum SeedStream : std::uint64_t {
   kHumanStream = 1,
   kIncumbentStream = 2,
   kDemonstrationStream = 3,
+  kUnsureStream = 4,
   kSamplerStream = 1000,
   kQueryStream = 1000000,
 };
@@ -88,7 +89,8 @@ Trajectory CachedDemonstration(const std::string& folder, const Domain& demo_dom
 
 const std::vector<std::pair<std::string, AnswerModel>>& AnswerModelNames() {
   static const auto names =
-      NamesByToString({AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair});
+      NamesByToString({AnswerModel::kRanking, AnswerModel::kPickBest, AnswerModel::kApproxPair,
+                       AnswerModel::kPickBestWeak, AnswerModel::kApproxPairWeak});
   return names;
 }
 
@@ -152,6 +154,7 @@ const JsonFields<SessionOptions>& SessionOptionsFields() {
           .Number("beta_pref", &O::beta_pref, Interval::Above(0.0))
           .Text("human", &O::human, {"optimal", "noisy"})
           .Number("human_beta", &O::human_beta, Interval::Above(0.0))
+          .Number("human_same_threshold", &O::human_same_threshold, Interval::AtLeast(0.0))
           .Nested("sampler", &O::sampler, SessionSamplerFields())
           // The session seed sets every query's optimiser seed.
           .Nested("optimizer", &O::optimizer, QueryOptimizerOptionsFields().Without({"seed"}))
@@ -175,8 +178,8 @@ bool SessionOptions::IsValid(std::string* why) const {
     if (why) *why = m;
     return false;
   };
-  if (answer_model == AnswerModel::kApproxPair && num_options != 2) {
-    return fail("the approx_pair answer model needs num_options = 2, got " +
+  if (StrictModel(answer_model) == AnswerModel::kApproxPair && num_options != 2) {
+    return fail("the " + ToString(answer_model) + " answer model needs num_options = 2, got " +
                 std::to_string(num_options));
   }
   std::string sub;
@@ -230,11 +233,18 @@ class SimulatedAnswerSource : public AnswerSource {
 
 std::unique_ptr<AnswerSource> MakeSimulatedAnswerSource(const SessionOptions& options,
                                                         const Eigen::VectorXd& w_true) {
+  std::unique_ptr<SimulatedHuman> person;
   if (options.human == "noisy") {
-    return std::make_unique<SimulatedAnswerSource>(std::make_unique<NoisyHuman>(
-        w_true, options.human_beta, MixSeed(options.seed, kHumanStream)));
+    person = std::make_unique<NoisyHuman>(w_true, options.human_beta,
+                                          MixSeed(options.seed, kHumanStream));
+  } else {
+    person = std::make_unique<OptimalHuman>(w_true);
   }
-  return std::make_unique<SimulatedAnswerSource>(std::make_unique<OptimalHuman>(w_true));
+  if (options.human_same_threshold > 0.0) {
+    person = std::make_unique<UnsureHuman>(std::move(person), w_true, options.human_same_threshold,
+                                           MixSeed(options.seed, kUnsureStream));
+  }
+  return std::make_unique<SimulatedAnswerSource>(std::move(person));
 }
 
 Session::Session(SessionOptions options, QueryGenerator* generator, AnswerSource* answers)
@@ -357,7 +367,8 @@ int Session::DrawIncumbentSlot() {
 
 void Session::Learn(const ShownQuery& shown, int slot, const Answer& answer) {
   posterior_.AddAnswer({shown.features, answer, options_.answer_model});
-  if (options_.iterated_correction) {
+  // IC keeps the stored trajectory when the person found the options about the same.
+  if (options_.iterated_correction && answer.front() != kAboutTheSame) {
     const Trajectory& chosen = shown.options[static_cast<size_t>(answer.front())];
     if (slot >= 0)
       incumbents_[static_cast<size_t>(slot)] = chosen;
