@@ -1,5 +1,6 @@
 # dempref::bus: the LCM transport (typed publish/subscribe, validation, sample-set transfer).
 add_library(dempref_bus
+  auth.cpp
   bus.cpp
   checksum.cpp
   ids.cpp
@@ -17,3 +18,7 @@ target_link_libraries(dempref_bus
 # checksum.cpp): nothing to link.
 find_path(XXHASH_INCLUDE_DIR xxhash.h REQUIRED)
 target_include_directories(dempref_bus PRIVATE ${XXHASH_INCLUDE_DIR})
+
+# libsodium (Debian libsodium-dev) for the messages' MACs: HMAC-SHA512-256 (bus/auth.hpp).
+pkg_check_modules(SODIUM REQUIRED IMPORTED_TARGET libsodium)
+target_link_libraries(dempref_bus PRIVATE PkgConfig::SODIUM)

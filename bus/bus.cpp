@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <chrono>
 
@@ -44,12 +45,41 @@ namespace internal {
 
 void SubscriptionBase::OnMessage(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
   try {
+    CountReceived();
+    if (!Authenticate(*rbuf)) return;
     Dispatch(*rbuf, channel);
   } catch (...) {
     // Dispatch already guards decode and the handler; this catches failures of the bookkeeping
     // itself (bad_alloc), which must not unwind through LCM's C code either.
     RecordHandlerException(std::current_exception());
   }
+}
+
+bool SubscriptionBase::Authenticate(const lcm::ReceiveBuffer& rbuf) {
+  const MessageAuthenticator* auth = bus_->authenticator_.get();
+  if (auth == nullptr) return true;
+  const auto* data = static_cast<const uint8_t*>(rbuf.data);
+  const int size =
+      rbuf.data_size > static_cast<uint32_t>(INT32_MAX) ? -1 : static_cast<int>(rbuf.data_size);
+  const AuthVerdict verdict = auth->Verify(channel_, data, size);
+  if (verdict != AuthVerdict::kAuthentic) {
+    bus_->Warn(channel_, ToString(verdict), &ChannelCounters::unauthenticated,
+               verdict == AuthVerdict::kUnsigned
+                   ? "message without a MAC (its sender runs without a key: --insecure)"
+                   : "MAC does not match (another key, or altered bytes; " +
+                         std::to_string(rbuf.data_size) + " bytes)");
+    return false;
+  }
+  const AuthTrailer trailer = *ReadAuthTrailer(data, size);
+  if (!replay_guard_.Accept(trailer.sender, trailer.counter)) {
+    bus_->Warn(channel_, "replay", &ChannelCounters::unauthenticated,
+               "sender " + std::to_string(trailer.sender) + " counter " +
+                   std::to_string(trailer.counter) + " seen before or too old (newest " +
+                   std::to_string(replay_guard_.Newest(trailer.sender)) + ")");
+    return false;
+  }
+  bus_->NoteSenders(channel_, replay_guard_.senders());
+  return true;
 }
 
 void SubscriptionBase::CountReceived() { bus_->Bump(channel_, &ChannelCounters::received); }
@@ -73,18 +103,20 @@ bool SubscriptionBase::validate() const { return bus_->options_.validate; }
 
 }  // namespace internal
 
-Bus::Bus(BusOptions options) : options_(std::move(options)) {
+Bus::Bus(BusOptions options) : options_(std::move(options)), sender_id_(NewSenderId()) {
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument("Bus: " + why);
   url_ = EffectiveLcmUrl(options_.url);
   if (options_.enforce_network_policy && !UrlAllowed(url_, &why)) {
     throw std::invalid_argument("Bus: " + why);
   }
+  if (options_.key) authenticator_ = std::make_unique<MessageAuthenticator>(*options_.key);
   lcm_ = std::make_unique<lcm::LCM>(url_);
   if (!lcm_->good()) {
     throw std::runtime_error("Bus: LCM could not start with URL '" + url_ + "'");
   }
-  spdlog::debug("bus: LCM on {} with channel prefix '{}'", url_, options_.channel_prefix);
+  spdlog::debug("bus: LCM on {} with channel prefix '{}', {}", url_, options_.channel_prefix,
+                authenticator_ ? "messages signed and verified" : "no key: unauthenticated");
 }
 
 Bus::~Bus() {
@@ -105,13 +137,34 @@ void Bus::PublishRaw(std::string_view name, const void* data, int size) {
   if (size < 0 || (size > 0 && data == nullptr)) {
     throw std::invalid_argument("Bus::PublishRaw: bad buffer (size " + std::to_string(size) + ")");
   }
-  PublishEncoded(Channel(name), static_cast<const uint8_t*>(data), size);
+  // LCM only reads the bytes; the cast is for PublishEncoded's in-place signing, not used here.
+  PublishEncoded(Channel(name), static_cast<uint8_t*>(const_cast<void*>(data)), size, false);
 }
 
-void Bus::PublishEncoded(const std::string& channel, const uint8_t* data, int size) {
+void Bus::PublishRawSigned(std::string_view name, const void* data, int size) {
+  if (size < 0 || (size > 0 && data == nullptr)) {
+    throw std::invalid_argument("Bus::PublishRawSigned: bad buffer (size " + std::to_string(size) +
+                                ")");
+  }
+  const auto* bytes = static_cast<const uint8_t*>(data);
+  std::vector<uint8_t> copy(bytes, bytes + size);
+  PublishEncoded(Channel(name), copy.data(), size, size >= kAuthTrailerBytes);
+}
+
+void Bus::SignLocked(const std::string& channel, uint8_t* data, int size) {
+  ++counter_;
+  if (authenticator_) {
+    authenticator_->Sign(channel, sender_id_, counter_, data, size);
+  } else {
+    WriteUnsignedTrailer(sender_id_, counter_, data, size);
+  }
+}
+
+void Bus::PublishEncoded(const std::string& channel, uint8_t* data, int size, bool sign) {
   int status;
   {
     std::lock_guard<std::mutex> lock(write_mutex_);
+    if (sign) SignLocked(channel, data, size);
     status = lcm_->publish(channel, data, static_cast<unsigned int>(size));
   }
   if (status != 0) {
@@ -204,6 +257,12 @@ int Bus::HandleFor(int timeout_ms) {
     handled += HandleOnce(static_cast<int>(left));
   }
   return handled;
+}
+
+void Bus::NoteSenders(const std::string& channel, std::size_t senders) {
+  std::lock_guard<std::mutex> lock(counters_mutex_);
+  int64_t& most = counters_[channel].authenticated_senders;
+  most = std::max(most, static_cast<int64_t>(senders));
 }
 
 void Bus::Bump(const std::string& channel, int64_t ChannelCounters::*counter) {

@@ -3,6 +3,8 @@
 // makes length fields consistent and validates before encoding; typed Subscribe<T> decodes,
 // validates and calls a std::function-like handler. Garbage, invalid messages and handler
 // exceptions are counted per channel, logged (rate-limited) and never crash the process.
+// With a key (BusOptions::key) it signs every message it sends and drops every message received
+// without a valid MAC or seen before (bus/auth.hpp), before decoding it.
 //
 // Threads: Publish() and the counter accessors may be called from any thread. Subscribe(),
 // Unsubscribe() and the Handle*() pumps belong to one thread, the one that handles messages.
@@ -20,6 +22,7 @@
 #include <utility>
 #include <vector>
 
+#include "bus/auth.hpp"
 #include "bus/messages.hpp"
 #include "bus/validation.hpp"
 
@@ -43,6 +46,11 @@ struct BusOptions {
   // Messages LCM queues per subscription before it drops new ones (LCM's own default is 30, less
   // than one sample set of chunks).
   int queue_capacity = 256;
+  // Deployment key (AuthKey::ReadFile). Set: every message sent carries a MAC under it, and a
+  // message received is handled only when its MAC is valid and its (sender, counter) is new.
+  // Null: no authentication (ServiceFlags asks for --insecure): messages go out unsigned and any
+  // is believed.
+  std::shared_ptr<const AuthKey> key;
 
   bool IsValid(std::string* why) const;
 };
@@ -55,7 +63,8 @@ struct MessageInfo {
 };
 
 // Counters of one full channel name. drops maps a reason to a count: the bus uses "decode",
-// "invalid" and "handler_exception"; owners add their own with CountDrop().
+// "invalid" and "handler_exception", and with a key "unsigned", "bad_mac" and "replay"; owners
+// add their own with CountDrop().
 struct ChannelCounters {
   int64_t published = 0;         // messages handed to LCM
   int64_t publish_failures = 0;  // LCM refused to send
@@ -63,6 +72,10 @@ struct ChannelCounters {
   int64_t handled = 0;           // handler calls (even ones that threw)
   int64_t decode_failures = 0;   // bytes that are not this type (wrong fingerprint, truncated, ...)
   int64_t invalid = 0;           // decoded but failed IsValid()
+  int64_t unauthenticated = 0;   // with a key: no valid MAC, or a replay (dropped before decoding)
+  // With a key: the most distinct senders (key holders' Bus instances) one subscription of this
+  // channel accepted messages from.
+  int64_t authenticated_senders = 0;
   int64_t handler_exceptions = 0;
   std::map<std::string, int64_t> drops;
   std::string last_problem;  // text of the latest warning on this channel
@@ -91,6 +104,7 @@ class SubscriptionBase {
   SubscriptionBase(Bus* bus, std::string channel) : bus_(bus), channel_(std::move(channel)) {}
   virtual ~SubscriptionBase() = default;
   // Trampoline LCM calls from inside lcm_handle(); never lets an exception into LCM's C code.
+  // Counts the message, authenticates it (with a key), then dispatches it.
   void OnMessage(const lcm::ReceiveBuffer* rbuf, const std::string& channel);
   const std::string& channel() const { return channel_; }
 
@@ -104,8 +118,12 @@ class SubscriptionBase {
   bool validate() const;
 
  private:
+  // With a key: false (counted) unless the MAC is valid and the (sender, counter) new.
+  bool Authenticate(const lcm::ReceiveBuffer& rbuf);
+
   Bus* bus_;
   std::string channel_;
+  ReplayGuard replay_guard_;  // per subscription: two on one channel each see every message
 };
 
 template <class T, class Handler>
@@ -116,7 +134,6 @@ class TypedSubscription final : public SubscriptionBase {
 
  private:
   void Dispatch(const lcm::ReceiveBuffer& rbuf, const std::string& channel) override {
-    CountReceived();
     T msg;
     int status = -1;
     std::string why;
@@ -190,8 +207,17 @@ class Bus {
   void Publish(T msg) {
     Publish(DefaultChannel<T>::kName, std::move(msg));
   }
-  // Sends bytes as they are (tests of hostile input; relaying).
+  // Sends bytes as they are (tests of hostile input; replays).
   void PublishRaw(std::string_view name, const void* data, int size);
+  // Sends bytes as if they were an encoding: the last kAuthTrailerBytes are overwritten with this
+  // bus's sender, next counter and MAC, as Publish() does (a key holder's hostile input, which
+  // must reach the decoders). Shorter buffers go out as they are.
+  void PublishRawSigned(std::string_view name, const void* data, int size);
+
+  // This bus's random sender id (auth_sender of everything it sends).
+  int64_t sender_id() const { return sender_id_; }
+  // True when the bus has a key (signs and verifies).
+  bool authenticated() const { return authenticator_ != nullptr; }
 
   // Calls handler(const T&) or handler(const T&, const MessageInfo&) for every valid T on the
   // channel, from inside HandleOnce()/HandleFor(). Not from inside a handler.
@@ -224,7 +250,12 @@ class Bus {
  private:
   friend class internal::SubscriptionBase;
 
-  void PublishEncoded(const std::string& channel, const uint8_t* data, int size);
+  // sign: fill the trailer (sender, counter, MAC or zeros) of an encoding in place first.
+  void PublishEncoded(const std::string& channel, uint8_t* data, int size, bool sign);
+  // Takes the next counter and fills the trailer; under write_mutex_, so counters leave in order.
+  void SignLocked(const std::string& channel, uint8_t* data, int size);
+  // Keeps authenticated_senders at the most one subscription of the channel has accepted.
+  void NoteSenders(const std::string& channel, std::size_t senders);
   SubscriptionId AddSubscription(std::unique_ptr<internal::SubscriptionBase> subscription);
   void RemoveSubscription(SubscriptionId id);
   // Counter update under the lock; logs when the count reaches a power of two.
@@ -250,6 +281,9 @@ class Bus {
   // which tcpq sends to its hub on the same socket without a lock of its own (a subscription
   // written into the middle of another thread's message corrupts the stream for good).
   std::mutex write_mutex_;
+  std::unique_ptr<MessageAuthenticator> authenticator_;  // null without a key
+  const int64_t sender_id_;
+  int64_t counter_ = 0;  // the last auth_counter sent; under write_mutex_
   std::unique_ptr<lcm::LCM> lcm_;
 };
 
@@ -272,7 +306,9 @@ void Bus::Publish(std::string_view name, T msg) {
                              " failed");
   }
   // encode() may write less than getEncodedSize() when a string holds a NUL; send what it wrote.
-  PublishEncoded(channel, buffer.data(), written);
+  // The auth fields are its last bytes: the bus fills them in place.
+  static_assert(sizeof(msg.auth_mac) == kAuthMacBytes, "every message ends with the auth fields");
+  PublishEncoded(channel, buffer.data(), written, true);
 }
 
 template <class T, class Handler>

@@ -48,6 +48,15 @@ bench="$build/tools/bench_service"
 [[ -n "$out" ]] || out="$(mktemp -d "${TMPDIR:-/tmp}/dempref-bench.XXXXXX")"
 mkdir -p "$out"
 export LCM_DEFAULT_URL="${LCM_DEFAULT_URL:-udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304}"
+# Signed messages, as in a session: $DEMPREF_KEY_FILE, else a fresh key; --insecure (a
+# bench_service argument) runs the workers without one too.
+worker_auth=()
+for arg in "${extra[@]}"; do [[ "$arg" == --insecure ]] && worker_auth=(--insecure); done
+if [[ ${#worker_auth[@]} -eq 0 && -z "${DEMPREF_KEY_FILE:-}" ]]; then
+  rm -f "$out/bench.key"
+  "$build/tools/dempref" keygen "$out/bench.key" 2>/dev/null || dempref_die "could not write $out/bench.key"
+  export DEMPREF_KEY_FILE="$out/bench.key"
+fi
 
 pids=()
 stop_workers() {
@@ -64,7 +73,7 @@ echo "bench.sh: $(nproc) CPU(s), load $(cut -d' ' -f1-3 /proc/loadavg); figures 
 first=1
 for n in $worker_counts; do
   for ((k = 1; k <= n; k++)); do
-    "$worker" --id "bench-worker-$k" --threads 1 --log-level warn 2>"$out/worker-$n-$k.log" &
+    "$worker" "${worker_auth[@]}" --id "bench-worker-$k" --threads 1 --log-level warn 2>"$out/worker-$n-$k.log" &
     pids+=("$!")
   done
   args=(${domain:+--domain "$domain"} --workers "$n" --json "$out/bench-$n.json" "${extra[@]}")

@@ -14,6 +14,8 @@ PACKAGES=(
   libmujoco-dev libqhull-dev libbox2d-dev
   # command line, JSON, logging, hashing (XXH3 sample-set checksums)
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev libxxhash-dev
+  # message authentication (HMAC-SHA512-256 over every LCM message, bus/auth.hpp)
+  libsodium-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev clang-format
   # private network namespaces for the multiprocess tests and the launcher

@@ -21,6 +21,9 @@
 #   --build DIR         where the executables were built (default $DEMPREF_BUILD_DIR, else build/)
 #   --out DIR           logs and --stats/--result files of every process (default: a new temp folder)
 #   --no-netns          run in the current network namespace (a tcpq:// URL, or already in one)
+#   --key-file FILE     the deployment key every process signs and checks messages with (default
+#                       $DEMPREF_KEY_FILE, else a fresh key for this session: OUT/session.key)
+#   --insecure          run every process without a key (unauthenticated messages)
 #
 # Coordinator arguments after -- (e.g. --queries 5 --samples 10000 --domain driver); the launcher
 # adds --wait-workers N and --result OUT/coordinator.json.
@@ -41,6 +44,8 @@ url="udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304"
 build="${DEMPREF_BUILD_DIR:-$repo/build}"
 out=""
 netns=1
+key_file=""
+insecure=0
 original_args=("$@")
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -55,6 +60,8 @@ while [[ $# -gt 0 ]]; do
     --build) [[ $# -ge 2 ]] || dempref_die "--build needs a folder"; build="$2"; shift 2 ;;
     --out) [[ $# -ge 2 ]] || dempref_die "--out needs a folder"; out="$2"; shift 2 ;;
     --no-netns) netns=0; shift ;;
+    --key-file) [[ $# -ge 2 ]] || dempref_die "--key-file needs a file"; key_file="$2"; shift 2 ;;
+    --insecure) insecure=1; shift ;;
     -h|--help) dempref_usage "${BASH_SOURCE[0]}"; exit 0 ;;
     --) shift; break ;;
     *) dempref_die "unknown argument '$1' (see --help)" ;;
@@ -65,6 +72,29 @@ coordinator_args=("$@")
 [[ "$threads" =~ ^[0-9]+$ && "$threads" -ge 1 ]] || dempref_die "--threads $threads: need a number >= 1"
 [[ "$interface" == simulated || "$interface" == terminal || "$interface" == web || "$interface" == none ]] ||
   dempref_die "--interface $interface: need simulated, terminal, web or none"
+
+[[ $insecure -eq 0 || -z "$key_file" ]] || dempref_die "--key-file and --insecure contradict each other"
+
+# The session's key, exported as DEMPREF_KEY_FILE (every process reads it when it has no --key-file):
+# --key-file, else $DEMPREF_KEY_FILE, else a fresh one in $out; with --insecure, none (auth_args).
+auth_args=()
+setup_key() {
+  if [[ $insecure -eq 1 ]]; then
+    unset DEMPREF_KEY_FILE
+    auth_args=(--insecure)
+    echo "launch.sh: no key (--insecure): messages are not authenticated" >&2
+    return
+  fi
+  [[ -n "$key_file" ]] || key_file="${DEMPREF_KEY_FILE:-}"
+  if [[ -z "$key_file" ]]; then
+    key_file="$out/session.key"
+    rm -f "$key_file"
+    "$build/tools/dempref" keygen "$key_file" 2>/dev/null ||
+      dempref_die "could not write a session key with $build/tools/dempref keygen $key_file"
+  fi
+  key_file="$(readlink -f "$key_file")"
+  export DEMPREF_KEY_FILE="$key_file"
+}
 
 web="$build/interface/dempref-web"
 # dempref-web rolls the options out with the session's domain options: give it the same -c.
@@ -98,6 +128,7 @@ if [[ $netns -eq 1 ]] && ! dempref_in_private_netns; then
   [[ -n "$out" ]] || out="$(mktemp -d "${TMPDIR:-/tmp}/dempref-launch.XXXXXX")"
   mkdir -p "$out"
   rm -f "$out/session.netns" "$out/web.url"
+  setup_key  # the inner launcher finds it in DEMPREF_KEY_FILE
   session_pid=""
   web_pid=""
   stop_outside() {
@@ -121,7 +152,7 @@ if [[ $netns -eq 1 ]] && ! dempref_in_private_netns; then
   done
   [[ -s "$out/session.netns" ]] || dempref_die "the session's namespace did not come up"
   # shellcheck disable=SC2086  # web_args are words on purpose
-  LCM_DEFAULT_URL="$url" "$web" --netns "/proc/$session_pid/ns/net" --url-file "$out/web.url" \
+  LCM_DEFAULT_URL="$url" "$web" "${auth_args[@]}" --netns "/proc/$session_pid/ns/net" --url-file "$out/web.url" \
     --stats "$out/web.json" "${web_config[@]}" $web_args >"$out/web.out" 2>"$out/web.log" </dev/null &
   web_pid=$!
   announce_web "$web_pid" "$out/web.url"
@@ -149,6 +180,7 @@ fi
 [[ -n "$out" ]] || out="$(mktemp -d "${TMPDIR:-/tmp}/dempref-launch.XXXXXX")"
 mkdir -p "$out"
 export LCM_DEFAULT_URL="$url"
+setup_key
 
 pids=()            # workers and the interface, stopped when the coordinator is done
 logger_pid=""
@@ -181,6 +213,7 @@ trap 'exit 130' INT
 trap 'exit 143' TERM
 
 echo "launch.sh: $workers worker(s), interface $interface, LCM $url; logs in $out" >&2
+[[ $insecure -eq 1 ]] || echo "launch.sh: messages signed with the key $key_file" >&2
 if [[ -n "$log" ]]; then
   lcm-logger --lcm-url="$url" -f "$log" >"$out/lcm-logger.log" 2>&1 &
   logger_pid=$!
@@ -190,7 +223,7 @@ if [[ -n "$log" ]]; then
 fi
 for ((k = 1; k <= workers; k++)); do
   # shellcheck disable=SC2086  # worker_args are words on purpose
-  "$worker" --id "worker-$k" --threads "$threads" --stats "$out/worker-$k.json" $worker_args \
+  "$worker" "${auth_args[@]}" --id "worker-$k" --threads "$threads" --stats "$out/worker-$k.json" $worker_args \
     2>"$out/worker-$k.log" &
   pids+=("$!")
 done
@@ -199,12 +232,12 @@ interface_pid=""
 case "$interface" in
   simulated)
     # shellcheck disable=SC2086
-    "$human" --stats "$out/human.json" $human_args 2>"$out/human.log" &
+    "$human" "${auth_args[@]}" --stats "$out/human.json" $human_args 2>"$out/human.log" &
     pids+=("$!")
     interface_pid=$!
     ;;
   terminal)
-    "$terminal" --stats "$out/terminal.json" 0<&0 2>"$out/terminal.log" &
+    "$terminal" "${auth_args[@]}" --stats "$out/terminal.json" 0<&0 2>"$out/terminal.log" &
     pids+=("$!")
     interface_pid=$!
     coordinator_out="$out/coordinator.out"
@@ -218,7 +251,7 @@ case "$interface" in
     else
       rm -f "$out/web.url"
       # shellcheck disable=SC2086
-      "$web" --url-file "$out/web.url" --stats "$out/web.json" "${web_config[@]}" $web_args \
+      "$web" "${auth_args[@]}" --url-file "$out/web.url" --stats "$out/web.json" "${web_config[@]}" $web_args \
         >"$out/web.out" 2>"$out/web.log" </dev/null &
       pids+=("$!")
       interface_pid=$!
@@ -229,10 +262,10 @@ esac
 # In the background, so a TERM to this script stops everything at once (bash runs traps only
 # between foreground commands).
 if [[ -n "$coordinator_out" ]]; then
-  "$coordinator" --wait-workers "$workers" --result "$out/coordinator.json" "${coordinator_args[@]}" \
+  "$coordinator" "${auth_args[@]}" --wait-workers "$workers" --result "$out/coordinator.json" "${coordinator_args[@]}" \
     >"$coordinator_out" 2>"$out/coordinator.log" </dev/null &
 else
-  "$coordinator" --wait-workers "$workers" --result "$out/coordinator.json" "${coordinator_args[@]}" \
+  "$coordinator" "${auth_args[@]}" --wait-workers "$workers" --result "$out/coordinator.json" "${coordinator_args[@]}" \
     2>"$out/coordinator.log" </dev/null &
 fi
 coordinator_pid=$!

@@ -35,6 +35,8 @@ nlohmann::json BusCountersJson(const bus::Bus& bus) {
                     {"handled", c.handled},
                     {"decode_failures", c.decode_failures},
                     {"invalid", c.invalid},
+                    {"unauthenticated", c.unauthenticated},
+                    {"authenticated_senders", c.authenticated_senders},
                     {"handler_exceptions", c.handler_exceptions},
                     {"drops", drops},
                     {"last_problem", c.last_problem}};

@@ -3,7 +3,7 @@ add_library(dempref_cli_json cli_json.cpp)
 target_link_libraries(dempref_cli_json PUBLIC dempref::session)
 
 add_executable(dempref dempref_main.cpp)
-target_link_libraries(dempref PRIVATE dempref_cli_json CLI11::CLI11)
+target_link_libraries(dempref PRIVATE dempref_cli_json dempref::bus CLI11::CLI11)
 
 if(DEMPREF_BUILD_BENCHMARKS)
   add_executable(bench_query bench_query.cpp)
@@ -18,4 +18,6 @@ target_link_libraries(dempref-inject PRIVATE dempref::service dempref::bus CLI11
 if(DEMPREF_BUILD_BENCHMARKS)
   add_executable(bench_service bench_service.cpp)
   target_link_libraries(bench_service PRIVATE dempref::coordinator CLI11::CLI11 spdlog::spdlog)
+  add_executable(bench_auth bench_auth.cpp)
+  target_link_libraries(bench_auth PRIVATE dempref::service dempref::bus PkgConfig::LCM CLI11::CLI11)
 endif()

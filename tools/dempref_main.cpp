@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iostream>
 
+#include "bus/auth.hpp"
 #include "domains/trajectory_io.hpp"
 #include "learning/posterior_summary.hpp"
 #include "optimisation/random.hpp"
@@ -341,7 +342,17 @@ int Main(int argc, char** argv) {
   select->add_option("--samples", select_samples, "posterior samples per demonstration");
   select->add_option("-o,--output", output, "JSON to write; - for stdout");
 
+  auto* keygen = app.add_subcommand(
+      "keygen", "Write a fresh deployment key (owner-only) for the services' --key-file");
+  std::string key_path;
+  keygen->add_option("path", key_path, "key file to create (never overwritten)")->required();
+
   CLI11_PARSE(app, argc, argv);
+  if (keygen->parsed()) {
+    bus::AuthKey::WriteNewFile(key_path);
+    std::fprintf(stderr, "dempref keygen: wrote a new key to %s (mode 0600)\n", key_path.c_str());
+    return 0;
+  }
   if (demonstrate->parsed()) {
     return Demonstrate(domain, weight, demo_count, demo_starts, std::max(1, threads),
                        static_cast<std::uint64_t>(std::max(0LL, seed)), demo_output);

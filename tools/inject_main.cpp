@@ -2,8 +2,12 @@
 // robustness tests: random bytes, messages of the wrong type, truncated encodings and trailing
 // bytes, NaN values, sizes that contradict the declared dimensions, well-formed messages of other
 // sessions, messages of the real session with stale or unknown request ids, versions and query ids,
-// and replays of real messages it overheard (duplicates). It never forges what a receiver could not
-// tell from the real thing (an answer to the open query, a "done" status of the real session).
+// and replays of real messages it overheard (duplicates). All of it is signed with its key, so it
+// reaches the decoders and validators (what a key holder's bug could send). It never forges what
+// a receiver could not tell from the real thing (an answer to the open query, a "done" status of
+// the real session) - except with --forge: then it sends exactly such plausible messages of the
+// live session on every channel (signed with a wrong key, or unsigned with --insecure) and
+// byte-identical replays of real messages, which only the MAC and the replay windows can stop.
 
 #include <spdlog/spdlog.h>
 
@@ -14,6 +18,7 @@
 #include <deque>
 #include <limits>
 #include <map>
+#include <memory>
 #include <optional>
 #include <random>
 #include <set>
@@ -61,6 +66,7 @@ enum class Category {
   kOtherSession,
   kStale,
   kReplay,
+  kForged,  // --forge only: plausible messages of the live session
 };
 constexpr int kNumCategories = static_cast<int>(Category::kReplay) + 1;
 
@@ -110,6 +116,8 @@ const char* CategoryName(Category category) {
       return "stale";
     case Category::kReplay:
       return "replay";
+    case Category::kForged:
+      return "forged";
   }
   return "?";
 }
@@ -124,39 +132,63 @@ std::vector<uint8_t> Encode(T msg) {
 
 class Injector {
  public:
-  Injector(bus::Bus* bus, uint64_t seed) : bus_(bus), rng_(seed) {
-    bus_->Subscribe<session_status_t>([this](const session_status_t& m) {
+  // Listens on `listen` and sends on `send` (the same bus, or for --forge an unkeyed listener
+  // beside a sender with the wrong key or none); what `send` sent itself is never learnt from.
+  Injector(bus::Bus* listen, bus::Bus* send, uint64_t seed)
+      : bus_(send), own_sender_(send->sender_id()), rng_(seed) {
+    listen->Subscribe<session_status_t>([this](const session_status_t& m) {
+      if (Own(m)) return;
       if (fake_sessions_.count(m.session_id) == 0) real_session_ = m.session_id;
     });
-    bus_->Subscribe<query_request_t>([this](const query_request_t& m) {
+    listen->Subscribe<query_request_t>([this](const query_request_t& m) {
+      if (Own(m)) return;
       if (m.session_id == real_session_ && m.domain_options_json != kInjectedMark) {
         request_id_ = std::max(request_id_, m.request_id);
         version_ = std::max(version_, m.posterior_version);
         Keep(&requests_, m);
       }
     });
-    bus_->Subscribe<worker_heartbeat_t>([this](const worker_heartbeat_t& m) {
-      if (m.worker_id.rfind("inject", 0) != 0) workers_.insert(m.worker_id);
+    listen->Subscribe<worker_heartbeat_t>([this](const worker_heartbeat_t& m) {
+      if (Own(m)) return;
+      if (m.worker_id.rfind("inject", 0) != 0) {
+        workers_.insert(m.worker_id);
+        Real(m.session_id, &heartbeats_, m);
+      }
     });
-    bus_->Subscribe<candidate_t>(
-        [this](const candidate_t& m) { Real(m.session_id, &candidates_, m); });
-    bus_->Subscribe<answer_t>([this](const answer_t& m) {
-      if (m.interface_id.rfind("inject", 0) != 0) Real(m.session_id, &answers_, m);
+    listen->Subscribe<candidate_t>([this](const candidate_t& m) {
+      if (!Own(m)) Real(m.session_id, &candidates_, m);
     });
-    bus_->Subscribe<work_grant_t>(
-        [this](const work_grant_t& m) { Real(m.session_id, &grants_, m); });
-    bus_->Subscribe<work_request_t>([this](const work_request_t& m) {
-      if (m.worker_id.rfind("inject", 0) != 0) Real(m.session_id, &work_requests_, m);
+    listen->Subscribe<answer_t>([this](const answer_t& m) {
+      if (!Own(m) && m.interface_id.rfind("inject", 0) != 0) Real(m.session_id, &answers_, m);
     });
-    bus_->Subscribe<sample_chunk_t>([this](const sample_chunk_t& m) {
-      if (m.num_values <= 64) return;  // our own small chunks
+    listen->Subscribe<work_grant_t>([this](const work_grant_t& m) {
+      if (!Own(m)) Real(m.session_id, &grants_, m);
+    });
+    listen->Subscribe<work_request_t>([this](const work_request_t& m) {
+      if (!Own(m) && m.worker_id.rfind("inject", 0) != 0) Real(m.session_id, &work_requests_, m);
+    });
+    listen->Subscribe<sample_chunk_t>([this](const sample_chunk_t& m) {
+      if (Own(m) || m.num_values <= 64) return;  // our own small chunks
       Real(m.session_id, &chunks_, m);
+    });
+    listen->Subscribe<query_t>([this](const query_t& m) {
+      if (!Own(m)) Real(m.session_id, &queries_, m);
+    });
+    listen->Subscribe<answer_ack_t>([this](const answer_ack_t& m) {
+      if (!Own(m)) Real(m.session_id, &acks_, m);
+    });
+    listen->Subscribe<sample_resend_t>([this](const sample_resend_t& m) {
+      if (!Own(m)) Real(m.session_id, &resends_, m);
+    });
+    listen->Subscribe<session_status_t>([this](const session_status_t& m) {
+      if (!Own(m)) Real(m.session_id, &statuses_, m);
     });
   }
 
   int64_t real_session() const { return real_session_; }
 
   // Sends one message of `category` on channel c; returns false when it had nothing to send.
+  // Everything but replays is signed with the sending bus's key (if it has one).
   bool Send(Channel c, Category category) {
     const std::string channel = ChannelName(c);
     switch (category) {
@@ -168,14 +200,14 @@ class Injector {
           const auto real = ValidFor(c, OtherSession());
           std::copy(real.begin(), real.begin() + 8, bytes.begin());
         }
-        bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
+        bus_->PublishRawSigned(channel, bytes.data(), static_cast<int>(bytes.size()));
         return true;
       }
       case Category::kWrongType: {
         // Any channel's message but this one's.
         const int other = (static_cast<int>(c) + 1 + Uniform(0, kNumChannels - 2)) % kNumChannels;
         const auto bytes = ValidFor(static_cast<Channel>(other), OtherSession());
-        bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
+        bus_->PublishRawSigned(channel, bytes.data(), static_cast<int>(bytes.size()));
         return true;
       }
       case Category::kTruncated: {
@@ -185,7 +217,7 @@ class Injector {
         } else {
           bytes.insert(bytes.end(), static_cast<std::size_t>(Uniform(1, 16)), 0xab);
         }
-        bus_->PublishRaw(channel, bytes.data(), static_cast<int>(bytes.size()));
+        bus_->PublishRawSigned(channel, bytes.data(), static_cast<int>(bytes.size()));
         return true;
       }
       case Category::kNan:
@@ -196,8 +228,15 @@ class Injector {
         return Publish(c, ValidFor(c, OtherSession()));
       case Category::kStale:
         return real_session_ != 0 && Publish(c, Stale(c));
-      case Category::kReplay:
-        return Publish(c, Replay(c));
+      case Category::kReplay: {
+        // Byte for byte what the real sender sent, its MAC included.
+        const auto bytes = Replay(c);
+        if (bytes.empty()) return false;
+        bus_->PublishRaw(ChannelName(c), bytes.data(), static_cast<int>(bytes.size()));
+        return true;
+      }
+      case Category::kForged:
+        return real_session_ != 0 && Publish(c, Forged(c));
     }
     return false;
   }
@@ -214,8 +253,12 @@ class Injector {
   }
   bool Publish(Channel c, const std::vector<uint8_t>& bytes) {
     if (bytes.empty()) return false;
-    bus_->PublishRaw(ChannelName(c), bytes.data(), static_cast<int>(bytes.size()));
+    bus_->PublishRawSigned(ChannelName(c), bytes.data(), static_cast<int>(bytes.size()));
     return true;
+  }
+  template <class T>
+  bool Own(const T& m) const {
+    return m.auth_sender == own_sender_;
   }
   int Uniform(int lo, int hi) { return std::uniform_int_distribution<int>(lo, hi)(rng_); }
   int64_t OtherSession() {
@@ -556,6 +599,122 @@ class Injector {
     return {};
   }
 
+  // What a receiver could not tell from the real thing without the MAC: the live session's ids,
+  // the next request, the open query, real workers and interfaces, sizes that all agree.
+  std::vector<uint8_t> Forged(Channel c) {
+    const int64_t s = real_session_;
+    const std::string worker = workers_.empty() ? "w1" : *workers_.begin();
+    switch (c) {
+      case Channel::kWorkerHeartbeat: {
+        // A new, idle worker holding the current set: the coordinator would grant it starts.
+        if (heartbeats_.empty()) return {};
+        auto m = heartbeats_.back();
+        m.worker_id = "w9";
+        m.pid += 1;
+        m.request_id = -1;
+        m.starts_in_progress = 0;
+        m.status = "idle";
+        return Encode(m);
+      }
+      case Channel::kSampleChunk: {
+        // The next posterior version's set, checksums right, values made up.
+        if (chunks_.empty()) return {};
+        const auto& real = chunks_.back();
+        const int32_t rows = 10;
+        std::vector<double> values(static_cast<std::size_t>(rows * real.dim));
+        for (auto& v : values) v = std::uniform_real_distribution<double>(-1.0, 1.0)(rng_);
+        return Encode(
+            bus::MakeSampleChunks(s, real.posterior_version + 1, rows, real.dim, values)[0]);
+      }
+      case Channel::kSampleResend: {
+        auto m = Resend(s, version_);
+        m.worker_id = worker;
+        m.request_all = true;
+        m.chunk_indices.clear();
+        m.num_indices = 0;
+        return Encode(m);
+      }
+      case Channel::kQueryRequest: {
+        // The next request, otherwise the last real one with another seed.
+        if (requests_.empty()) return {};
+        auto m = requests_.back();
+        m.utime = bus::NowUtime();
+        m.request_id = request_id_ + 1;
+        m.seed += 7;
+        return Encode(m);
+      }
+      case Channel::kWorkRequest: {
+        if (work_requests_.empty()) return {};
+        auto m = work_requests_.back();
+        m.utime = bus::NowUtime();
+        m.request_id = request_id_;
+        m.request_seq += 1;
+        m.max_starts = 64;
+        return Encode(m);
+      }
+      case Channel::kWorkGrant: {
+        // The answer to a real worker's latest pull: a start it would run twice.
+        if (work_requests_.empty()) return {};
+        const auto& pull = work_requests_.back();
+        auto m = Grant(s, pull.request_id, pull.worker_id, pull.request_seq);
+        m.start_indices = {0};
+        m.num_starts = 1;
+        return Encode(m);
+      }
+      case Channel::kCandidate: {
+        // A real worker's candidate, far better than anything.
+        if (candidates_.empty()) return {};
+        auto m = candidates_.back();
+        m.utime = bus::NowUtime();
+        m.request_id = request_id_;
+        m.objective = 1e6;
+        for (auto& f : m.features) f = -f;
+        return Encode(m);
+      }
+      case Channel::kQuery: {
+        if (queries_.empty()) return {};
+        auto m = queries_.back();
+        m.utime = bus::NowUtime();
+        m.query_id += 1;
+        return Encode(m);
+      }
+      case Channel::kAnswer: {
+        // An answer to the open query from the real interface, the reverse of the person's
+        // usual pick: taken, it would change the session's result.
+        if (queries_.empty()) return {};
+        const auto& q = queries_.back();
+        auto m = Answer(s, q.query_id);
+        if (!answers_.empty()) m.interface_id = answers_.back().interface_id;
+        m.answer_model = q.answer_model;
+        m.num_options = q.num_options;
+        if (q.answer_model == bus::kAnswerModelRanking) {
+          m.answer_indices.clear();
+          for (int k = q.num_options - 1; k >= 0; --k) m.answer_indices.push_back(k);
+        } else {
+          m.answer_indices = {q.num_options - 1};
+        }
+        return Encode(m);
+      }
+      case Channel::kAnswerAck: {
+        // "Stored" for the open query: taken, the interface would stop resending its answer.
+        if (queries_.empty()) return {};
+        auto m = Ack(s, queries_.back().query_id);
+        if (!answers_.empty()) m.interface_id = answers_.back().interface_id;
+        m.message = "stored";
+        return Encode(m);
+      }
+      case Channel::kSessionStatus: {
+        if (statuses_.empty()) return {};
+        auto m = statuses_.back();
+        m.utime = bus::NowUtime();
+        m.state = "done";
+        m.query_index = m.num_queries;
+        return Encode(m);
+      }
+    }
+    return {};
+  }
+
   std::vector<uint8_t> Replay(Channel c) {
     auto pick = [&](auto& buffer) -> std::vector<uint8_t> {
       if (buffer.empty()) return {};
@@ -575,19 +734,22 @@ class Injector {
         return pick(candidates_);
       case Channel::kAnswer:
         return pick(answers_);
-      // Nothing overheard there is worth replaying: heartbeats, resends, queries, acks and
-      // statuses are harmless to repeat by design.
       case Channel::kWorkerHeartbeat:
+        return pick(heartbeats_);
       case Channel::kSampleResend:
+        return pick(resends_);
       case Channel::kQuery:
+        return pick(queries_);
       case Channel::kAnswerAck:
+        return pick(acks_);
       case Channel::kSessionStatus:
-        return {};
+        return pick(statuses_);
     }
     return {};
   }
 
   bus::Bus* bus_;
+  int64_t own_sender_;
   std::mt19937_64 rng_;
   int64_t real_session_ = 0;
   int64_t request_id_ = 0;
@@ -600,6 +762,11 @@ class Injector {
   std::deque<work_grant_t> grants_;
   std::deque<work_request_t> work_requests_;
   std::deque<sample_chunk_t> chunks_;
+  std::deque<worker_heartbeat_t> heartbeats_;
+  std::deque<query_t> queries_;
+  std::deque<answer_ack_t> acks_;
+  std::deque<sample_resend_t> resends_;
+  std::deque<session_status_t> statuses_;
 };
 
 int Main(int argc, char** argv) {
@@ -615,18 +782,36 @@ int Main(int argc, char** argv) {
   app.add_option("--wait-session", wait_session,
                  "seconds to listen for the real session first (0 = none)");
   app.add_option("--stats", stats_path, "JSON counts of what was sent, per channel and kind");
+  bool forge = false;
+  app.add_flag("--forge", forge,
+               "forgeries instead of garbage: plausible messages of the live session on every "
+               "channel and byte-identical replays of real ones (listens without checking MACs; "
+               "give it a wrong --key-file or --insecure)");
   service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
   const bus::BusOptions bus_options = service.Apply("inject");
   std::atomic<bool>& stop = InstallStopSignals();
   bus::Bus bus(bus_options);
-  Injector injector(&bus, seed);
+  // A forger hears the session as an outsider would: every message, whatever its MAC.
+  std::unique_ptr<bus::Bus> outsider;
+  if (forge) {
+    bus::BusOptions listen = bus_options;
+    listen.key = nullptr;
+    outsider = std::make_unique<bus::Bus>(listen);
+  }
+  Injector injector(forge ? outsider.get() : &bus, &bus, seed);
+  auto handle = [&](int ms) {
+    if (!outsider) return bus.HandleFor(ms);
+    // The sending bus hears nothing it needs; keep its queue drained.
+    const int n = outsider->HandleFor(ms);
+    bus.HandleFor(0);
+    return n;
+  };
   const auto t0 = std::chrono::steady_clock::now();
   auto elapsed = [&] {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   };
-  while (!stop.load() && injector.real_session() == 0 && elapsed() < wait_session)
-    bus.HandleFor(50);
+  while (!stop.load() && injector.real_session() == 0 && elapsed() < wait_session) handle(50);
   std::map<std::string, std::map<std::string, int64_t>> sent;
   int64_t total = 0;
   int tick = 0;
@@ -634,7 +819,10 @@ int Main(int argc, char** argv) {
   double next = elapsed();
   while (!stop.load() && (seconds <= 0.0 || elapsed() < seconds)) {
     const auto c = static_cast<Channel>(tick % kNumChannels);
-    const auto category = static_cast<Category>((tick / kNumChannels) % kNumCategories);
+    // --forge alternates forgeries and replays on every channel.
+    const auto category =
+        forge ? ((tick / kNumChannels) % 2 == 0 ? Category::kForged : Category::kReplay)
+              : static_cast<Category>((tick / kNumChannels) % kNumCategories);
     ++tick;
     if (injector.Send(c, category)) {
       ++sent[ChannelName(c)][CategoryName(category)];
@@ -642,7 +830,7 @@ int Main(int argc, char** argv) {
     }
     next += period;
     const double wait = next - elapsed();
-    bus.HandleFor(std::max(0, static_cast<int>(wait * 1000.0)));
+    handle(std::max(0, static_cast<int>(wait * 1000.0)));
   }
   spdlog::info("inject: sent {} messages", total);
   WriteStatsFile(stats_path,

@@ -11,6 +11,8 @@
 #   DEMPREF_HOST_ADDRS  their addresses, same order
 #   DEMPREF_ON_HOST     a command: "$DEMPREF_ON_HOST" K PROG [ARGS...] runs PROG on host K (1..N)
 #                       with DEMPREF_NETNS and DEMPREF_HOST_INDEX set (ip netns exec).
+# Every host's processes inherit CMD's environment, so one DEMPREF_KEY_FILE gives all of them the
+# same deployment key, as on real machines that share one key file.
 # On exit (also on INT/TERM) every process still running on a host is killed by pid and the
 # named namespaces are deleted. CMD's exit status is returned.
 set -euo pipefail

@@ -1,6 +1,6 @@
 # dempref::bus: checksum, validation, Bus over memq, sample-set transfer; udpm inside a private
 # network namespace; a TCPService hub; and a 1.6 MB message between simulated hosts.
-set(bus_tests checksum validation bus sample_set)
+set(bus_tests checksum validation bus sample_set auth)
 foreach(t IN LISTS bus_tests)
   dempref_add_test(bus_${t}_test SOURCES ${t}_test.cpp LIBS dempref::bus LABELS bus TIMEOUT 60)
 endforeach()

@@ -1,7 +1,9 @@
 #pragma once
 // What the multiprocess tests need to run real processes: start one (argv, log file), wait for it
 // with a timeout, signal it by pid, read the JSON files the services write, and wait for a line in
-// a log. Every process a test starts is killed by pid when its Process object goes away.
+// a log. Every process a test starts is killed by pid when its Process object goes away, and every
+// one gets the test program's deployment key through $DEMPREF_KEY_FILE (TestKeyFile()), so the
+// services authenticate their messages in every test without a flag.
 
 #include <fcntl.h>
 #include <gtest/gtest.h>
@@ -21,10 +23,41 @@
 #include <thread>
 #include <vector>
 
+#include "bus/auth.hpp"
+
 namespace dempref::testing {
 
 inline double Now() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+// The key every process of this test program uses: written once into a private folder (removed at
+// exit) and exported as $DEMPREF_KEY_FILE, which every service reads when it has no --key-file.
+// A key already named in the environment is kept. A test that wants a process without the key
+// gives it --insecure or another --key-file.
+inline const std::string& TestKeyFile() {
+  struct KeyFile {
+    KeyFile() {
+      if (const char* given = std::getenv(bus::kKeyFileEnv); given && *given) {
+        path = given;
+        return;
+      }
+      std::string pattern = "/tmp/dempref-test-key.XXXXXX";
+      if (mkdtemp(pattern.data()) == nullptr) throw std::runtime_error("mkdtemp failed");
+      dir = pattern;
+      path = dir + "/session.key";
+      bus::AuthKey::WriteNewFile(path);
+      setenv(bus::kKeyFileEnv, path.c_str(), 1);
+    }
+    ~KeyFile() {
+      if (dir.empty()) return;
+      std::error_code ignored;
+      std::filesystem::remove_all(dir, ignored);
+    }
+    std::string dir, path;
+  };
+  static const KeyFile key;
+  return key.path;
 }
 
 class Process {
@@ -34,6 +67,7 @@ class Process {
   Process(std::vector<std::string> argv, const std::string& log,
           const std::string& stdin_path = "/dev/null", const std::string& stdout_path = "")
       : argv_(std::move(argv)) {
+    TestKeyFile();
     pid_ = fork();
     if (pid_ < 0) throw std::runtime_error("fork failed");
     if (pid_ == 0) {

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <lcm/lcm-cpp.hpp>
 #include <map>
+#include <memory>
 #include <set>
 
 #include "bus/bus.hpp"
@@ -210,6 +211,9 @@ TEST(ServiceSession, GarbageOnEveryChannelIsDroppedCountedAndNothingCrashes) {
   EXPECT_GT(BusDrop(result, p + bus::kAnswerChannel, "other_session"), 0);
   EXPECT_GT(BusDrop(result, p + bus::kAnswerChannel, "unknown_query"), 0);
   EXPECT_GT(BusDrop(result, p + bus::kWorkRequestChannel, "unknown_worker"), 0);
+  // The injector holds the key, but its byte-identical replays are caught by the replay windows.
+  EXPECT_GT(BusDrop(result, p + bus::kAnswerChannel, "replay"), 0);
+  EXPECT_GT(BusDrop(result, p + bus::kCandidateChannel, "replay"), 0);
   EXPECT_EQ(result.at("answers").at("answers_accepted").get<int>(), 5);
   for (const std::string w : {"w1", "w2"}) {
     const auto stats = ReadJson(dir + "/" + w + ".json");
@@ -228,6 +232,93 @@ TEST(ServiceSession, GarbageOnEveryChannelIsDroppedCountedAndNothingCrashes) {
     EXPECT_GT(BusCount(human_stats, p + channel, "invalid"), 0) << "human " << channel;
   }
   EXPECT_GT(BusDrop(human_stats, p + bus::kQueryChannel, "other_session"), 0);
+}
+
+// Forgeries of the live session on every channel (the next request, the open query's answer, a
+// "done" status, a better candidate, ...), from a process with the wrong key and one without a
+// key, plus byte-identical replays of real messages: not one reaches a handler (each channel's
+// authenticated senders are exactly the real ones), each is counted by reason, and the session
+// gives the in-process result. A worker with the wrong key is never used.
+TEST(ServiceSession, ForgeriesAndReplaysOnEveryChannelAreRefusedAndTheResultIsUnchanged) {
+  DEMPREF_REQUIRE_NETNS();
+  const std::string dir = TempDir("forge");
+  const DirCleanup cleanup(dir);
+  const auto config = SessionConfig(5, 5000, 4);
+  const std::string config_path = WriteConfig(dir, config);
+  const std::string wrong_key = dir + "/wrong.key";
+  bus::AuthKey::WriteNewFile(wrong_key);
+  Process w1(WorkerArgs(dir, "w1"), dir + "/w1.log");
+  Process w2(WorkerArgs(dir, "w2"), dir + "/w2.log");
+  Process intruder(WorkerArgs(dir, "intruder", {"--key-file", wrong_key}), dir + "/intruder.log");
+  // A person who thinks a while: forged answers to the open query come first.
+  Process human(HumanArgs(dir, {"--think", "0.3"}), dir + "/human.log");
+  Process wrong({kInject, "--forge", "--key-file", wrong_key, "--url", kUdpm, "--rate", "200",
+                 "--seed", "5", "--stats", dir + "/wrong.json"},
+                dir + "/wrong.log");
+  Process unkeyed({kInject, "--forge", "--insecure", "--url", kUdpm, "--rate", "200", "--seed", "6",
+                   "--stats", dir + "/unkeyed.json"},
+                  dir + "/unkeyed.log");
+  Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
+                      dir + "/coordinator.log");
+  ASSERT_EQ(coordinator.WaitFor(150.0), 0) << ReadText(dir + "/coordinator.log");
+  EXPECT_EQ(wrong.Stop(), 0) << ReadText(dir + "/wrong.log");
+  EXPECT_EQ(unkeyed.Stop(), 0) << ReadText(dir + "/unkeyed.log");
+  EXPECT_EQ(w1.Stop(), 0);
+  EXPECT_EQ(w2.Stop(), 0);
+  EXPECT_EQ(intruder.Stop(), 0);
+  EXPECT_EQ(human.WaitFor(20.0), 0) << ReadText(dir + "/human.log");
+  const auto result = ReadJson(dir + "/coordinator.json");
+  ExpectCompleted(result, 5);
+  ExpectSameAsReference(result, config);
+  EXPECT_EQ(result.at("answers").at("answers_accepted").get<int>(), 5);
+  EXPECT_EQ(WorkerStarts(result, "intruder"), 0) << result.at("generator").dump();
+
+  const std::string p = "DEMPREF_";
+  for (const std::string forger : {"wrong", "unkeyed"}) {
+    const auto sent = ReadJson(dir + "/" + forger + ".json").at("sent");
+    for (const char* channel :
+         {bus::kWorkerHeartbeatChannel, bus::kSampleChunkChannel, bus::kSampleResendChannel,
+          bus::kQueryRequestChannel, bus::kWorkRequestChannel, bus::kWorkGrantChannel,
+          bus::kCandidateChannel, bus::kQueryChannel, bus::kAnswerChannel, bus::kAnswerAckChannel,
+          bus::kSessionStatusChannel}) {
+      EXPECT_GT(sent.value(channel, nlohmann::json::object()).value("forged", 0), 0)
+          << forger << " " << channel;
+    }
+  }
+  // Per receiver: the channels it listens to and how many real senders each has.
+  auto expect_refused = [&](const nlohmann::json& stats, const std::string& who,
+                            const std::map<std::string, int>& senders, bool replays) {
+    for (const auto& [channel, count] : senders) {
+      EXPECT_GT(BusDrop(stats, p + channel, "bad_mac"), 0) << who << " " << channel;
+      EXPECT_GT(BusDrop(stats, p + channel, "unsigned"), 0) << who << " " << channel;
+      if (replays) EXPECT_GT(BusDrop(stats, p + channel, "replay"), 0) << who << " " << channel;
+      EXPECT_EQ(BusCount(stats, p + channel, "authenticated_senders"), count)
+          << who << " " << channel;
+    }
+  };
+  expect_refused(result, "coordinator",
+                 {{bus::kAnswerChannel, 1},
+                  {bus::kCandidateChannel, 2},
+                  {bus::kWorkRequestChannel, 2},
+                  {bus::kWorkerHeartbeatChannel, 2}},
+                 true);
+  for (const std::string w : {"w1", "w2"}) {
+    expect_refused(ReadJson(dir + "/" + w + ".json"), w,
+                   {{bus::kQueryRequestChannel, 1},
+                    {bus::kWorkGrantChannel, 1},
+                    {bus::kSampleChunkChannel, 1},
+                    {bus::kSessionStatusChannel, 1}},
+                   true);
+  }
+  expect_refused(
+      ReadJson(dir + "/human.json"), "human",
+      {{bus::kQueryChannel, 1}, {bus::kAnswerAckChannel, 1}, {bus::kSessionStatusChannel, 1}},
+      true);
+  // The intruder heard the session but believed none of it.
+  const auto intruder_stats = ReadJson(dir + "/intruder.json");
+  EXPECT_GT(BusDrop(intruder_stats, p + bus::kQueryRequestChannel, "bad_mac"), 0);
+  EXPECT_EQ(BusCount(intruder_stats, p + bus::kQueryRequestChannel, "handled"), 0);
+  EXPECT_EQ(intruder_stats.at("starts_done").get<int>(), 0);
 }
 
 // Decodes one logged message as the type its channel carries and validates it.
@@ -274,13 +365,19 @@ TEST(ServiceSession, LauncherRecordsEveryChannelOfTheSessionWithLcmLogger) {
 
   lcm::LogFile file(log, "r");
   ASSERT_TRUE(file.good()) << log;
-  std::map<std::string, int> valid, total;
+  // The launcher used the test's key (DEMPREF_KEY_FILE): every logged message carries its MAC.
+  const auto key = std::make_shared<const bus::AuthKey>(bus::AuthKey::ReadFile(TestKeyFile()));
+  const bus::MessageAuthenticator auth(*key);
+  std::map<std::string, int> valid, total, authentic;
   std::set<int64_t> sessions;
   for (const lcm::LogEvent* e = file.readNextEvent(); e != nullptr; e = file.readNextEvent()) {
     if (e->channel == "LCM_SELF_TEST") continue;  // LCM's own udpm start-up probe
     ASSERT_EQ(e->channel.rfind("DEMPREF_", 0), 0U) << e->channel;
     const std::string name = e->channel.substr(8);
     ++total[name];
+    if (auth.Verify(e->channel, static_cast<const uint8_t*>(e->data), e->datalen) ==
+        bus::AuthVerdict::kAuthentic)
+      ++authentic[name];
     int64_t s = 0;
     if (ValidOnChannel(name, *e, &s)) {
       ++valid[name];
@@ -294,6 +391,7 @@ TEST(ServiceSession, LauncherRecordsEveryChannelOfTheSessionWithLcmLogger) {
         bus::kSessionStatusChannel}) {
     EXPECT_GT(valid[channel], 0) << channel << " (" << total[channel] << " events in the log)";
     EXPECT_EQ(valid[channel], total[channel]) << channel;
+    EXPECT_EQ(authentic[channel], total[channel]) << channel;
   }
   EXPECT_EQ(sessions, std::set<int64_t>{session});
   EXPECT_EQ(valid[bus::kAnswerChannel],
@@ -304,6 +402,7 @@ TEST(ServiceSession, LauncherRecordsEveryChannelOfTheSessionWithLcmLogger) {
     GTEST_SKIP() << "lcm-logplayer not found (liblcm-bin): replay not checked";
   bus::BusOptions options;
   options.url = kUdpm;
+  options.key = key;  // a replayed log verifies: its messages are new to this listener
   bus::Bus listener(options);
   std::set<int64_t> queries_seen;
   int answers_seen = 0;

@@ -2,6 +2,7 @@
 // a message that names what was wrong and where; a query's objective defaults to information gain.
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -100,6 +101,28 @@ TEST(DemprefTool, ExperimentRefusesThePerSessionCsvFlag) {
   const Finished run = Dempref("experiment --csv x.csv --seeds 1 --queries 0");
   EXPECT_NE(run.status, 0) << run.output;
   EXPECT_NE(run.output.find("--csv"), std::string::npos) << run.output;
+}
+
+TEST(DemprefTool, KeygenWritesAnOwnerOnlyKeyAndNeverOverwritesOne) {
+  const TempFile dir("");
+  const std::string key = dir.out();  // removed with the folder
+  const Finished first = Dempref("keygen " + key);
+  EXPECT_EQ(first.status, 0) << first.output;
+  struct stat st {};
+  ASSERT_EQ(::stat(key.c_str(), &st), 0);
+  EXPECT_EQ(st.st_mode & 0777, 0600U);
+  std::ifstream in(key);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line.size(), 64U);
+  EXPECT_EQ(line.find_first_not_of("0123456789abcdef"), std::string::npos) << line;
+  const Finished again = Dempref("keygen " + key);
+  EXPECT_EQ(again.status, 2);
+  EXPECT_NE(again.output.find("key file '" + key + "' exists"), std::string::npos) << again.output;
+  std::ifstream same(key);
+  std::string still;
+  std::getline(same, still);
+  EXPECT_EQ(still, line);
 }
 
 }  // namespace
