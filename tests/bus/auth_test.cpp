@@ -141,8 +141,9 @@ TEST(ReplayWindow, EachCounterOnceReorderingInsideTheWindowNothingOlder) {
   EXPECT_FALSE(w.Accept(3));
   EXPECT_FALSE(w.Accept(5));
   EXPECT_TRUE(w.Accept(5 + ReplayWindow::kSize - 1));
-  EXPECT_TRUE(w.Accept(4));  // exactly kSize - 1 behind: still inside
-  EXPECT_FALSE(w.Accept(2 + 0));
+  EXPECT_FALSE(w.Accept(5));  // kSize - 1 behind: inside the window, and seen
+  EXPECT_TRUE(w.Accept(6));   // inside, never seen
+  EXPECT_FALSE(w.Accept(4));  // kSize behind: too old
   EXPECT_TRUE(w.Accept(1000));
   EXPECT_FALSE(w.Accept(1000 - ReplayWindow::kSize));  // too old, even though never seen
   EXPECT_TRUE(w.Accept(1000 - ReplayWindow::kSize + 1));
@@ -174,7 +175,7 @@ BusOptions Memq(std::shared_ptr<const AuthKey> key) {
 
 template <class T>
 std::vector<uint8_t> Encoded(T msg) {
-  SetLengths(&msg);
+  if constexpr (internal::HasSetLengths<T>::value) SetLengths(&msg);
   std::vector<uint8_t> bytes(static_cast<std::size_t>(msg.getEncodedSize()));
   EXPECT_EQ(msg.encode(bytes.data(), 0, static_cast<int>(bytes.size())),
             static_cast<int>(bytes.size()));

@@ -247,9 +247,13 @@ TEST(ServiceSession, ForgeriesAndReplaysOnEveryChannelAreRefusedAndTheResultIsUn
   const std::string config_path = WriteConfig(dir, config);
   const std::string wrong_key = dir + "/wrong.key";
   bus::AuthKey::WriteNewFile(wrong_key);
+  // The intruder worker's own wrong key (with the forger's it would believe the forger).
+  const std::string intruder_key = dir + "/intruder.key";
+  bus::AuthKey::WriteNewFile(intruder_key);
   Process w1(WorkerArgs(dir, "w1"), dir + "/w1.log");
   Process w2(WorkerArgs(dir, "w2"), dir + "/w2.log");
-  Process intruder(WorkerArgs(dir, "intruder", {"--key-file", wrong_key}), dir + "/intruder.log");
+  Process intruder(WorkerArgs(dir, "intruder", {"--key-file", intruder_key}),
+                   dir + "/intruder.log");
   // A person who thinks a while: forged answers to the open query come first.
   Process human(HumanArgs(dir, {"--think", "0.3"}), dir + "/human.log");
   Process wrong({kInject, "--forge", "--key-file", wrong_key, "--url", kUdpm, "--rate", "200",
@@ -287,11 +291,11 @@ TEST(ServiceSession, ForgeriesAndReplaysOnEveryChannelAreRefusedAndTheResultIsUn
   }
   // Per receiver: the channels it listens to and how many real senders each has.
   auto expect_refused = [&](const nlohmann::json& stats, const std::string& who,
-                            const std::map<std::string, int>& senders, bool replays) {
+                            const std::map<std::string, int>& senders) {
     for (const auto& [channel, count] : senders) {
       EXPECT_GT(BusDrop(stats, p + channel, "bad_mac"), 0) << who << " " << channel;
       EXPECT_GT(BusDrop(stats, p + channel, "unsigned"), 0) << who << " " << channel;
-      if (replays) EXPECT_GT(BusDrop(stats, p + channel, "replay"), 0) << who << " " << channel;
+      EXPECT_GT(BusDrop(stats, p + channel, "replay"), 0) << who << " " << channel;
       EXPECT_EQ(BusCount(stats, p + channel, "authenticated_senders"), count)
           << who << " " << channel;
     }
@@ -300,20 +304,17 @@ TEST(ServiceSession, ForgeriesAndReplaysOnEveryChannelAreRefusedAndTheResultIsUn
                  {{bus::kAnswerChannel, 1},
                   {bus::kCandidateChannel, 2},
                   {bus::kWorkRequestChannel, 2},
-                  {bus::kWorkerHeartbeatChannel, 2}},
-                 true);
+                  {bus::kWorkerHeartbeatChannel, 2}});
   for (const std::string w : {"w1", "w2"}) {
     expect_refused(ReadJson(dir + "/" + w + ".json"), w,
                    {{bus::kQueryRequestChannel, 1},
                     {bus::kWorkGrantChannel, 1},
                     {bus::kSampleChunkChannel, 1},
-                    {bus::kSessionStatusChannel, 1}},
-                   true);
+                    {bus::kSessionStatusChannel, 1}});
   }
   expect_refused(
       ReadJson(dir + "/human.json"), "human",
-      {{bus::kQueryChannel, 1}, {bus::kAnswerAckChannel, 1}, {bus::kSessionStatusChannel, 1}},
-      true);
+      {{bus::kQueryChannel, 1}, {bus::kAnswerAckChannel, 1}, {bus::kSessionStatusChannel, 1}});
   // The intruder heard the session but believed none of it.
   const auto intruder_stats = ReadJson(dir + "/intruder.json");
   EXPECT_GT(BusDrop(intruder_stats, p + bus::kQueryRequestChannel, "bad_mac"), 0);
