@@ -66,7 +66,8 @@ bool SubscriptionBase::Authenticate(const lcm::ReceiveBuffer& rbuf) {
     bus_->Warn(channel_, ToString(verdict), &ChannelCounters::unauthenticated,
                verdict == AuthVerdict::kUnsigned
                    ? "message without a MAC (its sender runs without a key: --insecure)"
-                   : "MAC does not match (another key, or altered bytes; " +
+                   : "MAC does not match: the sender has another key (every process needs the same "
+                     "--key-file) or the bytes were altered (" +
                          std::to_string(rbuf.data_size) + " bytes)");
     return false;
   }

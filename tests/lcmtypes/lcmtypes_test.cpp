@@ -350,8 +350,9 @@ TEST(LcmTypesHardened, NegativeArrayLengthIsRefusedWithoutThrowing) {
   m.values = {1.0, 2.0, 3.0};
   m.num_values = 3;
   std::vector<uint8_t> bytes = Encode(m);
-  // num_values is the int32 right before the 3 doubles at the end.
-  const std::size_t at = bytes.size() - 3 * 8 - 4;
+  // num_values is the int32 right before the 3 doubles, which the auth fields follow
+  // (auth_sender 8, auth_counter 8, auth_mac 32).
+  const std::size_t at = bytes.size() - 48 - 3 * 8 - 4;
   ASSERT_EQ(GetBigEndianInt32(bytes, at), 3);
   PutBigEndianInt32(bytes, at, -5);
   // Unguarded, vector::resize(size_t(-5)) throws std::length_error.
