@@ -1,10 +1,14 @@
 // Collecting the person's answer: drag the options into an order (SortableJS) for rankings, click
-// one for pick-best; keyboard too (digits pick or rank, Backspace takes the last back, Escape
-// starts over, Enter sends). The send button only works for a complete, valid answer; the server
+// one for pick-best, or "About the same" where the model allows it (docs/weak_answers.md); keyboard
+// too (digits pick or rank, S says about the same, Backspace takes the last back, Escape starts
+// over, Enter sends). The send button only works for a complete, valid answer; the server
 // checks it again. Once this query has an answer (from this tab or another), the panel shows it
 // and cannot send another.
 
 import Sortable from '/vendor/sortable.core.esm.js';
+
+// The answer index of "about the same" (learning/answer_model.hpp kAboutTheSame).
+export const kAboutTheSame = -1;
 
 export class AnswerPanel {
   constructor(el, onSend) {
@@ -33,6 +37,7 @@ export class AnswerPanel {
     this.colourOf = colourOf;
     this.labelOf = labelOf;
     const ranking = query.answer_model === 'ranking';
+    this.weak = query.answer_model.endsWith('_weak');
     this.el.rankingUi.hidden = !ranking;
     this.el.pickUi.hidden = ranking;
     this.el.pool.replaceChildren();
@@ -50,6 +55,16 @@ export class AnswerPanel {
         b.addEventListener('click', () => this.pick(i));
         this.el.pickUi.append(b);
       }
+    }
+    if (this.weak) {
+      const b = document.createElement('button');
+      b.type = 'button';
+      b.className = 'chip same';
+      b.dataset.option = String(kAboutTheSame);
+      b.textContent = 'About the same';
+      b.setAttribute('aria-pressed', 'false');
+      b.addEventListener('click', () => this.pick(kAboutTheSame));
+      this.el.pickUi.append(b);
     }
     this.setStatus('', '');
     this.update();
@@ -82,7 +97,8 @@ export class AnswerPanel {
   }
 
   pick(i) {
-    if (this.locked() || i < 0 || i >= this.query.num_options) return;
+    if (this.locked() || i >= this.query.num_options) return;
+    if (i < 0 && !(this.weak && i === kAboutTheSame)) return;
     this.picked = i;
     this.update();
   }
@@ -160,9 +176,11 @@ export class AnswerPanel {
         ? `Drag the options into your ranking, best first, or type their numbers (${left} left to rank). Enter sends.`
         : 'Your ranking is complete: press Enter or Send answer. Drag to reorder.';
     } else {
+      const same = this.weak ? ', or About the same (S) if you cannot tell them apart' : '';
       this.el.instructions.textContent = a === null
-        ? 'Click the best option, or type its number. Enter sends.'
-        : `You picked ${this.labelOf(a[0])}: press Enter or Send answer.`;
+        ? `Click the best option or type its number${same}. Enter sends.`
+        : a[0] === kAboutTheSame ? 'You said they are about the same: press Enter or Send answer.'
+          : `You picked ${this.labelOf(a[0])}: press Enter or Send answer.`;
     }
     this.el.panel.dataset.complete = String(a !== null);
   }
@@ -202,6 +220,7 @@ export class AnswerPanel {
       else this.pick(i);
       return true;
     }
+    if ((e.key === 's' || e.key === 'S') && this.weak) { this.pick(kAboutTheSame); return true; }
     if (e.key === 'Enter') { this.send(); return true; }
     if (e.key === 'Backspace') { this.undo(); return true; }
     if (e.key === 'Escape') { this.reset(); return true; }

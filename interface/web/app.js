@@ -5,7 +5,7 @@
 import { Timeline } from './timeline.js';
 import { DriverView, LanderView } from './draw2d.js';
 import { FetchView } from './fetch3d.js';
-import { AnswerPanel } from './answer.js';
+import { AnswerPanel, kAboutTheSame } from './answer.js';
 import { renderLearning } from './learning.js';
 import { DemoPanel, FinalPanel, domainView } from './demo.js';
 
@@ -181,7 +181,7 @@ function showHistory(s) {
   $('history-box').hidden = !s.answers.length;
   list.replaceChildren(...s.answers.map((r) => {
     const li = document.createElement('li');
-    li.textContent = `query ${r.query_id}: ${r.answer.map((i) => i + 1).join(' > ')} (${r.status})`;
+    li.textContent = `query ${r.query_id}: ${r.answer[0] === kAboutTheSame ? 'about the same' : r.answer.map((i) => i + 1).join(' > ')} (${r.status})`;
     return li;
   }));
 }

@@ -133,9 +133,10 @@ WebPostVerdict WebState::PostAnswer(const std::string& body) {
     return Reply(400, "\"answer\" must be an array of option indices, best first");
   Answer answer;
   for (const auto& a : j["answer"]) {
-    if (!a.is_number_integer() || a.get<int64_t>() < 0 || a.get<int64_t>() > 1000) {
+    if (!a.is_number_integer() || a.get<int64_t>() < kAboutTheSame || a.get<int64_t>() > 1000) {
       return Reply(400, "\"answer\" holds " + a.dump().substr(0, 40) +
-                            ": option indices are integers from 0");
+                            ": option indices are integers from 0 (or -1, \"about the same\", "
+                            "where the answer model allows it)");
     }
     answer.push_back(a.get<int>());
   }

@@ -298,22 +298,29 @@ async function driverCase() {
 
 // Lander, pick-best: click one option, send.
 async function landerCase() {
-  const s = await session('lander', ['-c', path.join(source, 'configs/lander.json'), '--queries', '1', '--demos', '0',
-    '--samples', '2000', '--starts', '2', '--evaluations', '10', '--answer-model', 'pick_best']);
+  const s = await session('lander', ['-c', path.join(source, 'configs/lander.json'), '--queries', '2', '--demos', '0',
+    '--samples', '2000', '--starts', '2', '--evaluations', '10', '--answer-model', 'pick_best_weak']);
   const b = await browser();
   const page = await openPage(await b.newContext({ viewport: { width: 1280, height: 900 } }), s.url);
-  await drawnQuery(page);
-  check((await page.locator('#pick-ui .chip').count()) === 3, 'one button per option');
+  const first = await drawnQuery(page);
+  check((await page.locator('#pick-ui .chip').count()) === 4, 'one button per option and About the same');
   await screenshot(page, 'lander-query');
   check(await page.locator('#send').isDisabled(), 'nothing picked: send is disabled');
   await page.click('#pick-ui [data-option="1"]');
   check((await page.getAttribute('#pick-ui [data-option="1"]', 'aria-pressed')) === 'true', 'the clicked option is picked');
   await page.click('#send');
-  await saved(page, await drawnQuery(page));
+  await saved(page, first);
+  // The second query: "about the same" from the keyboard.
+  const second = await drawnQuery(page, first);
+  await page.keyboard.press('s');
+  check((await page.getAttribute('#pick-ui [data-option="-1"]', 'aria-pressed')) === 'true', 'S picks About the same');
+  await page.keyboard.press('Enter');
+  check(same((await saved(page, second)).answer, [-1]), 'the page sent about the same as -1');
   await page.waitForSelector('body[data-done="true"]', { timeout: kStepMs });
   check((await s.launch.exited) === 0, 'the launcher exits 0');
   const result = readResult(s.out);
   check(same(result.records[1].answer, [1]), `the coordinator stored the pick (${JSON.stringify(result.records[1].answer)})`);
+  check(same(result.records[2].answer, [-1]), `the coordinator stored about the same (${JSON.stringify(result.records[2].answer)})`);
   report(await timings([page]));
   await b.close();
 }
