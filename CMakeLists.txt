@@ -20,6 +20,18 @@ option(DEMPREF_BUILD_BENCHMARKS "Build the benchmarks" ON)
 
 add_compile_options(-Wall -Wextra -Wpedantic)
 
+# Sanitizer builds (scripts/sanitize.sh): every target, the tests' own processes included.
+set(DEMPREF_SANITIZE "" CACHE STRING "sanitizers for every target: address,undefined or thread")
+if(DEMPREF_SANITIZE)
+  add_compile_options(-fsanitize=${DEMPREF_SANITIZE} -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${DEMPREF_SANITIZE})
+endif()
+# libFuzzer targets (tests/fuzz, clang only): every library gets the fuzzer's coverage counters.
+option(DEMPREF_BUILD_FUZZERS "Build the libFuzzer targets in tests/fuzz (needs clang)" OFF)
+if(DEMPREF_BUILD_FUZZERS)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(NLopt REQUIRED)

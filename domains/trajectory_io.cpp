@@ -6,6 +6,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "common/json_option.hpp"
+
 namespace dempref {
 namespace {
 
@@ -28,6 +30,9 @@ void CheckSize(const std::string& where, const char* field, Eigen::Index got, in
 }
 
 }  // namespace
+
+const std::vector<std::string> kTrajectoryKeys = {"domain",   "scenario",      "controls", "states",
+                                                  "features", "feature_names", "viewer"};
 
 nlohmann::json VectorToJson(const Eigen::VectorXd& v) {
   return nlohmann::json(std::vector<double>(v.data(), v.data() + v.size()));
@@ -80,6 +85,7 @@ nlohmann::json TrajectoryToJson(const Trajectory& t) {
 Trajectory TrajectoryFromJson(const nlohmann::json& json, const std::string& where) {
   Trajectory t;
   const auto& domain = Field(json, "domain", where);
+  CheckKnownKeys(json, where, kTrajectoryKeys);
   if (!domain.is_string()) throw Bad(where + ".domain", "expected a string");
   t.domain = domain.get<std::string>();
   t.scenario = json.contains("scenario") ? VectorFromJson(json["scenario"], where + ".scenario")
@@ -144,9 +150,13 @@ void SaveDemonstrations(const std::string& path, const DemonstrationSet& set) {
 }
 
 DemonstrationSet LoadDemonstrations(const std::string& path) {
-  const nlohmann::json json = ReadJsonFile(path);
+  return DemonstrationsFromJson(ReadJsonFile(path), path);
+}
+
+DemonstrationSet DemonstrationsFromJson(const nlohmann::json& json, const std::string& path) {
   DemonstrationSet set;
   const auto& domain = Field(json, "domain", path);
+  CheckKnownKeys(json, path, {"domain", "domain_options", "demonstrations"});
   if (!domain.is_string()) throw Bad(path + ".domain", "expected a string");
   set.domain = domain.get<std::string>();
   set.domain_options = json.value("domain_options", nlohmann::json::object());

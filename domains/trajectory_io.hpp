@@ -10,7 +10,11 @@
 namespace dempref {
 
 nlohmann::json TrajectoryToJson(const Trajectory& trajectory);
-// `where` prefixes error messages (a file name, "demonstrations[2]").
+// The keys a trajectory may have: TrajectoryToJson's, plus "feature_names" and "viewer" (what
+// `dempref evaluate` and the coordinator's display add; read back, they are ignored).
+extern const std::vector<std::string> kTrajectoryKeys;
+// `where` prefixes error messages (a file name, "demonstrations[2]"). An unknown key is an error
+// that names it and lists the valid ones.
 Trajectory TrajectoryFromJson(const nlohmann::json& json, const std::string& where);
 
 // Checks sizes against the domain (scenario, controls, features) and that every number is finite.
@@ -27,6 +31,8 @@ struct DemonstrationSet {
 };
 void SaveDemonstrations(const std::string& path, const DemonstrationSet& set);
 DemonstrationSet LoadDemonstrations(const std::string& path);
+// The same from parsed JSON; `where` (the file name) prefixes error messages.
+DemonstrationSet DemonstrationsFromJson(const nlohmann::json& json, const std::string& where);
 
 // Reads a whole JSON file; throws std::runtime_error naming the path on I/O or parse errors.
 nlohmann::json ReadJsonFile(const std::string& path);

@@ -16,6 +16,9 @@ PACKAGES=(
   libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev libxxhash-dev
   # tests and benchmarks
   libgtest-dev libgmock-dev libbenchmark-dev clang-format
+  # sanitizer builds and libFuzzer (scripts/sanitize.sh, scripts/fuzz.sh): clang, its runtimes
+  # (libclang_rt.asan/tsan/ubsan/fuzzer), llvm-symbolizer for the stack traces
+  clang libclang-rt-dev llvm
   # private network namespaces for the multiprocess tests and the launcher
   iproute2 util-linux procps
   # dempref-web: HTTP + server-sent events; the page's npm packages (npm ci); the browser of its tests

@@ -39,3 +39,6 @@ foreach(dir common domains/driver domains/lander domains/fetch domains learning 
     add_subdirectory(${dir})
   endif()
 endforeach()
+if(DEMPREF_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
+endif()

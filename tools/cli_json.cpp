@@ -19,8 +19,6 @@ struct SpecInput {
 
 // What a trajectory may hold, as `dempref evaluate` writes it (TrajectoryToJson plus the names of
 // the features and the viewer's geometry).
-const std::vector<std::string> kTrajectoryKeys = {"domain",   "scenario",      "controls", "states",
-                                                  "features", "feature_names", "viewer"};
 const std::vector<std::string> kQueryOnlyKeys = {"num_options", "answer_model", "objective",
                                                  "incumbent", "optimizer"};
 

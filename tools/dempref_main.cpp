@@ -42,7 +42,9 @@ std::string Where(const std::string& path) { return path == "-" ? "stdin" : path
 // evaluate: {"domain", "domain_options"?, "scenario"?, "controls"} -> trajectory + viewer geometry.
 int Evaluate(const std::string& input, const std::string& output) {
   const std::string where = Where(input);
-  const nlohmann::json& in = ExpectJsonObject(ReadInput(input), where);
+  // Held by value: ExpectJsonObject returns a reference to its argument.
+  const nlohmann::json read = ReadInput(input);
+  const nlohmann::json& in = ExpectJsonObject(read, where);
   CheckKnownKeys(in, where, {"domain", "domain_options", "scenario", "controls"});
   if (!in.contains("domain")) throw std::invalid_argument(where + ": needs \"domain\"");
   const std::string name = ReadDomainName(in["domain"], JsonPath(where, "domain"));

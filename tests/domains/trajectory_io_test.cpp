@@ -52,8 +52,32 @@ TEST(TrajectoryIo, BadFilesGiveErrorsThatSayWhereAndWhat) {
   expect_error(
       R"({"domain": "driver", "demonstrations": [{"domain": "driver", "controls": [1], "states": [[1, 2], [3]]}]})",
       "states[1]");
+  // Unknown keys are refused, named, with the valid ones listed (a typo is not silently dropped).
+  expect_error(
+      R"({"domain": "driver", "demonstrations": [{"domain": "driver", "controls": [1], "featurs": [1]}]})",
+      "demonstrations[0]: unknown key \"featurs\", did you mean \"features\"?");
+  expect_error(R"({"domain": "driver", "demos": [], "demonstrations": []})",
+               "unknown key \"demos\"");
   EXPECT_THROW(LoadDemonstrations(TempPath("missing.json")), std::runtime_error);
   std::filesystem::remove(path);
+}
+
+TEST(TrajectoryIo, TrajectoryKeysAreCheckedAndWhatEvaluateAddsIsAccepted) {
+  const nlohmann::json t = {{"domain", "driver"}, {"controls", {0.5}}};
+  nlohmann::json with_viewer = t;
+  with_viewer["feature_names"] = {"a"};
+  with_viewer["viewer"] = nlohmann::json::object();
+  EXPECT_EQ(TrajectoryFromJson(with_viewer, "x").controls.size(), 1);
+  nlohmann::json typo = t;
+  typo["scenarioo"] = {1.0};
+  try {
+    TrajectoryFromJson(typo, "option 2");
+    ADD_FAILURE() << "accepted an unknown key";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_EQ(std::string(e.what()),
+              "option 2: unknown key \"scenarioo\", did you mean \"scenario\"? (valid keys: "
+              "domain, scenario, controls, states, features, feature_names, viewer)");
+  }
 }
 
 TEST(TrajectoryIo, ValidationChecksSizesAgainstTheDomain) {

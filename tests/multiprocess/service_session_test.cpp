@@ -357,13 +357,20 @@ TEST(ServiceSession, ARestartedCoordinatorIsANewSessionAndRefusesTheOldOnesAnswe
   const std::string dir = TempDir("restart");
   const DirCleanup cleanup(dir);
   const std::string first = WriteConfig(dir, SessionConfig(3, 5000, 4));
+  // Kill the first run while the person is thinking about its second query: the moment that
+  // query is on the bus (the person thinks 3 s before answering; no guess of how long it takes).
+  bus::BusOptions listen;
+  listen.url = kUdpm;
+  bus::Bus bus(listen);
+  bool second_query_sent = false;
+  bus.Subscribe<dempref_lcm::query_t>(
+      [&](const dempref_lcm::query_t& q) { second_query_sent |= q.query_id == 1; });
   Process worker(WorkerArgs(dir, "w1"), dir + "/w1.log");
-  Process human(HumanArgs(dir, {"--think", "1.0"}), dir + "/human.log");
+  Process human(HumanArgs(dir, {"--think", "3.0"}), dir + "/human.log");
   auto a = std::make_unique<Process>(CoordinatorArgs(dir, first, "a", {"--wait-workers", "1"}),
                                      dir + "/a.log");
-  // Kill the first run while the person is thinking about its second query.
-  ASSERT_TRUE(WaitForText(dir + "/a.log", "request 1 done", 90.0)) << ReadText(dir + "/a.log");
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  for (const double end = Now() + 90.0; !second_query_sent && Now() < end;) bus.HandleOnce(100);
+  ASSERT_TRUE(second_query_sent) << ReadText(dir + "/a.log");
   a->Signal(SIGKILL);
   a->WaitFor(5.0);
   const auto config = SessionConfig(2, 5000, 4, 40, 8);

@@ -52,6 +52,18 @@ class TempFile {
   std::string dir_, path_;
 };
 
+// The input is read before it is checked (its JSON once dangled: keys came out as garbage).
+TEST(DemprefTool, EvaluateRollsOutTheControlsItWasGiven) {
+  const TempFile in(
+      R"({"domain": "driver", "domain_options": {"steps": 2}, "controls": [0.1, 0.5, -0.2, 0.3]})");
+  const Finished run = Dempref("evaluate -i " + in.path() + " -o " + in.out());
+  ASSERT_EQ(run.status, 0) << run.output;
+  std::ifstream file(in.out());
+  const nlohmann::json out = nlohmann::json::parse(file);
+  EXPECT_EQ(out["controls"], nlohmann::json({0.1, 0.5, -0.2, 0.3}));
+  EXPECT_EQ(out["features"].size(), 4U);
+}
+
 TEST(DemprefTool, AnUnknownKeyOfAPosteriorSpecIsNamedWithTheValidKeys) {
   const TempFile spec(R"({"feature_dim": 4, "bogus": 1})");
   const Finished run = Dempref("posterior -i " + spec.path());

@@ -1,0 +1,28 @@
+// libFuzzer target: the body of dempref-web's POST /api/answer against an open Driver query.
+// Every body gets a verdict (a refusal carries a JSON body saying why); only a 200 may publish an
+// answer, and that answer is a valid one for the query.
+#include <cstdlib>
+#include <string>
+
+#include "interface/web/web_state.hpp"
+#include "learning/answer_model.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
+  dempref::ReceivedQuery query;
+  query.session_id = 0x5eed;
+  query.query_id = 3;
+  query.posterior_version = 2;
+  query.domain = "driver";
+  query.model = dempref::AnswerModel::kRanking;
+  query.features = Eigen::MatrixXd::Zero(3, 4);
+  dempref::WebState state;
+  state.SetQuery(query, nlohmann::json::object());
+  const dempref::WebPostVerdict verdict =
+      state.PostAnswer(std::string(reinterpret_cast<const char*>(data), size));
+  if (verdict.http_status != 200 && !verdict.body.is_object()) std::abort();  // no reason given
+  if (verdict.publish) {
+    if (verdict.http_status != 200) std::abort();
+    dempref::ValidateAnswer(query.model, 3, *verdict.publish);  // throws (a finding) if invalid
+  }
+  return 0;
+}
