@@ -68,9 +68,6 @@ inline const nlohmann::json& ExpectJsonObject(const nlohmann::json& json, const 
   }
   return json;
 }
-// Not for a temporary: the reference returned would dangle (found by AddressSanitizer in
-// `dempref evaluate`).
-const nlohmann::json& ExpectJsonObject(nlohmann::json&& json, const std::string& path) = delete;
 
 namespace json_detail {
 
