@@ -75,11 +75,6 @@ bool PumpUntil(Worker& worker, const std::function<bool()>& done, double seconds
   return true;
 }
 
-void PumpFor(Worker& worker, double seconds) {
-  const double end = SteadyNow() + seconds;
-  while (SteadyNow() < end) worker.Poll(10);
-}
-
 int64_t Drops(const bus::Bus& bus, const char* channel, const std::string& reason) {
   const auto c = bus.Counters(channel);
   const auto it = c.drops.find(reason);
@@ -129,12 +124,19 @@ TEST(Worker, RunsGrantedStartsAndReturnsTheInProcessCandidates) {
   coordinator.Grant("w-test", 0, 1000000, {1});
   coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {2}, kSession + 1);
   coordinator.Grant("someone-else", 0, coordinator.requests.back().request_seq, {2});
-  PumpFor(worker, 0.5);
+  // memq delivers in order: once this last one is dropped, the worker has seen all four.
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {2}, kSession + 2);
+  ASSERT_TRUE(
+      PumpUntil(worker, [&] { return Drops(bus, bus::kWorkGrantChannel, "other_session") >= 2; }));
+  EXPECT_EQ(worker.stats().starts_received, 2);  // only the first grant's two starts were taken
   EXPECT_EQ(coordinator.candidates.size(), 2U);
   EXPECT_EQ(Drops(bus, bus::kWorkGrantChannel, "duplicate_grant"), 1);
   EXPECT_EQ(Drops(bus, bus::kWorkGrantChannel, "unknown_seq"), 1);
-  EXPECT_EQ(Drops(bus, bus::kWorkGrantChannel, "other_session"), 1);
-  ASSERT_FALSE(coordinator.beats.empty());
+  EXPECT_EQ(Drops(bus, bus::kWorkGrantChannel, "other_session"), 2);
+  // The next heartbeat after the starts (twice a second) tells the coordinator so.
+  ASSERT_TRUE(PumpUntil(worker, [&] {
+    return !coordinator.beats.empty() && coordinator.beats.back().starts_done_total >= 2;
+  }));
   const worker_heartbeat_t& beat = coordinator.beats.back();
   EXPECT_EQ(beat.session_id, kSession);
   EXPECT_EQ(beat.threads, 2);
@@ -157,20 +159,23 @@ TEST(Worker, ANewerRequestCancelsTheStartsOfTheOlderOne) {
   bus.Publish(coordinator.Request(p, 0, 0));
   ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }));
   coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {0, 1, 2, 3});
-  PumpFor(worker, 0.05);
+  ASSERT_TRUE(PumpUntil(worker, [&] { return worker.stats().starts_received == 4; }));
   const std::size_t before = coordinator.candidates.size();
   coordinator.sender.SetSamples(1, p.samples);
   coordinator.sender.PublishAll();
   bus.Publish(coordinator.Request(p, 1, 1));
   ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.back().request_id == 1; }));
-  PumpFor(worker, 0.3);
+  // Until each of the 4 old starts is done or cancelled (no guess of how long that takes).
+  ASSERT_TRUE(PumpUntil(
+      worker, [&] { return worker.stats().starts_done + worker.stats().starts_cancelled >= 4; }));
   std::size_t old = 0;
   for (const auto& c : coordinator.candidates) old += c.request_id == 0 ? 1 : 0;
   EXPECT_LE(old, before + 1);  // at most the start that was finishing
   EXPECT_GE(worker.stats().starts_cancelled, 2);
   // A re-publication of the old request is stale now.
   bus.Publish(coordinator.Request(p, 0, 0));
-  PumpFor(worker, 0.1);
+  ASSERT_TRUE(PumpUntil(
+      worker, [&] { return Drops(bus, bus::kQueryRequestChannel, "stale_request") > 0; }));
   EXPECT_EQ(Drops(bus, bus::kQueryRequestChannel, "stale_request"), 1);
 }
 
@@ -181,18 +186,16 @@ TEST(Worker, FollowsOneSessionUntilItIsDone) {
   Worker worker(&bus, Options(1));
   DriverProblem p;
   coordinator.Status("generating");
-  PumpFor(worker, 0.05);
-  EXPECT_EQ(worker.session_id(), kSession);
+  ASSERT_TRUE(PumpUntil(worker, [&] { return worker.session_id() == kSession; }));
   other_sender.SetSamples(0, p.samples);
   other_sender.PublishAll();
   bus.Publish(
       MakeQueryRequest(p.problem, p.options, kSession + 1, 0, 0, other_sender.checksum(), 2000, 0));
-  PumpFor(worker, 0.3);
+  ASSERT_TRUE(PumpUntil(
+      worker, [&] { return Drops(bus, bus::kQueryRequestChannel, "other_session") > 0; }));
   EXPECT_TRUE(coordinator.requests.empty());
-  EXPECT_GE(Drops(bus, bus::kQueryRequestChannel, "other_session"), 1);
   coordinator.Status("done");
-  PumpFor(worker, 0.05);
-  EXPECT_EQ(worker.session_id(), 0);
+  ASSERT_TRUE(PumpUntil(worker, [&] { return worker.session_id() == 0; }));
   other_sender.PublishAll();
   bus.Publish(
       MakeQueryRequest(p.problem, p.options, kSession + 1, 0, 0, other_sender.checksum(), 2000, 0));
@@ -213,7 +216,11 @@ TEST(Worker, ARequestItCannotRunIsRefusedAndNotPulled) {
   auto request = coordinator.Request(p, 0, 0);
   request.objective_kind = "mystery_objective";
   bus.Publish(request);
-  PumpFor(worker, 0.4);
+  // Until a heartbeat says so (it comes after the refusal); then nothing was pulled.
+  ASSERT_TRUE(PumpUntil(worker, [&] {
+    return !coordinator.beats.empty() &&
+           coordinator.beats.back().status.find("cannot run") != std::string::npos;
+  }));
   EXPECT_TRUE(coordinator.requests.empty());
   EXPECT_EQ(Drops(bus, bus::kQueryRequestChannel, "cannot_run"), 1);
   ASSERT_FALSE(coordinator.beats.empty());
@@ -231,7 +238,7 @@ TEST(Worker, AsksForTheSampleSetItMissed) {
   Worker worker(&bus, options);
   DriverProblem p;
   coordinator.Status("generating");
-  PumpFor(worker, 0.05);
+  ASSERT_TRUE(PumpUntil(worker, [&] { return worker.session_id() == kSession; }));
   coordinator.sender.SetSamples(0, p.samples);
   bus.Publish(coordinator.Request(p, 0, 0));  // before any chunk: the worker must ask for all
   ASSERT_TRUE(PumpUntil(
