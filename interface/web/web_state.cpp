@@ -133,7 +133,12 @@ WebPostVerdict WebState::PostAnswer(const std::string& body) {
     return Reply(400, "\"answer\" must be an array of option indices, best first");
   Answer answer;
   for (const auto& a : j["answer"]) {
-    if (!a.is_number_integer() || a.get<int64_t>() < kAboutTheSame || a.get<int64_t>() > 1000) {
+    // An unsigned JSON number past int64's range would wrap, hence the two ranges.
+    const bool in_range = a.is_number_unsigned() ? a.get<uint64_t>() <= 1000
+                          : a.is_number_integer()
+                              ? a.get<int64_t>() >= kAboutTheSame && a.get<int64_t>() <= 1000
+                              : false;
+    if (!in_range) {
       return Reply(400, "\"answer\" holds " + a.dump().substr(0, 40) +
                             ": option indices are integers from 0 (or -1, \"about the same\", "
                             "where the answer model allows it)");

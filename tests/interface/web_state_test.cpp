@@ -73,7 +73,9 @@ TEST(WebState, BadPostsGetAClearErrorAndPublishNothing) {
        "\"query_id\""},
       {Post(7, 3, "\"0 1 2\""), 400, "array of option indices"},
       {Post(7, 3, "[0, 1.5, 2]"), 400, "option indices are integers"},
-      {Post(7, 3, "[0, -1, 2]"), 400, "option indices are integers"},
+      {Post(7, 3, "[0, -2, 2]"), 400, "option indices are integers"},
+      // -1 is "about the same": only the weak models take it, and this query is a ranking.
+      {Post(7, 3, "[-1, 0, 1]"), 422, "about the same"},
       {Post(8, 3, "[0, 1, 2]"), 409, "reload the page"},
       {Post(7, 2, "[0, 1, 2]"), 409, "query 2 is not open (query 3 is)"},
       {Post(7, 3, "[0, 1]"), 422, "invalid answer"},
