@@ -108,15 +108,9 @@ int Main(int argc, char** argv) {
   const bus::BusOptions bus_options = service.Apply("coordinator");
   if (deadline > 0.0) generator_options.deadline_seconds = deadline;
 
-  std::optional<SessionJournal> journal;
-  if (!resume_path.empty()) {
-    if (flags.ToJson() != nlohmann::json::object()) {
-      throw std::invalid_argument(
-          "--resume takes the session's settings from the journal: drop -c and the session flags");
-    }
-    journal = ReadSessionJournal(resume_path);
-    if (!journal->torn.empty()) spdlog::warn("coordinator: {}", journal->torn);
-  }
+  const std::optional<SessionJournal> journal =
+      ReadJournalToResume(resume_path, flags.ToJson() != nlohmann::json::object());
+  if (journal && !journal->torn.empty()) spdlog::warn("coordinator: {}", journal->torn);
   const SessionOptions options = journal ? journal->options : flags.Options();
 
   std::atomic<bool>& stop = InstallStopSignals();

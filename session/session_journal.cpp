@@ -315,6 +315,16 @@ int SessionJournal::answers() const {
   return n;
 }
 
+std::optional<SessionJournal> ReadJournalToResume(const std::string& resume_path,
+                                                  bool session_flags_given) {
+  if (resume_path.empty()) return std::nullopt;
+  if (session_flags_given) {
+    throw std::invalid_argument(
+        "--resume takes the session's settings from the journal: drop -c and the session flags");
+  }
+  return ReadSessionJournal(resume_path);
+}
+
 SessionJournal ReadSessionJournal(const std::string& path) {
   const JournalFile file = ReadJournalFile(path);
   SessionJournal journal;

@@ -110,6 +110,11 @@ struct SessionJournal {
 // query, an answer that does not fit its query, bad options) is a JournalError naming the record.
 SessionJournal ReadSessionJournal(const std::string& path);
 
+// What `--resume PATH` reads (nothing when `resume_path` is empty): the settings come from the
+// journal, so session flags given as well (`session_flags_given`) are an error.
+std::optional<SessionJournal> ReadJournalToResume(const std::string& resume_path,
+                                                  bool session_flags_given);
+
 // The journal's JSON of an iteration record (every field, exactly: doubles round-trip).
 nlohmann::json IterationRecordToJson(const IterationRecord& record);
 IterationRecord IterationRecordFromJson(const nlohmann::json& json, const std::string& where);

@@ -143,15 +143,10 @@ std::string Format(const Eigen::VectorXd& v) {
 // simulate: a whole session with a simulated person, printing per-query progress.
 int Simulate(const SessionFlags& flags, const std::string& resume_path,
              const std::string& result_path) {
-  std::optional<SessionJournal> journal;
-  if (!resume_path.empty()) {
-    if (flags.ToJson() != nlohmann::json::object()) {
-      throw std::invalid_argument(
-          "--resume takes the session's settings from the journal: drop -c and the session flags");
-    }
-    journal = ReadSessionJournal(resume_path);
-    if (!journal->torn.empty()) std::fprintf(stderr, "dempref: %s\n", journal->torn.c_str());
-  }
+  const std::optional<SessionJournal> journal =
+      ReadJournalToResume(resume_path, flags.ToJson() != nlohmann::json::object());
+  if (journal && !journal->torn.empty())
+    std::fprintf(stderr, "dempref: %s\n", journal->torn.c_str());
   const SessionOptions options = journal ? journal->options : flags.Options();
   InProcessQueryGenerator generator;
   const Eigen::VectorXd w_true = options.w_true.size() > 0

@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "domains/trajectory_io.hpp"
+#include "recording_answers.hpp"
 
 namespace dempref {
 namespace {
@@ -20,22 +21,7 @@ SessionOptions SmallDriverSession(std::uint64_t seed) {
   return o;
 }
 
-// Remembers every query it was shown, answers like the optimal person.
-class RecordingAnswers : public AnswerSource {
- public:
-  explicit RecordingAnswers(const SessionOptions& o)
-      : inner_(MakeSimulatedAnswerSource(o, DefaultTrueWeight(o.domain))) {}
-  Answer Ask(const ShownQuery& q) override {
-    shown.push_back(q);
-    answers.push_back(inner_->Ask(q));
-    return answers.back();
-  }
-  std::vector<ShownQuery> shown;
-  std::vector<Answer> answers;
-
- private:
-  std::unique_ptr<AnswerSource> inner_;
-};
+using testing::RecordingAnswers;
 
 TEST(Session, IteratedCorrectionShowsTheStoredTrajectoryAndReplacesItByThePick) {
   const SessionOptions o = SmallDriverSession(1);

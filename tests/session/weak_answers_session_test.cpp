@@ -9,6 +9,7 @@
 #include <string>
 
 #include "../error_of.hpp"
+#include "recording_answers.hpp"
 #include "session/session.hpp"
 
 namespace dempref {
@@ -29,22 +30,7 @@ SessionOptions WeakDriverSession(double threshold, std::uint64_t seed) {
   return o;
 }
 
-// Remembers every query and answer of the session's own simulated person.
-class RecordingAnswers : public AnswerSource {
- public:
-  explicit RecordingAnswers(const SessionOptions& o)
-      : inner_(MakeSimulatedAnswerSource(o, DefaultTrueWeight(o.domain))) {}
-  Answer Ask(const ShownQuery& q) override {
-    shown.push_back(q);
-    answers.push_back(inner_->Ask(q));
-    return answers.back();
-  }
-  std::vector<ShownQuery> shown;
-  std::vector<Answer> answers;
-
- private:
-  std::unique_ptr<AnswerSource> inner_;
-};
+using testing::RecordingAnswers;
 
 // Always answers `answer`.
 class FixedAnswers : public AnswerSource {
