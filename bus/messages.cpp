@@ -54,6 +54,10 @@ void SetLengths(dempref_lcm::answer_t* msg) {
   msg->num_answers = Length(msg->answer_indices.size(), "answer_t", "answer_indices");
 }
 
+void SetLengths(dempref_lcm::session_status_t* msg) {
+  msg->num_features = Length(msg->posterior_mean.size(), "session_status_t", "posterior_mean");
+}
+
 uint64_t ChunkChecksum(const dempref_lcm::sample_chunk_t& chunk) {
   const uint64_t header[] = {static_cast<uint64_t>(chunk.session_id),
                              static_cast<uint64_t>(chunk.posterior_version),

@@ -101,6 +101,7 @@ void SetLengths(dempref_lcm::work_grant_t* msg);
 void SetLengths(dempref_lcm::candidate_t* msg);
 void SetLengths(dempref_lcm::query_t* msg);
 void SetLengths(dempref_lcm::answer_t* msg);
+void SetLengths(dempref_lcm::session_status_t* msg);
 
 // The chunk_checksum a chunk must carry: HashDoubles of its values, seeded with HashWords of its
 // header fields (session_id, posterior_version, set_checksum, num_samples, dim, values_per_chunk,

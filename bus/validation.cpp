@@ -441,6 +441,9 @@ bool IsValid(const dempref_lcm::session_status_t& m, std::string* why) {
   c.Finite("m", m.m);
   // A little slack: m is a cosine computed in floating point.
   if (c.ok() && std::abs(m.m) > 1.0 + 1e-9) c.Fail("m", "{} is outside [-1, 1]", m.m);
+  c.Range("num_features", m.num_features, 0, kMaxFeatureDim);
+  c.Length("posterior_mean", m.num_features, m.posterior_mean, m.num_features);
+  c.Finite("posterior_mean", m.posterior_mean);
   c.Text("message", m.message, 0, kMaxTextLength, TextRule::kMultiline);
   return c.ok();
 }

@@ -222,8 +222,13 @@ int Main(int argc, char** argv) {
       session.Start();
       print(session.records().back());
     }
-    status.SetM(session.records().back().m);
-    status.SetProgress(session.records().back().iteration, session.records().back().iteration);
+    // What the session has learned so far, for the monitors and the interfaces.
+    auto report = [&status](const IterationRecord& r) {
+      status.SetM(r.m);
+      status.SetPosteriorMean(std::vector<double>(r.mean.data(), r.mean.data() + r.mean.size()));
+      status.SetProgress(r.iteration, r.iteration);
+    };
+    report(session.records().back());
     if (distributed && wait_workers > 0) {
       status.SetState("waiting_for_workers");
       const int n = distributed->WaitForWorkers(wait_workers, wait_seconds);
@@ -240,8 +245,7 @@ int Main(int argc, char** argv) {
       if (distributed) status.SetWorkersAlive(distributed->AvailableWorkers());
       const IterationRecord& r = session.Step();
       print(r);
-      status.SetM(r.m);
-      status.SetProgress(r.iteration, r.iteration);
+      report(r);
     }
     const IterationRecord& last = session.records().back();
     std::printf("result: m = %.4f after %d queries (session %s)\n", last.m, last.iteration,

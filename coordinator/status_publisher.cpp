@@ -62,6 +62,15 @@ void StatusPublisher::SetM(double m) {
   status_.m = std::clamp(m, -1.0, 1.0);
 }
 
+void StatusPublisher::SetPosteriorMean(const std::vector<double>& mean) {
+  for (double v : mean)
+    if (!std::isfinite(v)) return;
+  std::lock_guard<std::mutex> lock(mutex_);
+  status_.posterior_mean = mean;
+  dirty_ = true;
+  cv_.notify_all();
+}
+
 void StatusPublisher::SetWorkersAlive(int workers) {
   std::lock_guard<std::mutex> lock(mutex_);
   if (status_.workers_alive != workers) dirty_ = true;

@@ -8,6 +8,7 @@
 #include <mutex>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "bus/bus.hpp"
 
@@ -28,6 +29,8 @@ class StatusPublisher {
   void SetState(const std::string& state, const std::string& message = {});
   void SetProgress(int query_index, int64_t posterior_version);
   void SetM(double m);  // the alignment metric, once known
+  // The current posterior's mean (normalised); ignored unless every entry is finite.
+  void SetPosteriorMean(const std::vector<double>& mean);
   void SetWorkersAlive(int workers);
 
  private:

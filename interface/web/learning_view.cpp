@@ -11,6 +11,8 @@ void LearningView::Adopt(int64_t session_id) {
   if (session_id == 0 || session_id == session_id_) return;
   session_id_ = session_id;
   posteriors_.clear();
+  status_mean_.resize(0);
+  status_version_ = -1;
   m_.clear();
   published_.clear();
   saved_.clear();
@@ -54,7 +56,13 @@ void LearningView::OnSampleSet(int64_t session_id, int64_t posterior_version,
 
 void LearningView::OnStatus(const dempref_lcm::session_status_t& status) {
   Adopt(status.session_id);
-  if (status.session_id != session_id_ || !status.m_known) return;
+  if (status.session_id != session_id_) return;
+  if (!status.posterior_mean.empty() && status.posterior_version >= status_version_) {
+    status_version_ = status.posterior_version;
+    status_mean_ = Eigen::Map<const Eigen::VectorXd>(
+        status.posterior_mean.data(), static_cast<Eigen::Index>(status.posterior_mean.size()));
+  }
+  if (!status.m_known) return;
   m_[status.query_index] = status.m;
   if (m_.size() > kMaxHistory) m_.erase(m_.begin());
 }
@@ -105,6 +113,14 @@ nlohmann::json LearningView::Json(int64_t now_utime) const {
 }
 
 bool LearningView::LatestMean(Eigen::VectorXd* mean, int64_t* version) const {
+  // The status's mean is the coordinator's own; it also covers the last answer, after which no
+  // sample set is sent. A sample set's mean serves while no status has carried one.
+  if (status_version_ >= 0 &&
+      (posteriors_.empty() || status_version_ >= posteriors_.back().version)) {
+    *mean = status_mean_;
+    *version = status_version_;
+    return true;
+  }
   if (posteriors_.empty()) return false;
   *mean = posteriors_.back().mean;
   *version = posteriors_.back().version;

@@ -28,7 +28,7 @@ class LearningView {
   void OnHeartbeat(const dempref_lcm::worker_heartbeat_t& beat, int64_t now_utime);
   // A complete posterior sample set (one w per row) of session_id's posterior_version.
   void OnSampleSet(int64_t session_id, int64_t posterior_version, const Eigen::MatrixXd& samples);
-  // session_status_t: m after query_index answers, when known.
+  // session_status_t: m after query_index answers, when known, and the posterior mean.
   void OnStatus(const dempref_lcm::session_status_t& status);
   // A query shown (query_t's send time), and our answer to one acknowledged (when, here).
   void OnQuery(int64_t session_id, int64_t query_id, int64_t published_utime);
@@ -38,7 +38,8 @@ class LearningView {
   // m}], "latency": [{query_id, seconds}], "workers": [{id, host, threads, status, busy,
   // starts_in_progress, heard_utime, lost}], "worker_lost_seconds"}. busy: running starts now.
   nlohmann::json Json(int64_t now_utime) const;
-  // The newest posterior's mean (normalised) and version; false before the first sample set.
+  // The newest posterior's mean (normalised) and version, from session_status_t (the coordinator's
+  // mean, after every answer including the last) or a sample set; false before either.
   bool LatestMean(Eigen::VectorXd* mean, int64_t* version) const;
 
  private:
@@ -59,6 +60,8 @@ class LearningView {
   int64_t session_id_ = 0;
   std::map<std::string, Worker> workers_;
   std::vector<Posterior> posteriors_;
+  Eigen::VectorXd status_mean_;           // the newest session_status_t's posterior_mean
+  int64_t status_version_ = -1;           // and its posterior_version (-1: none yet)
   std::map<int32_t, double> m_;           // answers given -> m
   std::map<int64_t, int64_t> published_;  // query_id -> query_t utime
   std::map<int64_t, int64_t> saved_;      // query_id -> when our answer was acknowledged

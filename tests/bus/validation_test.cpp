@@ -342,6 +342,19 @@ TEST(Validation, SessionStatus) {
   ExpectRefused<S>(ValidSessionStatus(), "state", [](S& m) { m.state = ""; });
   ExpectRefused<S>(ValidSessionStatus(), "num_queries", [](S& m) { m.num_queries = -2; });
   ExpectRefused<S>(ValidSessionStatus(), "workers_alive", [](S& m) { m.workers_alive = -1; });
+  ExpectRefused<S>(ValidSessionStatus(), "posterior_mean", [](S& m) {
+    m.posterior_mean = {0.6, kNaN};
+    m.num_features = 2;
+  });
+  ExpectRefused<S>(ValidSessionStatus(), "posterior_mean", [](S& m) {
+    m.posterior_mean = {0.6, 0.8};
+    m.num_features = 3;
+  });
+  S with_mean = ValidSessionStatus();
+  with_mean.posterior_mean = {0.6, 0.8};
+  SetLengths(&with_mean);
+  std::string why;
+  EXPECT_TRUE(IsValid(with_mean, &why)) << why;
 }
 
 TEST(Validation, SetLengthsMakesDeclaredLengthsMatch) {

@@ -28,6 +28,41 @@ dempref_lcm::session_status_t Status(int64_t session, int answers, double m) {
   return s;
 }
 
+// After the last answer no sample set travels: the status's mean (the coordinator's own) is the
+// newest, and an older one never replaces a newer.
+TEST(LearningView, TheLatestMeanIsTheNewestOfStatusAndSampleSet) {
+  LearningView v;
+  Eigen::VectorXd mean;
+  int64_t version = -7;
+  EXPECT_FALSE(v.LatestMean(&mean, &version));
+  Eigen::MatrixXd samples(2, 2);
+  samples << 1.0, 0.0, 1.0, 0.0;
+  v.OnSampleSet(5, 1, samples);
+  ASSERT_TRUE(v.LatestMean(&mean, &version));
+  EXPECT_EQ(version, 1);
+  EXPECT_NEAR(mean[0], 1.0, 1e-12);
+  dempref_lcm::session_status_t s = Status(5, 2, 0.5);
+  s.posterior_version = 2;
+  s.posterior_mean = {0.6, 0.8};
+  v.OnStatus(s);
+  ASSERT_TRUE(v.LatestMean(&mean, &version));
+  EXPECT_EQ(version, 2);
+  EXPECT_NEAR(mean[1], 0.8, 1e-12);
+  s.posterior_version = 1;  // late, older
+  s.posterior_mean = {0.0, 1.0};
+  v.OnStatus(s);
+  ASSERT_TRUE(v.LatestMean(&mean, &version));
+  EXPECT_EQ(version, 2);
+  EXPECT_NEAR(mean[0], 0.6, 1e-12);
+  s.session_id = 9;  // another session's status is adopted afresh, not mixed in
+  s.posterior_version = 0;
+  s.posterior_mean = {1.0, 0.0};
+  v.OnStatus(s);
+  ASSERT_TRUE(v.LatestMean(&mean, &version));
+  EXPECT_EQ(version, 0);
+  EXPECT_NEAR(mean[0], 1.0, 1e-12);
+}
+
 TEST(LearningView, PosteriorMeanDirectionAndSpreadPerFeature) {
   LearningView v;
   Eigen::MatrixXd samples(4, 2);

@@ -540,6 +540,9 @@ async function demonstrateCase() {
   const result = readResult(s.out);
   check(result.options.demonstrations_path === path.join(s.out, 'demonstrations.json') && result.completed,
     `the coordinator's session started from the demonstrations file (${result.options.demonstrations_path})`);
+  const learned = result.records[result.records.length - 1];
+  check(download.robot_now.posterior_version === learned.iteration && same(download.robot_now.weights, learned.mean),
+    `what the robot does now is best under the mean after the last answer (version ${download.robot_now.posterior_version})`);
   const sorted = [...latencies].sort((x, y) => x - y);
   const at = (p) => sorted[Math.min(sorted.length - 1, Math.floor(p * sorted.length))];
   console.log(JSON.stringify({ teleop_event_latency_ms: { events: sorted.length, p50: at(0.5), p95: at(0.95) } }));
