@@ -167,6 +167,9 @@ class DistributedQueryGenerator : public QueryGenerator {
  private:
   // The query request being served.
   struct Request {
+    // Declared so that clang sees Request as default-constructible while this class is still
+    // incomplete (std::optional<Request> active_ below asks before the member initialisers).
+    Request() {}
     int64_t request_id = -1;
     int64_t posterior_version = -1;
     dempref_lcm::query_request_t msg;
