@@ -192,12 +192,23 @@ int Simulate(const SessionFlags& flags, const std::string& resume_path,
 // experiment: the same session for seeds s..s+n-1 (s: the session seed, 0 by default); the mean m
 // per iteration (the paper's curves).
 int Experiment(SessionOptions options, int seeds, const std::string& csv_path) {
+  // A per-session file from a config (-c) would be overwritten, or refused, by the next seed.
+  for (const auto& [key, path] : {std::pair{"csv_path", options.csv_path},
+                                  {"answers_path", options.answers_path},
+                                  {"journal_path", options.journal_path}}) {
+    if (!path.empty()) {
+      throw std::invalid_argument(
+          std::string("experiment: the session sets ") + key + " (\"" + path +
+          "\"), a file of one session, which does not fit " + std::to_string(seeds) +
+          " sessions; remove it (--mean-csv writes the mean curve; dempref simulate --seed N runs "
+          "one session with its files)");
+    }
+  }
   std::vector<std::vector<double>> m;  // [seed][iteration]
   std::vector<double> query_seconds;
   const std::uint64_t first_seed = options.seed;
   for (int k = 0; k < seeds; ++k) {
     options.seed = first_seed + static_cast<std::uint64_t>(k);
-    options.csv_path.clear();
     InProcessQueryGenerator generator;
     const Eigen::VectorXd w_true = options.w_true.size() > 0
                                        ? Eigen::VectorXd(options.w_true.normalized())

@@ -115,6 +115,18 @@ TEST(DemprefTool, ExperimentRefusesThePerSessionCsvFlag) {
   EXPECT_NE(run.output.find("--csv"), std::string::npos) << run.output;
 }
 
+// A config's per-session files would be overwritten (csv, answers) or refused (journal) by the
+// second seed: the experiment refuses them up front, naming the key and the file.
+TEST(DemprefTool, ExperimentRefusesPerSessionFilesFromAConfig) {
+  for (const std::string key : {"csv_path", "answers_path", "journal_path"}) {
+    const TempFile config(R"({"domain": "driver", ")" + key + R"(": "one-session.out"})");
+    const Finished run = Dempref("experiment -c " + config.path() + " --seeds 2 --queries 0");
+    EXPECT_NE(run.status, 0) << key << ": " << run.output;
+    EXPECT_NE(run.output.find(key), std::string::npos) << run.output;
+    EXPECT_NE(run.output.find("one-session.out"), std::string::npos) << run.output;
+  }
+}
+
 TEST(DemprefTool, KeygenWritesAnOwnerOnlyKeyAndNeverOverwritesOne) {
   const TempFile dir("");
   const std::string key = dir.out();  // removed with the folder
