@@ -1,6 +1,6 @@
 // libFuzzer target: the body of dempref-web's POST /api/answer against an open Driver query.
-// Every body gets a verdict (a refusal carries a JSON body saying why); only a 200 may publish an
-// answer, and that answer is a valid one for the query.
+// Every body gets a verdict: a refusal carries {"error": why}; only an acceptance (202: recorded,
+// being sent) publishes an answer, and that answer is a valid one for the query.
 #include <cstdlib>
 #include <string>
 
@@ -19,9 +19,12 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, std::size_t size) {
   state.SetQuery(query, nlohmann::json::object());
   const dempref::WebPostVerdict verdict =
       state.PostAnswer(std::string(reinterpret_cast<const char*>(data), size));
-  if (verdict.http_status != 200 && !verdict.body.is_object()) std::abort();  // no reason given
-  if (verdict.publish) {
-    if (verdict.http_status != 200) std::abort();
+  if (verdict.publish.has_value() != (verdict.http_status == 202)) std::abort();
+  if (!verdict.publish) {
+    const auto error = verdict.body.find("error");
+    if (error == verdict.body.end() || !error->is_string() || error->get<std::string>().empty())
+      std::abort();
+  } else {
     dempref::ValidateAnswer(query.model, 3, *verdict.publish);  // throws (a finding) if invalid
   }
   return 0;
