@@ -6,6 +6,7 @@
 #include <map>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "learning/vector_math.hpp"
 
@@ -22,6 +23,259 @@ constexpr double kMaxReward = 1e300;
 std::string ShapeText(Eigen::Index rows, Eigen::Index cols) {
   return std::to_string(rows) + " x " + std::to_string(cols);
 }
+
+using Node = QueryObjective::Node;
+constexpr int kLanes = QueryObjective::kLanes;
+
+Eigen::Index RoundUpToLanes(Eigen::Index rows) { return (rows + kLanes - 1) / kLanes * kLanes; }
+
+// Rows of a buffer whose columns the kernels read side by side: whole blocks, and an odd number of
+// them, so that one row's columns do not all fall into the same cache set (512 rows = 4 KiB
+// apart did: the kernels ran at L2 speed).
+Eigen::Index BufferRows(Eigen::Index rows) {
+  const Eigen::Index blocks = (rows + kLanes - 1) / kLanes;
+  return (blocks % 2 == 0 ? blocks + 1 : blocks) * kLanes;
+}
+
+// What the answer-tree kernels read and write for one chunk. Column c of an input buffer starts at
+// input + c * stride; the block buffers hold kLanes doubles per column.
+struct TreeChunk {
+  const Node* nodes;
+  int num_nodes;
+  int first_leaf;  // the leaves (answers) are the last nodes
+  int num_columns;
+  int num_subsets;
+  const std::vector<std::vector<int>>* subsets_of_item;
+  const double* relative_rewards;
+  const double* exp_rewards;
+  const double* inverse_sums;
+  const double* log_sums;
+  Eigen::Index stride;
+  Eigen::Index offset;  // first row
+  Eigen::Index rows;    // valid rows; the buffers hold them rounded up to whole blocks
+  double* node_probability;
+  double* node_log_probability;
+  double* node_weight;
+  double* item_weights;
+  double* subset_weights;
+  double* answer_sums;     // accumulated
+  double* entropy_sums;    // accumulated
+  const double* log_mean;  // per answer (gradient)
+  double* d_rewards;       // column c at d_rewards + c * d_stride, chunk-relative rows
+  Eigen::Index d_stride;
+};
+
+// SIMD through the GCC/clang vector extension, one register wide: SSE2's 2 doubles or AVX2's 4.
+// A block of kLanes samples is kLanes / kWidth registers; every operation is elementwise, so
+// both widths compute exactly the same numbers.
+// Vectors never cross a call boundary here (every function taking one is inlined), so GCC's note
+// that AVX vectors passed by value change the ABI does not apply (it is emitted at the end of the
+// file, so it stays off from here on).
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+struct TwoWide {
+  using Vector = double __attribute__((vector_size(16)));
+  // For loads and stores at any double's address (vector types may alias their elements).
+  using Unaligned = double __attribute__((vector_size(16), aligned(8)));
+  static constexpr int kWidth = 2;
+  [[gnu::always_inline]] static Vector Load(const double* p) {
+    return *reinterpret_cast<const Unaligned*>(p);
+  }
+  [[gnu::always_inline]] static void Store(double* p, Vector v) {
+    *reinterpret_cast<Unaligned*>(p) = v;
+  }
+};
+struct FourWide {
+  using Vector = double __attribute__((vector_size(32)));
+  using Unaligned = double __attribute__((vector_size(32), aligned(8)));
+  static constexpr int kWidth = 4;
+  [[gnu::always_inline]] static Vector Load(const double* p) {
+    return *reinterpret_cast<const Unaligned*>(p);
+  }
+  [[gnu::always_inline]] static void Store(double* p, Vector v) {
+    *reinterpret_cast<Unaligned*>(p) = v;
+  }
+};
+static_assert(kLanes % FourWide::kWidth == 0, "a block is whole vectors");
+
+// 1 for the lanes before the last valid row, 0 after: those lanes start from probability 0 and
+// add nothing.
+[[gnu::always_inline]] inline void StoreLaneMask(Eigen::Index valid, double* mask) {
+  for (int l = 0; l < kLanes; ++l) mask[l] = l < valid ? 1.0 : 0.0;
+}
+
+// The block buffers hold node v in column v + 1; column 0 is what the first choices' parent
+// holds (probability 1, or 0 in the masked lanes; log probability 0; a weight nobody reads).
+//
+// P(node) = P(parent) e_item / Σ_subset e, node by node down the tree; each answer's P (a leaf)
+// and Σ_nodes P(node) log(e_item / Σ_subset e) = Σ_a P(a) log P(a) go to per-lane sums.
+template <class S, bool kEntropy>
+[[gnu::always_inline]] inline void TreeAccumulate(const TreeChunk& c) {
+  using V = typename S::Vector;
+  // Locals, so that the stores below cannot be taken to change them.
+  const Node* const nodes = c.nodes;
+  const int num_nodes = c.num_nodes;
+  const int first_leaf = c.first_leaf;
+  const Eigen::Index stride = c.stride;
+  const double* const relative = c.relative_rewards;
+  const double* const exp_rewards = c.exp_rewards;
+  const double* const inverse_sums = c.inverse_sums;
+  const double* const log_sums = c.log_sums;
+  double* const probability = c.node_probability;
+  double* const answer_sums = c.answer_sums;
+  V entropy[(kLanes / S::kWidth)];
+  for (int h = 0; h < (kLanes / S::kWidth); ++h)
+    entropy[h] = S::Load(c.entropy_sums + h * S::kWidth);
+  const Eigen::Index end = c.offset + c.rows;
+  for (Eigen::Index row = c.offset; row < end; row += kLanes) {
+    StoreLaneMask(end - row, probability);
+    for (int v = 0; v < num_nodes; ++v) {
+      const Node node = nodes[v];
+      const double* parent = probability + (node.parent + 1) * kLanes;
+      const double* e = exp_rewards + node.item * stride + row;
+      const double* inverse = inverse_sums + node.subset * stride + row;
+      double* p = probability + (v + 1) * kLanes;
+      for (int h = 0; h < (kLanes / S::kWidth); ++h) {
+        const int l = h * S::kWidth;
+        const V value = S::Load(parent + l) * (S::Load(e + l) * S::Load(inverse + l));
+        S::Store(p + l, value);
+        if (kEntropy) {
+          entropy[h] += value * (S::Load(relative + node.item * stride + row + l) -
+                                 S::Load(log_sums + node.subset * stride + row + l));
+        }
+      }
+    }
+    for (int v = first_leaf; v < num_nodes; ++v) {
+      double* sum = answer_sums + nodes[v].answer * kLanes;
+      const double* p = probability + (v + 1) * kLanes;
+      for (int l = 0; l < kLanes; l += S::kWidth)
+        S::Store(sum + l, S::Load(sum + l) + S::Load(p + l));
+    }
+  }
+  for (int h = 0; h < (kLanes / S::kWidth); ++h)
+    S::Store(c.entropy_sums + h * S::kWidth, entropy[h]);
+}
+
+// Information gain's d_rewards(s, i) = Σ_a c_a ∂P(a|s)/∂r_i, c_a = log P(a|s) − log P̄(a). With
+// W(node) = Σ over the answers below it of c_a P(a), ∂/∂r_i collects W(node) ([i = item] −
+// [i ∈ subset] e_i / Σ_subset e) over the nodes: per item and per subset, then one pass per option
+// over the subsets that hold it.
+template <class S>
+[[gnu::always_inline]] inline void TreeGradient(const TreeChunk& c) {
+  using V = typename S::Vector;
+  const Node* const nodes = c.nodes;
+  const int num_nodes = c.num_nodes;
+  const int first_leaf = c.first_leaf;
+  const int num_columns = c.num_columns;
+  const int num_subsets = c.num_subsets;
+  const Eigen::Index stride = c.stride;
+  const double* const relative = c.relative_rewards;
+  const double* const exp_rewards = c.exp_rewards;
+  const double* const inverse_sums = c.inverse_sums;
+  const double* const log_sums = c.log_sums;
+  const double* const log_mean = c.log_mean;
+  double* const probability = c.node_probability;
+  double* const log_probability = c.node_log_probability;
+  double* const weight = c.node_weight;
+  double* const item_weights = c.item_weights;
+  double* const subset_weights = c.subset_weights;
+  const V zero = {};
+  const Eigen::Index end = c.offset + c.rows;
+  for (int l = 0; l < kLanes; l += S::kWidth) S::Store(log_probability + l, zero);
+  for (Eigen::Index row = c.offset; row < end; row += kLanes) {
+    StoreLaneMask(end - row, probability);
+    for (int v = 0; v < num_nodes; ++v) {
+      const Node node = nodes[v];
+      const Eigen::Index parent = (node.parent + 1) * kLanes;
+      const Eigen::Index at = (v + 1) * kLanes;
+      const double* e = exp_rewards + node.item * stride + row;
+      const double* inverse = inverse_sums + node.subset * stride + row;
+      const double* r = relative + node.item * stride + row;
+      const double* log_sum = log_sums + node.subset * stride + row;
+      for (int l = 0; l < kLanes; l += S::kWidth) {
+        S::Store(probability + at + l,
+                 S::Load(probability + parent + l) * (S::Load(e + l) * S::Load(inverse + l)));
+        S::Store(log_probability + at + l,
+                 S::Load(log_probability + parent + l) + (S::Load(r + l) - S::Load(log_sum + l)));
+      }
+    }
+    // Leaves: W = P (log P − log P̄); inner nodes: the sum of their children, filled below.
+    for (int v = 0; v < first_leaf; ++v) {
+      for (int l = 0; l < kLanes; l += S::kWidth) S::Store(weight + (v + 1) * kLanes + l, zero);
+    }
+    for (int v = first_leaf; v < num_nodes; ++v) {
+      const Eigen::Index at = (v + 1) * kLanes;
+      const double log_mean_a = log_mean[nodes[v].answer];
+      for (int l = 0; l < kLanes; l += S::kWidth) {
+        S::Store(weight + at + l,
+                 S::Load(probability + at + l) * (S::Load(log_probability + at + l) - log_mean_a));
+      }
+    }
+    for (int i = 0; i < num_columns; ++i) {
+      for (int l = 0; l < kLanes; l += S::kWidth) S::Store(item_weights + i * kLanes + l, zero);
+    }
+    for (int m = 0; m < num_subsets; ++m) {
+      for (int l = 0; l < kLanes; l += S::kWidth) S::Store(subset_weights + m * kLanes + l, zero);
+    }
+    // Children after parents: walking backwards, a node's W is complete when it is reached.
+    for (int v = num_nodes - 1; v >= 0; --v) {
+      const Node node = nodes[v];
+      const double* w = weight + (v + 1) * kLanes;
+      double* item = item_weights + node.item * kLanes;
+      double* subset = subset_weights + node.subset * kLanes;
+      double* parent = weight + (node.parent + 1) * kLanes;
+      for (int l = 0; l < kLanes; l += S::kWidth) {
+        const V value = S::Load(w + l);
+        S::Store(item + l, S::Load(item + l) + value);
+        S::Store(subset + l, S::Load(subset + l) + value);
+        S::Store(parent + l, S::Load(parent + l) + value);
+      }
+    }
+    for (int i = 0; i < num_columns; ++i) {
+      const std::vector<int>& subsets = (*c.subsets_of_item)[i];
+      const double* e = exp_rewards + i * stride + row;
+      const double* item = item_weights + i * kLanes;
+      double* d = c.d_rewards + i * c.d_stride + (row - c.offset);
+      for (int l = 0; l < kLanes; l += S::kWidth) {
+        V through = zero;
+        for (int m : subsets) {
+          through += S::Load(subset_weights + m * kLanes + l) *
+                     S::Load(inverse_sums + m * stride + row + l);
+        }
+        S::Store(d + l, S::Load(item + l) - S::Load(e + l) * through);
+      }
+    }
+  }
+}
+
+void TreeAccumulateBaseline(const TreeChunk& c, bool entropy) {
+  if (entropy) {
+    TreeAccumulate<TwoWide, true>(c);
+  } else {
+    TreeAccumulate<TwoWide, false>(c);
+  }
+}
+void TreeGradientBaseline(const TreeChunk& c) { TreeGradient<TwoWide>(c); }
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define DEMPREF_HAVE_AVX2_KERNELS 1
+// The same kernels compiled for AVX2 (4 doubles a vector instead of SSE2's 2); no FMA, so every
+// lane computes exactly what the baseline computes.
+[[gnu::target("avx2")]] void TreeAccumulateAvx2(const TreeChunk& c, bool entropy) {
+  if (entropy) {
+    TreeAccumulate<FourWide, true>(c);
+  } else {
+    TreeAccumulate<FourWide, false>(c);
+  }
+}
+[[gnu::target("avx2")]] void TreeGradientAvx2(const TreeChunk& c) { TreeGradient<FourWide>(c); }
+[[gnu::target("avx2")]] void ExpAvx2(double* x, Eigen::Index count) {
+  vector_math::ExpInPlace(x, count);
+}
+[[gnu::target("avx2")]] void LogAvx2(double* x, Eigen::Index count) {
+  vector_math::LogInPlace(x, count);
+}
+#endif
 
 }  // namespace
 
@@ -105,9 +359,39 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
       }
     }
   }
-  const Eigen::Index widest =
-      std::max<Eigen::Index>(static_cast<Eigen::Index>(answers_.size()), subsets_.size());
-  chunk_rows_ = std::clamp(kChunkBudget / widest, kMinChunkRows, kMaxChunkRows);
+  // The tree of shared prefixes, level by level so that parents come first.
+  std::map<std::pair<int, int>, int> child_index;  // (parent, item) -> node
+  std::vector<int> answer_node(answers_.size(), -1);
+  for (int k = 0; k < steps_per_answer_; ++k) {
+    for (size_t a = 0; a < answers_.size(); ++a) {
+      const Step& step = steps_[a * steps_per_answer_ + k];
+      const auto key = std::make_pair(answer_node[a], step.item);
+      auto found = child_index.find(key);
+      if (found == child_index.end()) {
+        found = child_index.emplace(key, static_cast<int>(nodes_.size())).first;
+        nodes_.push_back({answer_node[a], step.item, step.subset, -1});
+      }
+      answer_node[a] = found->second;
+    }
+  }
+  for (size_t a = 0; a < answers_.size(); ++a) nodes_[answer_node[a]].answer = static_cast<int>(a);
+  const Eigen::Index widest = std::max<Eigen::Index>(num_columns_, subsets_.size());
+  chunk_rows_ = std::clamp(kChunkBudget / widest, kMinChunkRows, kMaxChunkRows) / kLanes * kLanes;
+  if (Avx2Available()) kernels_ = Kernels::kAvx2;
+}
+
+bool QueryObjective::Avx2Available() {
+#ifdef DEMPREF_HAVE_AVX2_KERNELS
+  return __builtin_cpu_supports("avx2");
+#else
+  return false;
+#endif
+}
+
+void QueryObjective::set_kernels(Kernels kernels) {
+  if (kernels == Kernels::kAvx2 && !Avx2Available())
+    throw std::invalid_argument("QueryObjective: this CPU has no AVX2");
+  kernels_ = kernels;
 }
 
 int QueryObjective::feature_dim() const { return static_cast<int>(samples_->cols()); }
@@ -129,27 +413,103 @@ bool QueryObjective::ChunkIsSafe(const ObjectiveWorkspace& ws, Eigen::Index begi
 void QueryObjective::PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
                                   Eigen::Index offset, bool need_logs) const {
   // Relative to option 0 (saves one exp per sample); |r_i − r_0| <= kSafeSpread keeps every sum
-  // within [exp(−600), n exp(600)] and every factor e_i / sum <= 1.
-  ws.exp_rewards.col(0).segment(offset, rows).setOnes();
+  // within [exp(−600), n exp(600)] and every factor e_i / sum <= 1. Rows past `rows`, up to a
+  // whole block, get r_i − r_0 = 0 so that the kernels' masked lanes stay finite.
+  const Eigen::Index padded = RoundUpToLanes(rows);
+  const bool avx2 = kernels_ == Kernels::kAvx2;
+  ws.relative_rewards.col(0).segment(offset, padded).setZero();
+  ws.exp_rewards.col(0).segment(offset, padded).setOnes();
   const auto reference = ws.rewards.col(0).segment(begin, rows).array();
   for (int i = 1; i < num_columns_; ++i) {
-    auto e = ws.exp_rewards.col(i).segment(offset, rows);
-    e.array() = ws.rewards.col(i).segment(begin, rows).array() - reference;
-    vector_math::ExpInPlace(e.data(), rows);
+    auto relative = ws.relative_rewards.col(i).segment(offset, padded);
+    relative.head(rows).array() = ws.rewards.col(i).segment(begin, rows).array() - reference;
+    relative.tail(padded - rows).setZero();
+    auto e = ws.exp_rewards.col(i).segment(offset, padded);
+    e = relative;
+#ifdef DEMPREF_HAVE_AVX2_KERNELS
+    if (avx2) {
+      ExpAvx2(e.data(), padded);
+      continue;
+    }
+#endif
+    vector_math::ExpInPlace(e.data(), padded);
   }
   for (size_t m = 0; m < subsets_.size(); ++m) {
     const std::vector<int>& members = subset_members_[m];
-    auto sum = ws.inverse_sums.col(m).segment(offset, rows);
-    sum = ws.exp_rewards.col(members[0]).segment(offset, rows);
+    auto sum = ws.inverse_sums.col(m).segment(offset, padded);
+    sum = ws.exp_rewards.col(members[0]).segment(offset, padded);
     for (size_t j = 1; j < members.size(); ++j)
-      sum += ws.exp_rewards.col(members[j]).segment(offset, rows);
+      sum += ws.exp_rewards.col(members[j]).segment(offset, padded);
     if (need_logs) {
-      auto log_sum = ws.log_sums.col(m).segment(offset, rows);
+      auto log_sum = ws.log_sums.col(m).segment(offset, padded);
       log_sum = sum;
-      vector_math::LogInPlace(log_sum.data(), rows);
+#ifdef DEMPREF_HAVE_AVX2_KERNELS
+      if (avx2) {
+        LogAvx2(log_sum.data(), padded);
+      } else {
+        vector_math::LogInPlace(log_sum.data(), padded);
+      }
+#else
+      vector_math::LogInPlace(log_sum.data(), padded);
+#endif
     }
     sum.array() = sum.array().inverse();
   }
+}
+
+void QueryObjective::TreeAccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index offset,
+                                         Eigen::Index rows, bool entropy) const {
+  TreeChunk c{};
+  c.nodes = nodes_.data();
+  c.num_nodes = static_cast<int>(nodes_.size());
+  c.first_leaf = static_cast<int>(nodes_.size() - answers_.size());
+  c.num_columns = num_columns_;
+  c.num_subsets = static_cast<int>(subsets_.size());
+  c.subsets_of_item = &subsets_of_item_;
+  c.relative_rewards = ws.relative_rewards.data();
+  c.exp_rewards = ws.exp_rewards.data();
+  c.inverse_sums = ws.inverse_sums.data();
+  c.log_sums = entropy ? ws.log_sums.data() : nullptr;
+  c.stride = ws.exp_rewards.rows();
+  c.offset = offset;
+  c.rows = rows;
+  c.node_probability = ws.node_probability.data();
+  c.answer_sums = ws.answer_lane_sums.data();
+  c.entropy_sums = ws.entropy_lane_sums.data();
+#ifdef DEMPREF_HAVE_AVX2_KERNELS
+  if (kernels_ == Kernels::kAvx2) return TreeAccumulateAvx2(c, entropy);
+#endif
+  TreeAccumulateBaseline(c, entropy);
+}
+
+void QueryObjective::TreeGradientChunk(ObjectiveWorkspace& ws, Eigen::Index offset,
+                                       Eigen::Index rows) const {
+  TreeChunk c{};
+  c.nodes = nodes_.data();
+  c.num_nodes = static_cast<int>(nodes_.size());
+  c.first_leaf = static_cast<int>(nodes_.size() - answers_.size());
+  c.num_columns = num_columns_;
+  c.num_subsets = static_cast<int>(subsets_.size());
+  c.subsets_of_item = &subsets_of_item_;
+  c.relative_rewards = ws.relative_rewards.data();
+  c.exp_rewards = ws.exp_rewards.data();
+  c.inverse_sums = ws.inverse_sums.data();
+  c.log_sums = ws.log_sums.data();
+  c.stride = ws.exp_rewards.rows();
+  c.offset = offset;
+  c.rows = rows;
+  c.node_probability = ws.node_probability.data();
+  c.node_log_probability = ws.node_log_probability.data();
+  c.node_weight = ws.node_weight.data();
+  c.item_weights = ws.block_item_weights.data();
+  c.subset_weights = ws.block_subset_weights.data();
+  c.log_mean = ws.log_mean_probabilities.data();
+  c.d_rewards = ws.d_rewards.data();
+  c.d_stride = ws.d_rewards.rows();
+#ifdef DEMPREF_HAVE_AVX2_KERNELS
+  if (kernels_ == Kernels::kAvx2) return TreeGradientAvx2(c);
+#endif
+  TreeGradientBaseline(c);
 }
 
 void QueryObjective::SampleLogSums(ObjectiveWorkspace& ws, Eigen::Index sample) const {
@@ -172,35 +532,6 @@ double QueryObjective::SampleLogProbability(const ObjectiveWorkspace& ws, Eigen:
   return log_p;
 }
 
-void QueryObjective::AccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
-                                     Eigen::Index offset, double* sum_p_log_p) const {
-  const int num_answers = static_cast<int>(answers_.size());
-  const auto reference = ws.rewards.col(0).segment(begin, rows).array();
-  for (int a = 0; a < num_answers; ++a) {
-    const Step* step = &steps_[static_cast<size_t>(a) * steps_per_answer_];
-    auto p = ws.probabilities.col(a).head(rows).array();
-    // Factor by factor (each <= 1) so that nothing overflows on the way.
-    p = ws.exp_rewards.col(step[0].item).segment(offset, rows).array() *
-        ws.inverse_sums.col(step[0].subset).segment(offset, rows).array();
-    for (int k = 1; k < steps_per_answer_; ++k) {
-      p *= ws.exp_rewards.col(step[k].item).segment(offset, rows).array() *
-           ws.inverse_sums.col(step[k].subset).segment(offset, rows).array();
-    }
-    ws.mean_probabilities[a] += p.sum();
-    if (sum_p_log_p != nullptr) {
-      // log P = Σ_k (r_item − r_0) − log Σ_subset e.
-      auto log_p = ws.answer_log_probability.head(rows).array();
-      log_p = ws.rewards.col(step[0].item).segment(begin, rows).array() - reference -
-              ws.log_sums.col(step[0].subset).segment(offset, rows).array();
-      for (int k = 1; k < steps_per_answer_; ++k) {
-        log_p += ws.rewards.col(step[k].item).segment(begin, rows).array() - reference -
-                 ws.log_sums.col(step[k].subset).segment(offset, rows).array();
-      }
-      *sum_p_log_p += (p * log_p).sum();
-    }
-  }
-}
-
 void QueryObjective::AccumulateChunkExact(ObjectiveWorkspace& ws, Eigen::Index begin,
                                           Eigen::Index rows, double* sum_p_log_p) const {
   const int num_answers = static_cast<int>(answers_.size());
@@ -210,49 +541,30 @@ void QueryObjective::AccumulateChunkExact(ObjectiveWorkspace& ws, Eigen::Index b
     for (int a = 0; a < num_answers; ++a) {
       const double log_p = SampleLogProbability(ws, sample, a);
       const double p = std::exp(log_p);
-      ws.probabilities(r, a) = p;
       ws.mean_probabilities[a] += p;
       if (sum_p_log_p != nullptr) *sum_p_log_p += p * log_p;
     }
   }
 }
 
-// d_rewards(s, i) = Σ_a c_a ∂P(a|s)/∂r_i with c_a = 1 for the volume-removal answer and
-// c_a = log P(a|s) − log P̄(a) for information gain. ∂P(a)/∂r_i = P(a) Σ_k ([i = item_k] −
-// [i ∈ subset_k] e_i / Σ_{subset_k} e), so the weights w_a = c_a P(a) are collected per item and
-// per subset, and each option then needs one pass over the subsets that hold it.
-void QueryObjective::GradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
-                                   Eigen::Index offset, int best_answer) const {
-  const bool information_gain = best_answer < 0;
-  const int first = information_gain ? 0 : best_answer;
-  const int last = information_gain ? static_cast<int>(answers_.size()) - 1 : best_answer;
-  const auto reference = ws.rewards.col(0).segment(begin, rows).array();
+// Volume removal: d_rewards(s, i) = ∂P(a*|s)/∂r_i for the minimising answer a*. ∂P(a)/∂r_i =
+// P(a) Σ_k ([i = item_k] − [i ∈ subset_k] e_i / Σ_{subset_k} e): the weight P(a) is collected per
+// item and per subset, and each option then needs one pass over the subsets that hold it.
+void QueryObjective::GradientChunk(ObjectiveWorkspace& ws, Eigen::Index offset, Eigen::Index rows,
+                                   int best_answer) const {
   ws.item_weights.topRows(rows).setZero();
   ws.subset_weights.topRows(rows).setZero();
-  for (int a = first; a <= last; ++a) {
-    if (information_gain && !(ws.mean_probabilities[a] > 0.0)) continue;
-    const Step* step = &steps_[static_cast<size_t>(a) * steps_per_answer_];
-    auto weight = ws.answer_probability.head(rows).array();
-    weight = ws.exp_rewards.col(step[0].item).segment(offset, rows).array() *
-             ws.inverse_sums.col(step[0].subset).segment(offset, rows).array();
-    for (int k = 1; k < steps_per_answer_; ++k) {
-      weight *= ws.exp_rewards.col(step[k].item).segment(offset, rows).array() *
-                ws.inverse_sums.col(step[k].subset).segment(offset, rows).array();
-    }
-    if (information_gain) {
-      auto log_p = ws.answer_log_probability.head(rows).array();
-      log_p = ws.rewards.col(step[0].item).segment(begin, rows).array() - reference -
-              ws.log_sums.col(step[0].subset).segment(offset, rows).array();
-      for (int k = 1; k < steps_per_answer_; ++k) {
-        log_p += ws.rewards.col(step[k].item).segment(begin, rows).array() - reference -
-                 ws.log_sums.col(step[k].subset).segment(offset, rows).array();
-      }
-      weight *= log_p - ws.log_mean_probabilities[a];
-    }
-    for (int k = 0; k < steps_per_answer_; ++k) {
-      ws.item_weights.col(step[k].item).head(rows).array() += weight;
-      ws.subset_weights.col(step[k].subset).head(rows).array() += weight;
-    }
+  const Step* step = &steps_[static_cast<size_t>(best_answer) * steps_per_answer_];
+  auto weight = ws.answer_probability.head(rows).array();
+  weight = ws.exp_rewards.col(step[0].item).segment(offset, rows).array() *
+           ws.inverse_sums.col(step[0].subset).segment(offset, rows).array();
+  for (int k = 1; k < steps_per_answer_; ++k) {
+    weight *= ws.exp_rewards.col(step[k].item).segment(offset, rows).array() *
+              ws.inverse_sums.col(step[k].subset).segment(offset, rows).array();
+  }
+  for (int k = 0; k < steps_per_answer_; ++k) {
+    ws.item_weights.col(step[k].item).head(rows).array() += weight;
+    ws.subset_weights.col(step[k].subset).head(rows).array() += weight;
   }
   auto through_subsets = ws.answer_log_probability.head(rows).array();
   for (int i = 0; i < num_columns_; ++i) {
@@ -410,10 +722,11 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
   const bool information_gain = kind_ == ObjectiveKind::kInformationGain;
   const bool need_gradient = gradient != nullptr;
   // Keep the per-sample terms from the value pass for the gradient pass when they fit.
-  const Eigen::Index per_sample = num_columns_ + (information_gain ? 2 : 1) * num_subsets;
+  const Eigen::Index per_sample = 2 * num_columns_ + (information_gain ? 2 : 1) * num_subsets;
   const bool stored = need_gradient && num_samples * per_sample <= max_stored_doubles_;
-  const Eigen::Index buffer_rows = stored ? num_samples : chunk;
-  ws.probabilities.resize(chunk, num_answers);
+  const Eigen::Index buffer_rows = BufferRows(stored ? num_samples : chunk);
+  const Eigen::Index num_nodes = static_cast<Eigen::Index>(nodes_.size());
+  ws.relative_rewards.resize(buffer_rows, num_columns_);
   ws.exp_rewards.resize(buffer_rows, num_columns_);
   ws.inverse_sums.resize(buffer_rows, num_subsets);
   ws.log_sums.resize(information_gain ? buffer_rows : 0, information_gain ? num_subsets : 0);
@@ -427,6 +740,13 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
   ws.sample_item_weights.resize(num_columns_);
   ws.sample_subset_weights.resize(num_subsets);
   ws.chunk_is_fast.resize(static_cast<size_t>(num_chunks));
+  ws.node_probability.resize(kLanes, num_nodes + 1);
+  ws.node_log_probability.resize(kLanes, information_gain ? num_nodes + 1 : 0);
+  ws.node_weight.resize(kLanes, information_gain ? num_nodes + 1 : 0);
+  ws.block_item_weights.resize(kLanes, num_columns_);
+  ws.block_subset_weights.resize(kLanes, num_subsets);
+  ws.answer_lane_sums.setZero(kLanes, num_answers);
+  ws.entropy_lane_sums.setZero(kLanes);
 
   double sum_p_log_p = 0.0;
   double* entropy_sum = information_gain ? &sum_p_log_p : nullptr;
@@ -439,11 +759,16 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
     ws.chunk_is_fast[c] = fast ? 1 : 0;
     if (fast) {
       PrepareChunk(ws, begin, rows, offset, information_gain);
-      AccumulateChunk(ws, begin, rows, offset, entropy_sum);
+      TreeAccumulateChunk(ws, offset, rows, information_gain);
     } else {
       AccumulateChunkExact(ws, begin, rows, entropy_sum);
     }
   }
+  // Lane sums last, in a fixed order: the same result for every instruction set.
+  for (Eigen::Index a = 0; a < num_answers; ++a) {
+    for (int l = 0; l < kLanes; ++l) ws.mean_probabilities[a] += ws.answer_lane_sums(l, a);
+  }
+  for (int l = 0; l < kLanes; ++l) sum_p_log_p += ws.entropy_lane_sums[l];
   const double count = static_cast<double>(num_samples);
   ws.mean_probabilities /= count;
 
@@ -476,7 +801,11 @@ double QueryObjective::Evaluate(const Eigen::Ref<const Eigen::MatrixXd>& options
       const Eigen::Index offset = stored ? begin : 0;
       if (ws.chunk_is_fast[c]) {
         if (!stored) PrepareChunk(ws, begin, rows, offset, information_gain);
-        GradientChunk(ws, begin, rows, offset, best);
+        if (information_gain) {
+          TreeGradientChunk(ws, offset, rows);
+        } else {
+          GradientChunk(ws, offset, rows, best);
+        }
       } else {
         GradientChunkExact(ws, begin, rows, best);
       }

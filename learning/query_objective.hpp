@@ -31,13 +31,13 @@ ObjectiveKind ObjectiveKindFromString(
 // in chunks of a few hundred rows; "rows" below is S when the per-sample terms fit the storage
 // budget (they are then kept from the value pass for the gradient pass), else one chunk.
 struct ObjectiveWorkspace {
-  Eigen::MatrixXd rewards;        // S x n: β w_s·Φ_i
-  Eigen::MatrixXd probabilities;  // chunk x |answers|: P(a | w_s)
+  Eigen::MatrixXd rewards;  // S x n: β w_s·Φ_i
   Eigen::MatrixXd
       d_rewards;  // chunk x n: Σ_a c_a ∂P(a | w_s)/∂r_{s,i}, the per-sample gradient part
-  Eigen::MatrixXd gradient_sum;  // n x F: Σ_s d_rewards(s, i) w_s
-  Eigen::MatrixXd exp_rewards;   // rows x n: exp(r_i − r_0)
-  Eigen::MatrixXd inverse_sums;  // rows x subsets: 1 / Σ_{i in subset} exp_rewards
+  Eigen::MatrixXd gradient_sum;      // n x F: Σ_s d_rewards(s, i) w_s
+  Eigen::MatrixXd relative_rewards;  // rows x n: r_i − r_0 (rows padded to whole lane blocks)
+  Eigen::MatrixXd exp_rewards;       // rows x n: exp(r_i − r_0)
+  Eigen::MatrixXd inverse_sums;      // rows x subsets: 1 / Σ_{i in subset} exp_rewards
   Eigen::MatrixXd log_sums;  // rows x subsets: log Σ_{i in subset} exp_rewards (information gain)
   Eigen::MatrixXd item_weights;              // chunk x n, gradient accumulators
   Eigen::MatrixXd subset_weights;            // chunk x subsets, gradient accumulators
@@ -49,6 +49,14 @@ struct ObjectiveWorkspace {
   Eigen::VectorXd sample_item_weights;       // n, one sample (exact path)
   Eigen::VectorXd sample_subset_weights;     // subsets, one sample (exact path)
   std::vector<unsigned char> chunk_is_fast;  // per chunk: took the vectorised path
+  // One block of kLanes samples in the answer-tree kernels (column = one node, item or subset).
+  Eigen::MatrixXd node_probability;      // kLanes x nodes: P(prefix | w_s)
+  Eigen::MatrixXd node_log_probability;  // kLanes x nodes
+  Eigen::MatrixXd node_weight;           // kLanes x nodes: Σ over the answers below of c_a P(a)
+  Eigen::MatrixXd block_item_weights;    // kLanes x n
+  Eigen::MatrixXd block_subset_weights;  // kLanes x subsets
+  Eigen::MatrixXd answer_lane_sums;      // kLanes x |answers|: Σ_s P(a | w_s) per lane
+  Eigen::VectorXd entropy_lane_sums;     // kLanes: Σ_s Σ_a P log P per lane
 };
 
 class QueryObjective {
@@ -78,6 +86,26 @@ class QueryObjective {
   // Chunks where some |β w·(Φ_i − Φ_0)| exceeds this take the slow log-space path (exp(r_i − r_0)
   // would leave the range where sums and products are safe); everything else runs vectorised.
   static constexpr double kSafeSpread = 600.0;
+  // Samples per block of the answer-tree kernels (the SIMD lanes; chunks are whole blocks).
+  static constexpr int kLanes = 8;
+  // Which instruction set runs the answer-tree kernels. AVX2 is used where the CPU has it; both
+  // give bit-identical results (no FMA, the same operations in the same order per lane).
+  enum class Kernels { kBaseline, kAvx2 };
+  static bool Avx2Available();
+  void set_kernels(Kernels kernels);  // throws std::invalid_argument for AVX2 on a CPU without it
+  Kernels kernels() const { return kernels_; }
+
+  // The answers as a tree of shared prefixes (parents before children): a node is one choice,
+  // `item` out of `subset`, after its parent's choices; the leaves are the answers. Rankings of 5
+  // options: 205 nodes instead of 120 x 4 steps.
+  struct Node {
+    int parent;  // −1 at the first choice
+    int item;
+    int subset;
+    int answer;  // index into answers() at a leaf, else −1
+  };
+  const std::vector<Node>& answer_tree() const { return nodes_; }
+
   // For tests: send every sample through the slow log-space path.
   void set_force_exact(bool force_exact) { force_exact_ = force_exact; }
   // Doubles of per-sample terms a workspace may keep from the value pass for the gradient pass
@@ -92,17 +120,21 @@ class QueryObjective {
     int item;
     int subset;
   };
+  // The answer-tree kernels over buffer rows [offset, offset + rows): Σ_s P(a | w_s) (and Σ P log
+  // P) per lane, and information gain's d_rewards for those rows.
+  void TreeAccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index offset, Eigen::Index rows,
+                           bool entropy) const;
+  void TreeGradientChunk(ObjectiveWorkspace& ws, Eigen::Index offset, Eigen::Index rows) const;
   // Chunks are rows [begin, begin + rows) of the samples; `offset` is where they sit in the
   // rows-sized buffers (begin when stored, else 0).
   bool ChunkIsSafe(const ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows) const;
   void PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
                     Eigen::Index offset, bool need_logs) const;
-  void AccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
-                       Eigen::Index offset, double* sum_p_log_p) const;
   void AccumulateChunkExact(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
                             double* sum_p_log_p) const;
-  void GradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
-                     Eigen::Index offset, int best_answer) const;
+  // Volume removal's d_rewards: the one minimising answer, step by step.
+  void GradientChunk(ObjectiveWorkspace& ws, Eigen::Index offset, Eigen::Index rows,
+                     int best_answer) const;
   void GradientChunkExact(ObjectiveWorkspace& ws, Eigen::Index begin, Eigen::Index rows,
                           int best_answer) const;
   // rewards rows [begin, begin + rows) = β samples·optionsᵀ; gradient_sum += d_rewardsᵀ samples.
@@ -129,11 +161,13 @@ class QueryObjective {
   std::vector<std::vector<int>> subset_members_;   // options in each subset
   std::vector<std::vector<int>> subsets_of_item_;  // subsets holding each option
   std::vector<Step> steps_;                        // |answers| x steps_per_answer_, answer-major
+  std::vector<Node> nodes_;                        // the answer tree, parents first
   int steps_per_answer_ = 0;
   Eigen::Index chunk_rows_ = 0;
   double max_sample_norm_ = 0.0;  // to reject options whose rewards would overflow
   Eigen::Index max_stored_doubles_ = Eigen::Index{1} << 23;
   bool force_exact_ = false;
+  Kernels kernels_ = Kernels::kBaseline;
 };
 
 }  // namespace dempref

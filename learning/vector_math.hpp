@@ -12,7 +12,7 @@ namespace dempref {
 namespace vector_math {
 
 // x[i] = exp(x[i]) for |x[i]| <= 700 (relative error below 1e-15). Outside that range: garbage.
-inline void ExpInPlace(double* x, Eigen::Index count) {
+[[gnu::always_inline]] inline void ExpInPlace(double* x, Eigen::Index count) {
   constexpr double kShifter = 0x1.8p52;  // adding it rounds to an integer held in the low bits
   constexpr double kLog2e = 1.4426950408889634;
   constexpr double kLn2Hi = 6.93147180369123816490e-01;  // trailing zeros: k * kLn2Hi is exact
@@ -48,7 +48,7 @@ inline void ExpInPlace(double* x, Eigen::Index count) {
 }
 
 // x[i] = log(x[i]) for positive normal x[i] (absolute error below 4e-16 · max(1, |log x|)).
-inline void LogInPlace(double* x, Eigen::Index count) {
+[[gnu::always_inline]] inline void LogInPlace(double* x, Eigen::Index count) {
   // Adding this to the bits carries into the exponent exactly when the mantissa passes sqrt(2), so
   // x = 2^e m with m in [sqrt(1/2), sqrt(2)) without a compare (SSE2 has no 64-bit compares).
   constexpr std::uint64_t kOffset = 0x3FF0000000000000ULL - 0x3FE6A09E667F3BCDULL;
