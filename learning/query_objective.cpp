@@ -248,6 +248,107 @@ template <class S>
   }
 }
 
+// Rewards r_i = β Φ_i·w over rows [begin, begin + rows) of the samples, then the tie column.
+struct RewardsBlock {
+  const double* samples;
+  Eigen::Index sample_stride;
+  Eigen::Index dim;
+  const double* options;  // column-major, n x dim
+  Eigen::Index option_stride;
+  int num_options;
+  double beta;
+  bool tie;
+  double tie_bias;
+  double* rewards;
+  Eigen::Index reward_stride;
+  Eigen::Index begin;
+  Eigen::Index rows;
+};
+
+// Plain loops (the compiler vectorises them for the target); the same operations in the same
+// order as Eigen's r = c0 w0; r += c_j w_j.
+[[gnu::always_inline]] inline void Rewards(const RewardsBlock& b) {
+  const Eigen::Index rows = b.rows;
+  for (int i = 0; i < b.num_options; ++i) {
+    double* r = b.rewards + i * b.reward_stride + b.begin;
+    const double* w = b.samples + b.begin;
+    const double c0 = b.beta * b.options[i];
+    for (Eigen::Index k = 0; k < rows; ++k) r[k] = c0 * w[k];
+    for (Eigen::Index j = 1; j < b.dim; ++j) {
+      const double* wj = b.samples + j * b.sample_stride + b.begin;
+      const double c = b.beta * b.options[i + j * b.option_stride];
+      for (Eigen::Index k = 0; k < rows; ++k) r[k] += c * wj[k];
+    }
+  }
+  if (b.tie) {
+    // The tie pseudo-option: β w·mean(Φ) + log ν = mean of the options' rewards + log ν.
+    double* tie = b.rewards + b.num_options * b.reward_stride + b.begin;
+    const double* r0 = b.rewards + b.begin;
+    for (Eigen::Index k = 0; k < rows; ++k) tie[k] = r0[k];
+    for (int i = 1; i < b.num_options; ++i) {
+      const double* r = b.rewards + i * b.reward_stride + b.begin;
+      for (Eigen::Index k = 0; k < rows; ++k) tie[k] += r[k];
+    }
+    const double scale = 1.0 / b.num_options;
+    for (Eigen::Index k = 0; k < rows; ++k) tie[k] = tie[k] * scale + b.tie_bias;
+  }
+}
+
+// The per-sample terms of one chunk: r_i − r_0, e_i = exp(r_i − r_0), and per subset 1 / Σ e and
+// log Σ e, at buffer rows [offset, offset + padded); rows past `rows` get r_i − r_0 = 0.
+struct PrepareBlock {
+  const double* rewards;
+  Eigen::Index reward_stride;
+  Eigen::Index begin;
+  Eigen::Index rows;
+  Eigen::Index padded;
+  int num_columns;
+  const std::vector<std::vector<int>>* subset_members;
+  double* relative_rewards;
+  double* exp_rewards;
+  double* inverse_sums;
+  double* log_sums;  // null: not needed
+  Eigen::Index stride;
+  Eigen::Index offset;
+};
+
+[[gnu::always_inline]] inline void Prepare(const PrepareBlock& b) {
+  const Eigen::Index rows = b.rows, padded = b.padded, stride = b.stride;
+  const double* r0 = b.rewards + b.begin;
+  for (Eigen::Index k = 0; k < padded; ++k) {
+    b.relative_rewards[b.offset + k] = 0.0;
+    b.exp_rewards[b.offset + k] = 1.0;
+  }
+  for (int i = 1; i < b.num_columns; ++i) {
+    const double* r = b.rewards + i * b.reward_stride + b.begin;
+    double* relative = b.relative_rewards + i * stride + b.offset;
+    double* e = b.exp_rewards + i * stride + b.offset;
+    for (Eigen::Index k = 0; k < rows; ++k) relative[k] = r[k] - r0[k];
+    for (Eigen::Index k = rows; k < padded; ++k) relative[k] = 0.0;
+    for (Eigen::Index k = 0; k < padded; ++k) e[k] = relative[k];
+    vector_math::ExpInPlace(e, padded);
+  }
+  const std::vector<std::vector<int>>& subsets = *b.subset_members;
+  for (size_t m = 0; m < subsets.size(); ++m) {
+    const std::vector<int>& members = subsets[m];
+    double* sum = b.inverse_sums + static_cast<Eigen::Index>(m) * stride + b.offset;
+    const double* first = b.exp_rewards + members[0] * stride + b.offset;
+    for (Eigen::Index k = 0; k < padded; ++k) sum[k] = first[k];
+    for (size_t j = 1; j < members.size(); ++j) {
+      const double* e = b.exp_rewards + members[j] * stride + b.offset;
+      for (Eigen::Index k = 0; k < padded; ++k) sum[k] += e[k];
+    }
+    if (b.log_sums != nullptr) {
+      double* log_sum = b.log_sums + static_cast<Eigen::Index>(m) * stride + b.offset;
+      for (Eigen::Index k = 0; k < padded; ++k) log_sum[k] = sum[k];
+      vector_math::LogInPlace(log_sum, padded);
+    }
+    for (Eigen::Index k = 0; k < padded; ++k) sum[k] = 1.0 / sum[k];
+  }
+}
+
+void RewardsBaseline(const RewardsBlock& b) { Rewards(b); }
+void PrepareBaseline(const PrepareBlock& b) { Prepare(b); }
 void TreeAccumulateBaseline(const TreeChunk& c, bool entropy) {
   if (entropy) {
     TreeAccumulate<TwoWide, true>(c);
@@ -269,12 +370,8 @@ void TreeGradientBaseline(const TreeChunk& c) { TreeGradient<TwoWide>(c); }
   }
 }
 [[gnu::target("avx2")]] void TreeGradientAvx2(const TreeChunk& c) { TreeGradient<FourWide>(c); }
-[[gnu::target("avx2")]] void ExpAvx2(double* x, Eigen::Index count) {
-  vector_math::ExpInPlace(x, count);
-}
-[[gnu::target("avx2")]] void LogAvx2(double* x, Eigen::Index count) {
-  vector_math::LogInPlace(x, count);
-}
+[[gnu::target("avx2")]] void RewardsAvx2(const RewardsBlock& b) { Rewards(b); }
+[[gnu::target("avx2")]] void PrepareAvx2(const PrepareBlock& b) { Prepare(b); }
 #endif
 
 }  // namespace
@@ -319,6 +416,7 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
         "(pick_best, pick_best_weak or ranking); " +
         ToString(model_) + "'s min(1, exp(·)) probabilities do not sum to 1");
   }
+  if (Avx2Available()) kernels_ = Kernels::kAvx2;
   answers_ = AllAnswers(model_, num_options_);
   chunk_rows_ = kMaxChunkRows;
   num_columns_ = num_options_;
@@ -377,7 +475,6 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
   for (size_t a = 0; a < answers_.size(); ++a) nodes_[answer_node[a]].answer = static_cast<int>(a);
   const Eigen::Index widest = std::max<Eigen::Index>(num_columns_, subsets_.size());
   chunk_rows_ = std::clamp(kChunkBudget / widest, kMinChunkRows, kMaxChunkRows) / kLanes * kLanes;
-  if (Avx2Available()) kernels_ = Kernels::kAvx2;
 }
 
 bool QueryObjective::Avx2Available() {
@@ -415,46 +512,24 @@ void QueryObjective::PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Ei
   // Relative to option 0 (saves one exp per sample); |r_i − r_0| <= kSafeSpread keeps every sum
   // within [exp(−600), n exp(600)] and every factor e_i / sum <= 1. Rows past `rows`, up to a
   // whole block, get r_i − r_0 = 0 so that the kernels' masked lanes stay finite.
-  const Eigen::Index padded = RoundUpToLanes(rows);
-  const bool avx2 = kernels_ == Kernels::kAvx2;
-  ws.relative_rewards.col(0).segment(offset, padded).setZero();
-  ws.exp_rewards.col(0).segment(offset, padded).setOnes();
-  const auto reference = ws.rewards.col(0).segment(begin, rows).array();
-  for (int i = 1; i < num_columns_; ++i) {
-    auto relative = ws.relative_rewards.col(i).segment(offset, padded);
-    relative.head(rows).array() = ws.rewards.col(i).segment(begin, rows).array() - reference;
-    relative.tail(padded - rows).setZero();
-    auto e = ws.exp_rewards.col(i).segment(offset, padded);
-    e = relative;
+  PrepareBlock b{};
+  b.rewards = ws.rewards.data();
+  b.reward_stride = ws.rewards.rows();
+  b.begin = begin;
+  b.rows = rows;
+  b.padded = RoundUpToLanes(rows);
+  b.num_columns = num_columns_;
+  b.subset_members = &subset_members_;
+  b.relative_rewards = ws.relative_rewards.data();
+  b.exp_rewards = ws.exp_rewards.data();
+  b.inverse_sums = ws.inverse_sums.data();
+  b.log_sums = need_logs ? ws.log_sums.data() : nullptr;
+  b.stride = ws.exp_rewards.rows();
+  b.offset = offset;
 #ifdef DEMPREF_HAVE_AVX2_KERNELS
-    if (avx2) {
-      ExpAvx2(e.data(), padded);
-      continue;
-    }
+  if (kernels_ == Kernels::kAvx2) return PrepareAvx2(b);
 #endif
-    vector_math::ExpInPlace(e.data(), padded);
-  }
-  for (size_t m = 0; m < subsets_.size(); ++m) {
-    const std::vector<int>& members = subset_members_[m];
-    auto sum = ws.inverse_sums.col(m).segment(offset, padded);
-    sum = ws.exp_rewards.col(members[0]).segment(offset, padded);
-    for (size_t j = 1; j < members.size(); ++j)
-      sum += ws.exp_rewards.col(members[j]).segment(offset, padded);
-    if (need_logs) {
-      auto log_sum = ws.log_sums.col(m).segment(offset, padded);
-      log_sum = sum;
-#ifdef DEMPREF_HAVE_AVX2_KERNELS
-      if (avx2) {
-        LogAvx2(log_sum.data(), padded);
-      } else {
-        vector_math::LogInPlace(log_sum.data(), padded);
-      }
-#else
-      vector_math::LogInPlace(log_sum.data(), padded);
-#endif
-    }
-    sum.array() = sum.array().inverse();
-  }
+  PrepareBaseline(b);
 }
 
 void QueryObjective::TreeAccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index offset,
@@ -617,21 +692,24 @@ void QueryObjective::RewardsChunk(const Eigen::Ref<const Eigen::MatrixXd>& optio
                                   ObjectiveWorkspace& ws, Eigen::Index begin,
                                   Eigen::Index rows) const {
   // By hand rather than one GEMM: the chunk of samples is read once, and stays in L1.
-  const Eigen::MatrixXd& samples = *samples_;
-  const Eigen::Index dim = samples.cols();
-  for (int i = 0; i < num_options_; ++i) {
-    auto r = ws.rewards.col(i).segment(begin, rows);
-    r = (beta_ * options(i, 0)) * samples.col(0).segment(begin, rows);
-    for (Eigen::Index j = 1; j < dim; ++j)
-      r += (beta_ * options(i, j)) * samples.col(j).segment(begin, rows);
-  }
-  if (num_columns_ > num_options_) {
-    // The tie pseudo-option: β w·mean(Φ) + log ν = mean of the options' rewards + log ν.
-    auto tie = ws.rewards.col(num_options_).segment(begin, rows);
-    tie = ws.rewards.col(0).segment(begin, rows);
-    for (int i = 1; i < num_options_; ++i) tie += ws.rewards.col(i).segment(begin, rows);
-    tie.array() = tie.array() * (1.0 / num_options_) + column_bias_[num_options_];
-  }
+  RewardsBlock b{};
+  b.samples = samples_->data();
+  b.sample_stride = samples_->rows();
+  b.dim = samples_->cols();
+  b.options = options.data();
+  b.option_stride = options.outerStride();
+  b.num_options = num_options_;
+  b.beta = beta_;
+  b.tie = num_columns_ > num_options_;
+  b.tie_bias = b.tie ? column_bias_[num_options_] : 0.0;
+  b.rewards = ws.rewards.data();
+  b.reward_stride = ws.rewards.rows();
+  b.begin = begin;
+  b.rows = rows;
+#ifdef DEMPREF_HAVE_AVX2_KERNELS
+  if (kernels_ == Kernels::kAvx2) return RewardsAvx2(b);
+#endif
+  RewardsBaseline(b);
 }
 
 void QueryObjective::AddGradientChunk(ObjectiveWorkspace& ws, Eigen::Index begin,

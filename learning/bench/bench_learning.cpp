@@ -95,7 +95,8 @@ BENCHMARK(BM_QueryObjective)
 // The floor the objective is measured against: information gain of a 3-option ranking query
 // written out for exactly that shape, one loop per pass over blocks of samples, with the same
 // SIMD exp/log (vector_math) and no answer tables. The same samples and options as
-// BM_QueryObjective; the setup checks that both give the same value and gradient.
+// BM_QueryObjective; the setup checks that both give the same value and gradient. Everything is
+// inlined into FusedBaseline and FusedAvx2, so that the latter is compiled for AVX2 throughout.
 class FusedRanking3 {
  public:
   static constexpr int kBlock = 256;
@@ -103,8 +104,9 @@ class FusedRanking3 {
 
   // Value of I(answer; w) (β = `beta`); the gradient d/dΦ (3 x F) when `gradient` is not null.
   template <bool kGradient>
-  static double Evaluate(const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options,
-                         double beta, Eigen::MatrixXd* gradient) {
+  [[gnu::always_inline]] static double Evaluate(const Eigen::MatrixXd& samples,
+                                                const Eigen::MatrixXd& options, double beta,
+                                                Eigen::MatrixXd* gradient) {
     // Sums per lane (a vectorised reduction without -ffast-math); the sample count must be a
     // multiple of kLanes.
     Block b;
@@ -182,8 +184,9 @@ class FusedRanking3 {
     double inv_all[kBlock], inv_12[kBlock], inv_02[kBlock], inv_01[kBlock];
     double log_all[kBlock], log_12[kBlock], log_02[kBlock], log_01[kBlock];
 
-    void Prepare(const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options, double beta,
-                 Eigen::Index begin, int rows) {
+    [[gnu::always_inline]] void Prepare(const Eigen::MatrixXd& samples,
+                                        const Eigen::MatrixXd& options, double beta,
+                                        Eigen::Index begin, int rows) {
       const Eigen::Index dim = samples.cols();
       for (int l = 0; l < rows; ++l) d1[l] = d2[l] = 0.0;
       for (Eigen::Index j = 0; j < dim; ++j) {
@@ -218,7 +221,7 @@ class FusedRanking3 {
     }
 
     // P and log P of the six rankings for sample l.
-    void Answers(int l, double* p, double* log_p) const {
+    [[gnu::always_inline]] void Answers(int l, double* p, double* log_p) const {
       const double first0 = inv_all[l], first1 = e1[l] * inv_all[l], first2 = e2[l] * inv_all[l];
       p[0] = first0 * e1[l] * inv_12[l];
       p[1] = first0 * e2[l] * inv_12[l];

@@ -358,5 +358,219 @@ TEST(QueryObjectiveTest, RejectsWhatIsNotDefined) {
                std::invalid_argument);
 }
 
+// A plain reference for the value and gradient: per sample, every answer's probability from the
+// answer model and its derivative d log P(a)/d r from the choice structure written out per model
+// (no answer tree, no chunks, no SIMD).
+struct Reference {
+  double value = 0.0;
+  Eigen::MatrixXd gradient;
+  double margin = 1.0;  // volume removal: best minus runner-up mean probability
+};
+
+// d log P(answer | rewards)/d rewards (size n) for the normalised models.
+Eigen::VectorXd ReferenceLogGradient(AnswerModel model, double beta, const Eigen::VectorXd& rewards,
+                                     const Answer& answer) {
+  const int n = static_cast<int>(rewards.size());
+  Eigen::VectorXd d = Eigen::VectorXd::Zero(n);
+  auto softmax = [&](const std::vector<int>& members, const std::vector<double>& r) {
+    double top = -1e300;
+    for (int i : members) top = std::max(top, r[i]);
+    double sum = 0.0;
+    for (int i : members) sum += std::exp(r[i] - top);
+    std::vector<double> p(r.size(), 0.0);
+    for (int i : members) p[i] = std::exp(r[i] - top) / sum;
+    return p;
+  };
+  if (model == AnswerModel::kPickBestWeak) {
+    // Choices: the n options and the tie, whose reward is the mean reward + log ν.
+    std::vector<double> r(n + 1);
+    for (int i = 0; i < n; ++i) r[i] = beta * rewards[i];
+    r[n] = beta * rewards.mean() + std::log(kAboutTheSameWeight);
+    std::vector<int> all(n + 1);
+    std::iota(all.begin(), all.end(), 0);
+    const std::vector<double> p = softmax(all, r);
+    const int chosen = answer[0] == kAboutTheSame ? n : answer[0];
+    std::vector<double> d_column(n + 1);
+    for (int c = 0; c <= n; ++c) d_column[c] = (c == chosen ? 1.0 : 0.0) - p[c];
+    for (int i = 0; i < n; ++i) d[i] = beta * (d_column[i] + d_column[n] / n);
+    return d;
+  }
+  std::vector<double> r(n);
+  for (int i = 0; i < n; ++i) r[i] = beta * rewards[i];
+  std::vector<int> remaining(n);
+  std::iota(remaining.begin(), remaining.end(), 0);
+  const int steps = model == AnswerModel::kRanking ? n - 1 : 1;
+  for (int k = 0; k < steps; ++k) {
+    const std::vector<double> p = softmax(remaining, r);
+    for (int i : remaining) d[i] += beta * ((i == answer[k] ? 1.0 : 0.0) - p[i]);
+    remaining.erase(std::find(remaining.begin(), remaining.end(), answer[k]));
+  }
+  return d;
+}
+
+Reference ReferenceObjective(const Case& c, double beta, const Eigen::MatrixXd& samples,
+                             const Eigen::MatrixXd& options) {
+  const std::vector<Answer> answers = AllAnswers(c.model, c.n);
+  const Eigen::Index count = samples.rows();
+  const Eigen::Index num_answers = static_cast<Eigen::Index>(answers.size());
+  Eigen::MatrixXd p(count, num_answers);
+  for (Eigen::Index s = 0; s < count; ++s) {
+    const Eigen::VectorXd rewards = options * samples.row(s).transpose();
+    p.row(s) = AnswerProbabilities(c.model, beta, rewards).transpose();
+  }
+  const Eigen::VectorXd mean = p.colwise().mean().transpose();
+  Reference result;
+  result.gradient = Eigen::MatrixXd::Zero(c.n, samples.cols());
+  const bool approx = StrictModel(c.model) == AnswerModel::kApproxPair;
+  const Eigen::Index answers_counted = approx ? 2 : num_answers;  // approx: the tie never wins
+  if (c.kind == ObjectiveKind::kVolumeRemoval) {
+    Eigen::Index best = 0;
+    for (Eigen::Index a = 1; a < answers_counted; ++a) {
+      if (mean[a] > mean[best]) best = a;
+    }
+    std::vector<double> sorted(mean.data(), mean.data() + answers_counted);
+    std::sort(sorted.begin(), sorted.end());
+    result.margin = sorted[sorted.size() - 1] - sorted[sorted.size() - 2];
+    result.value = 1.0 - mean[best];
+    for (Eigen::Index s = 0; s < count; ++s) {
+      const Eigen::VectorXd rewards = options * samples.row(s).transpose();
+      Eigen::VectorXd d_p(c.n);
+      if (approx) {
+        // P(best) = min(1, exp(β(r_best − r_other))): flat where it is 1.
+        const int other = 1 - static_cast<int>(best);
+        const double q = p(s, best);
+        const double slope = q < 1.0 ? beta * q : 0.0;
+        d_p[best] = slope;
+        d_p[other] = -slope;
+      } else {
+        d_p = p(s, best) * ReferenceLogGradient(c.model, beta, rewards, answers[best]);
+      }
+      result.gradient -= d_p * samples.row(s) / static_cast<double>(count);
+    }
+    return result;
+  }
+  double entropy = 0.0, mean_entropy = 0.0;
+  for (Eigen::Index a = 0; a < num_answers; ++a) entropy -= mean[a] * std::log(mean[a]);
+  for (Eigen::Index s = 0; s < count; ++s) {
+    const Eigen::VectorXd rewards = options * samples.row(s).transpose();
+    Eigen::VectorXd d(c.n);
+    d.setZero();
+    for (Eigen::Index a = 0; a < num_answers; ++a) {
+      const double log_p = std::log(p(s, a));
+      mean_entropy -= p(s, a) * log_p;
+      d += (log_p - std::log(mean[a])) * p(s, a) *
+           ReferenceLogGradient(c.model, beta, rewards, answers[a]);
+    }
+    result.gradient += d * samples.row(s) / static_cast<double>(count);
+  }
+  result.value = entropy - mean_entropy / static_cast<double>(count);
+  return result;
+}
+
+std::vector<Case> CasesUpToFive() {
+  std::vector<Case> cases;
+  for (ObjectiveKind kind : {ObjectiveKind::kVolumeRemoval, ObjectiveKind::kInformationGain}) {
+    for (AnswerModel model :
+         {AnswerModel::kPickBest, AnswerModel::kRanking, AnswerModel::kPickBestWeak}) {
+      for (int n = 2; n <= 5; ++n) cases.push_back({kind, model, n});
+    }
+  }
+  cases.push_back({ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPair, 2});
+  cases.push_back({ObjectiveKind::kVolumeRemoval, AnswerModel::kApproxPairWeak, 2});
+  return cases;
+}
+
+// The objective against the plain reference over many random queries: every kind and answer
+// model, up to 5 options (120 rankings), options of small to large spread, 700 samples (a chunk
+// and a tail that is not whole 8-sample blocks). Tolerance: 1e-12 on the value, 1e-10 relative to
+// the largest entry on the gradient.
+TEST(QueryObjectiveTest, MatchesAPlainReferenceOverManyRandomQueries) {
+  const Eigen::MatrixXd samples = Samples(700, 4, 0.6, 21);
+  std::mt19937_64 rng(22);
+  std::uniform_real_distribution<double> scale(0.1, 2.0);
+  for (const Case& c : CasesUpToFive()) {
+    const QueryObjective objective(c.kind, c.model, 5.0, c.n, &samples);
+    ObjectiveWorkspace workspace;
+    int compared = 0;
+    for (int trial = 0; compared < 8; ++trial) {
+      ASSERT_LT(trial, 100) << Name(c) << ": too many near-ties";
+      const Eigen::MatrixXd options = Options(c.n, 4, scale(rng), rng);
+      const Reference expected = ReferenceObjective(c, 5.0, samples, options);
+      // Volume removal has no derivative where two answers tie for the min.
+      if (c.kind == ObjectiveKind::kVolumeRemoval && expected.margin < 1e-9) continue;
+      ++compared;
+      Eigen::MatrixXd gradient;
+      const double value = objective.Evaluate(options, workspace, &gradient);
+      EXPECT_NEAR(value, expected.value, 1e-12) << Name(c);
+      EXPECT_NEAR(objective.Evaluate(options, workspace), expected.value, 1e-12) << Name(c);
+      const double size = std::max(1.0, expected.gradient.cwiseAbs().maxCoeff());
+      EXPECT_LT((gradient - expected.gradient).cwiseAbs().maxCoeff(), 1e-10 * size)
+          << Name(c) << "\n"
+          << gradient << "\nexpected\n"
+          << expected.gradient;
+    }
+  }
+}
+
+// The answer tree: rankings of n options share prefixes (n + n(n−1) + ... + n!/1 nodes), pick-best
+// answers are one node each, and the path from each leaf up spells its answer.
+TEST(QueryObjectiveTest, AnswerTreeSharesPrefixesAndSpellsEveryAnswer) {
+  const Eigen::MatrixXd samples = Samples(10, 3, 0.5, 23);
+  const QueryObjective ranking(ObjectiveKind::kInformationGain, AnswerModel::kRanking, 5.0, 5,
+                               &samples);
+  EXPECT_EQ(ranking.answer_tree().size(), 5u + 20u + 60u + 120u);
+  const QueryObjective weak(ObjectiveKind::kInformationGain, AnswerModel::kPickBestWeak, 5.0, 4,
+                            &samples);
+  EXPECT_EQ(weak.answer_tree().size(), 5u);
+  for (const QueryObjective* objective : {&ranking, &weak}) {
+    const std::vector<QueryObjective::Node>& tree = objective->answer_tree();
+    std::vector<int> leaves_of_answer(objective->answers().size(), 0);
+    for (size_t v = 0; v < tree.size(); ++v) {
+      EXPECT_LT(tree[v].parent, static_cast<int>(v)) << "parents come first";
+      if (tree[v].answer < 0) continue;
+      ++leaves_of_answer[tree[v].answer];
+      std::vector<int> items;
+      for (int at = static_cast<int>(v); at >= 0; at = tree[at].parent)
+        items.insert(items.begin(), tree[at].item);
+      Answer answer = objective->answers()[tree[v].answer];
+      if (objective->model() == AnswerModel::kRanking) answer.pop_back();    // the last is forced
+      if (answer[0] == kAboutTheSame) answer[0] = objective->num_options();  // the tie column
+      EXPECT_EQ(items, answer);
+    }
+    for (int count : leaves_of_answer) EXPECT_EQ(count, 1);
+  }
+}
+
+// The AVX2 kernels compute exactly what the baseline (SSE2) kernels compute: no FMA, the same
+// operations per lane, lane sums in a fixed order. Where the CPU has no AVX2, asking for it fails.
+TEST(QueryObjectiveTest, Avx2KernelsGiveBitIdenticalResults) {
+  const Eigen::MatrixXd samples = Samples(1100, 4, 0.6, 24);
+  if (!QueryObjective::Avx2Available()) {
+    QueryObjective objective(ObjectiveKind::kInformationGain, AnswerModel::kRanking, 5.0, 3,
+                             &samples);
+    EXPECT_EQ(objective.kernels(), QueryObjective::Kernels::kBaseline);
+    EXPECT_THROW(objective.set_kernels(QueryObjective::Kernels::kAvx2), std::invalid_argument);
+    return;
+  }
+  std::mt19937_64 rng(25);
+  for (const Case& c : CasesUpToFive()) {
+    QueryObjective wide(c.kind, c.model, 5.0, c.n, &samples);
+    EXPECT_EQ(wide.kernels(), QueryObjective::Kernels::kAvx2) << "the default where available";
+    QueryObjective baseline(c.kind, c.model, 5.0, c.n, &samples);
+    baseline.set_kernels(QueryObjective::Kernels::kBaseline);
+    ObjectiveWorkspace workspace;
+    for (int trial = 0; trial < 3; ++trial) {
+      const Eigen::MatrixXd options = Options(c.n, 4, 1.5, rng);
+      Eigen::MatrixXd wide_gradient, baseline_gradient;
+      EXPECT_EQ(wide.Evaluate(options, workspace, &wide_gradient),
+                baseline.Evaluate(options, workspace, &baseline_gradient))
+          << Name(c);
+      EXPECT_TRUE(wide_gradient == baseline_gradient) << Name(c);
+      EXPECT_EQ(wide.Evaluate(options, workspace), baseline.Evaluate(options, workspace))
+          << Name(c);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace dempref
