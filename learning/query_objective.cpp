@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <stdexcept>
@@ -75,26 +76,27 @@ struct TreeChunk {
 
 struct TwoWide {
   using Vector = double __attribute__((vector_size(16)));
-  // For loads and stores at any double's address (vector types may alias their elements).
-  using Unaligned = double __attribute__((vector_size(16), aligned(8)));
   static constexpr int kWidth = 2;
+  // At any double's address: memcpy is an unaligned vector load or store (clang does not lower
+  // the alignment of a vector typedef, so a cast would assume 16 or 32 bytes).
   [[gnu::always_inline]] static Vector Load(const double* p) {
-    return *reinterpret_cast<const Unaligned*>(p);
+    Vector v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
   }
-  [[gnu::always_inline]] static void Store(double* p, Vector v) {
-    *reinterpret_cast<Unaligned*>(p) = v;
-  }
+  [[gnu::always_inline]] static void Store(double* p, Vector v) { std::memcpy(p, &v, sizeof v); }
 };
 struct FourWide {
   using Vector = double __attribute__((vector_size(32)));
-  using Unaligned = double __attribute__((vector_size(32), aligned(8)));
   static constexpr int kWidth = 4;
+  // At any double's address: memcpy is an unaligned vector load or store (clang does not lower
+  // the alignment of a vector typedef, so a cast would assume 16 or 32 bytes).
   [[gnu::always_inline]] static Vector Load(const double* p) {
-    return *reinterpret_cast<const Unaligned*>(p);
+    Vector v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
   }
-  [[gnu::always_inline]] static void Store(double* p, Vector v) {
-    *reinterpret_cast<Unaligned*>(p) = v;
-  }
+  [[gnu::always_inline]] static void Store(double* p, Vector v) { std::memcpy(p, &v, sizeof v); }
 };
 static_assert(kLanes % FourWide::kWidth == 0, "a block is whole vectors");
 
