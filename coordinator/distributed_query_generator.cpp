@@ -131,6 +131,11 @@ void DistributedQueryGenerator::OnHeartbeat(const dempref_lcm::worker_heartbeat_
   const WorkerRegistry::HeartbeatResult heard = registry_.OnHeartbeat(msg, now);
   // A forgotten worker's starts have no holder: the next reap gives them back.
   if (!heard.forgotten.empty()) scheduler_.ForgetHolder(heard.forgotten);
+  // A restarted worker (same id, new process) holds nothing the old one was granted.
+  if (heard.restarted) {
+    spdlog::info("coordinator: worker {} restarted (pid {})", msg.worker_id, msg.pid);
+    scheduler_.ForgetHolder(msg.worker_id);
+  }
   if (heard.joined) {
     ++stats_.workers_seen;
     // Workers of other sessions are only of interest when debugging.
@@ -152,6 +157,7 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
     return;
   }
   const double now = clock_();
+  registry_.OnMessageFrom(msg.worker_id, now);
   if (!registry_.IsAvailable(msg.worker_id, now)) {
     Drop(bus::kWorkRequestChannel, "unknown_worker",
          "work request from " + msg.worker_id + " (no recent heartbeat)");
@@ -208,6 +214,7 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   };
   if (msg.session_id != session_id_)
     return drop("other_session", "candidate of session " + bus::Hex(msg.session_id));
+  registry_.OnMessageFrom(msg.worker_id, clock_());
   if (!active_ || msg.request_id != active_->request_id) {
     return drop("stale_request", "candidate for request " + std::to_string(msg.request_id) +
                                      " from " + msg.worker_id);

@@ -29,10 +29,23 @@ WorkerRegistry::HeartbeatResult WorkerRegistry::OnHeartbeat(
     result.joined = true;
   }
   Entry& w = it->second;
+  if (!result.joined && (msg.pid != w.last.pid || msg.host != w.last.host)) {
+    result.restarted = true;
+    w.first_heard = now;
+    w.last_seq = -1;
+    w.last_grant.reset();
+  }
   w.last = msg;
   w.last_heard = now;
   if (ServesUsOrNone(msg)) last_available_heard_ = now;
   return result;
+}
+
+void WorkerRegistry::OnMessageFrom(const std::string& worker_id, double now) {
+  const auto it = workers_.find(worker_id);
+  if (it == workers_.end() || !ServesUsOrNone(it->second.last)) return;
+  it->second.last_heard = std::max(it->second.last_heard, now);
+  last_available_heard_ = std::max(last_available_heard_, now);
 }
 
 bool WorkerRegistry::IsAvailable(const std::string& worker_id, double now) const {

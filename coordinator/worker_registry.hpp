@@ -31,6 +31,9 @@ class WorkerRegistry {
   struct HeartbeatResult {
     bool joined = false;    // the worker was not known
     std::string forgotten;  // not empty: the stalest worker, forgotten to make room for it
+    // A known id with another pid or host: the worker was restarted (a fixed --id). What the old
+    // process held is lost; its work-request sequence starts again.
+    bool restarted = false;
   };
   // A work request's request_seq against the worker's last answered one.
   enum class SeqVerdict {
@@ -48,6 +51,11 @@ class WorkerRegistry {
   // Records a heartbeat heard at `now`; a new worker beyond max_workers_tracked evicts the
   // stalest one.
   HeartbeatResult OnHeartbeat(const dempref_lcm::worker_heartbeat_t& msg, double now);
+
+  // A work request or candidate of this session from a known worker: proof of life as good as a
+  // heartbeat (under loss a worker that talks must not be lost for want of heartbeats). Unknown
+  // workers stay unknown: only a heartbeat says what a worker is.
+  void OnMessageFrom(const std::string& worker_id, double now);
 
   // Heard within the heartbeat timeout and serving this session or none. Not available = lost
   // (unknown, silent, or taken by another session).

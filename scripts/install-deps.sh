@@ -23,6 +23,8 @@ PACKAGES=(
   clang libclang-rt-dev llvm
   # private network namespaces for the multiprocess tests and the launcher
   iproute2 util-linux procps
+  # the fault tests: random and total packet loss inside the simulated hosts (nft, input hook)
+  nftables
   # dempref-web: HTTP + server-sent events; the page's npm packages (npm ci); the browser of its tests
   libcpp-httplib-dev nodejs chromium
   # dempref reproduce: the figures (matplotlib)

@@ -20,13 +20,14 @@ namespace {
 
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-// Steady-clock deadline of a request's wall-clock deadline_utime (0 = none).
-double SteadyDeadline(int64_t deadline_utime) {
-  if (deadline_utime <= 0) return kInfinity;
-  return SteadyNow() + static_cast<double>(deadline_utime - bus::NowUtime()) * 1e-6;
-}
-
 }  // namespace
+
+double SteadyDeadlineOf(const dempref_lcm::query_request_t& msg, double steady_now) {
+  if (msg.deadline_utime <= 0) return kInfinity;
+  // Both stamps are the coordinator's: this machine's wall clock does not enter (the time on the
+  // way, a millisecond on a LAN, is given to the worker).
+  return steady_now + static_cast<double>(msg.deadline_utime - msg.utime) * 1e-6;
+}
 
 bool WorkerOptions::IsValid(std::string* why) const {
   auto fail = [&](const std::string& m) {
@@ -44,6 +45,10 @@ bool WorkerOptions::IsValid(std::string* why) const {
   if (!(chunk_loss >= 0.0 && chunk_loss < 1.0)) return fail("chunk_loss must be in [0, 1)");
   if (!(start_delay_seconds >= 0.0 && start_delay_seconds <= 3600.0)) {
     return fail("start_delay_seconds must be in [0, 3600]");
+  }
+  if (!(slowdown >= 1.0 && slowdown <= 1000.0)) return fail("slowdown must be in [1, 1000]");
+  if (!(std::abs(clock_offset_seconds) <= 1e6)) {
+    return fail("clock_offset_seconds must be in [-1e6, 1e6]");
   }
   std::string problem;
   if (!worker_id.empty() &&
@@ -122,6 +127,7 @@ nlohmann::json Worker::StatsJson() const {
           {"starts_done", s.starts_done},
           {"starts_cancelled", s.starts_cancelled},
           {"candidates_published", s.candidates_published},
+          {"candidates_resent", s.candidates_resent},
           {"sessions_adopted", s.sessions_adopted},
           {"sample_sets_completed", s.sample_sets_completed},
           {"chunks_dropped_on_purpose", s.chunks_dropped_on_purpose},
@@ -185,6 +191,10 @@ void Worker::PublishCandidates() {
                       e.what());
       }
     }
+    if (published && active_ && o.candidate.session_id == active_->msg.session_id &&
+        o.candidate.request_id == active_->msg.request_id) {
+      active_->published[o.candidate.start_index] = o.candidate;
+    }
     std::lock_guard<std::mutex> lock(stats_mutex_);
     if (published) {
       ++stats_.starts_done;
@@ -242,7 +252,7 @@ void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
   CancelActive("newer request");
   Active a;
   a.msg = msg;
-  a.deadline = SteadyDeadline(msg.deadline_utime);
+  a.deadline = SteadyDeadlineOf(msg, now);
   try {
     a.spec = ParseQueryRequest(msg);
   } catch (const std::exception& e) {
@@ -299,17 +309,36 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
     return;
   }
   int queued = 0;
+  std::vector<const dempref_lcm::candidate_t*> lost;  // done here, granted again
   {
     std::lock_guard<std::mutex> lock(mutex_);
     for (int32_t start : msg.start_indices) {
       if (start >= active_->task->total_starts()) continue;
-      if (!active_->received.insert(start).second) continue;
+      if (!active_->received.insert(start).second) {
+        // Granted again: the coordinator has no result of it. Done here: the candidate was
+        // lost, send it again (a duplicate is harmless). Still running: it comes when done.
+        const auto done = active_->published.find(start);
+        if (done != active_->published.end()) lost.push_back(&done->second);
+        continue;
+      }
       queue_.push_back(Job{active_->task, active_->stop, msg.session_id, msg.request_id,
                            active_->msg.posterior_version, active_->deadline, start});
       ++queued;
     }
     held_ += queued;
     StartDrainers();
+  }
+  for (const dempref_lcm::candidate_t* c : lost) {
+    dempref_lcm::candidate_t again = *c;
+    again.utime = WallNow();
+    try {
+      bus_->Publish(again);
+      std::lock_guard<std::mutex> lock(stats_mutex_);
+      ++stats_.candidates_resent;
+    } catch (const std::exception& e) {
+      spdlog::warn("worker {}: candidate of start {} not sent again: {}", id_, c->start_index,
+                   e.what());
+    }
   }
   {
     std::lock_guard<std::mutex> lock(stats_mutex_);
@@ -403,11 +432,13 @@ void Worker::MaybePull(double now) {
   const int free = num_threads_ - held_.load();
   if (free <= 0) return;
   dempref_lcm::work_request_t m{};
-  m.utime = bus::NowUtime();
+  m.utime = WallNow();
   m.session_id = active_->msg.session_id;
   m.request_id = active_->msg.request_id;
   m.worker_id = id_;
-  m.request_seq = next_seq_++;
+  // A request still without its grant goes again under its own seq: if the coordinator answered
+  // it (the grant was lost), it sends the same grant again instead of granting more starts.
+  m.request_seq = active_->outstanding_seq >= 0 ? active_->outstanding_seq : next_seq_++;
   m.max_starts = std::min(free, bus::kMaxStartsPerGrant);
   try {
     bus_->Publish(m);
@@ -419,6 +450,10 @@ void Worker::MaybePull(double now) {
   active_->next_pull = now + options_.work_retry_seconds;
   std::lock_guard<std::mutex> lock(stats_mutex_);
   ++stats_.work_requests_sent;
+}
+
+int64_t Worker::WallNow() const {
+  return bus::NowUtime() + static_cast<int64_t>(options_.clock_offset_seconds * 1e6);
 }
 
 std::string Worker::StatusText() const {
@@ -433,7 +468,7 @@ std::string Worker::StatusText() const {
 void Worker::PublishHeartbeat(double now) {
   next_heartbeat_ = now + options_.heartbeat_seconds;
   dempref_lcm::worker_heartbeat_t m{};
-  m.utime = bus::NowUtime();
+  m.utime = WallNow();
   m.session_id = follower_.current();
   m.worker_id = id_;
   m.host = host_;
@@ -495,6 +530,12 @@ void Worker::RunJob(const Job& job) {
       result.status = StartStatus::kFailed;
       result.message = std::string("start threw: ") + e.what();
     }
+    // A slower machine: the start takes slowdown times as long (stopped like the start itself).
+    for (const double until = SteadyNow() + (options_.slowdown - 1.0) * result.seconds;
+         SteadyNow() < until && !job.stop->load();) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    result.seconds *= options_.slowdown;
     if (!job.stop->load()) {
       try {
         std::lock_guard<std::mutex> lock(outbox_mutex_);

@@ -14,6 +14,7 @@
 #include <condition_variable>
 #include <cstdint>
 #include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -45,11 +46,24 @@ struct WorkerOptions {
   double chunk_loss = 0.0;
   // Test knob: wait this long before each start, as a slow machine would (results are unchanged).
   double start_delay_seconds = 0.0;
+  // Test knob: each start takes this many times as long as it ran (>= 1; a machine this much
+  // slower; results are unchanged).
+  double slowdown = 1.0;
+  // Test knob: this machine's wall clock is this many seconds ahead (negative: behind). The
+  // worker's wall clock only stamps what it sends; deadlines are read relative to the request's
+  // own stamp (SteadyDeadlineOf), so an offset must change nothing.
+  double clock_offset_seconds = 0.0;
   std::uint64_t seed = 0;  // for chunk_loss
   std::string host;        // shown in heartbeats; empty = gethostname()
 
   bool IsValid(std::string* why) const;
 };
+
+// The steady-clock deadline (seconds) of a query request received at steady time `steady_now`:
+// what is left of it on the sender's clock (deadline_utime - utime, both the coordinator's), so
+// that a worker whose wall clock is off keeps the coordinator's deadline; infinity when the
+// request has none (deadline_utime 0).
+double SteadyDeadlineOf(const dempref_lcm::query_request_t& msg, double steady_now);
 
 struct WorkerStats {
   int64_t requests_seen = 0;      // distinct query requests followed
@@ -60,6 +74,7 @@ struct WorkerStats {
   int64_t starts_done = 0;       // starts run to the end (candidate published)
   int64_t starts_cancelled = 0;  // stopped or skipped because a newer request came
   int64_t candidates_published = 0;
+  int64_t candidates_resent = 0;  // a start granted again that was done: its candidate was lost
   int64_t sessions_adopted = 0;
   int64_t sample_sets_completed = 0;
   int64_t chunks_dropped_on_purpose = 0;  // chunk_loss
@@ -98,7 +113,10 @@ class Worker {
     double deadline = 0.0;                  // steady seconds (infinity = none)
     std::shared_ptr<const QueryTask> task;  // built once the sample set is complete
     std::shared_ptr<std::atomic<bool>> stop = std::make_shared<std::atomic<bool>>(false);
-    std::set<int> received;        // start indices granted to us
+    std::set<int> received;  // start indices granted to us
+    // Candidates published for this request, by start: sent again when the coordinator grants a
+    // start again that was done here (the candidate was lost on the way).
+    std::map<int, dempref_lcm::candidate_t> published;
     int64_t outstanding_seq = -1;  // work_request_t waiting for its grant
     double outstanding_since = 0.0;
     double next_pull = 0.0;
@@ -130,6 +148,8 @@ class Worker {
   void DrainQueue();
   void RunJob(const Job& job);
   std::string StatusText() const;
+  // This machine's wall clock (microseconds since the epoch), clock_offset_seconds included.
+  int64_t WallNow() const;
 
   bus::Bus* bus_;
   WorkerOptions options_;

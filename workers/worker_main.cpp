@@ -30,6 +30,10 @@ int Main(int argc, char** argv) {
   app.add_option("--seed", options.seed, "seed of --chunk-loss");
   app.add_option("--start-delay", options.start_delay_seconds,
                  "test knob: seconds to wait before each start, like a slow machine");
+  app.add_option("--slowdown", options.slowdown,
+                 "test knob: each start takes this many times as long, like a slower machine");
+  app.add_option("--test-clock-offset", options.clock_offset_seconds,
+                 "test knob: this machine's wall clock is this many seconds ahead (< 0: behind)");
   app.add_option("--host", options.host, "host name shown in heartbeats");
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
   CLI11_PARSE(app, argc, argv);

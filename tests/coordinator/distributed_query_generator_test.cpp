@@ -83,6 +83,8 @@ struct FakeWorker {
   int claims_in_progress = 1;              // what its heartbeats say it runs while it holds starts
   const DriverProblem* answers = nullptr;  // set: answers each start at the next Tick()
   std::function<void(StartResult&)> tamper;  // applied to each answer before it goes out
+  int ticks_per_start = 0;  // > 0: answers one start per this many ticks (a slower machine)
+  int ticks_held = 0;
   std::optional<int64_t> request_id;
   int64_t posterior_version = -1;
   std::vector<int32_t> granted;
@@ -124,7 +126,12 @@ struct FakeWorker {
   bool Holds() const { return answers ? answered < granted.size() : !granted.empty(); }
   void Tick() {
     const double now = clock();
-    for (; answers && answered < granted.size(); ++answered) Answer(granted[answered]);
+    if (ticks_per_start == 0) {
+      for (; answers && answered < granted.size(); ++answered) Answer(granted[answered]);
+    } else if (answers && answered < granted.size() && ++ticks_held >= ticks_per_start) {
+      ticks_held = 0;
+      Answer(granted[answered++]);
+    }
     if (heartbeat && (!beaten || now - last_beat >= 0.1)) {
       worker_heartbeat_t h{};
       h.utime = bus::NowUtime();
@@ -306,6 +313,41 @@ TEST(DistributedQueryGenerator, StartsOfALostWorkerAreGrantedAgain) {
   EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
   // Not before its heartbeats had been silent for the timeout.
   EXPECT_GT(clock.now - ghost.last_beat, options.heartbeat_timeout_seconds);
+}
+
+// Pulling gives a faster worker more starts, counted in steps of the injected clock, not in
+// seconds of a loaded machine: one worker answers a start per tick, the other per 10 ticks.
+TEST(DistributedQueryGenerator, AFastWorkerPullsMoreStartsThanASlowOne) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  p.options.num_starts = 12;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker fast(&bus, "fast", 1, clock.Function());
+  FakeWorker slow(&bus, "slow", 1, clock.Function());
+  fast.AnswerEverything(p);
+  slow.AnswerEverything(p);
+  fast.ticks_per_start = 1;
+  slow.ticks_per_start = 10;
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    slow.Tick();  // the slow one first: it is not ahead in the order it is heard
+    fast.Tick();
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  const QueryReport& report = generator.reports().back();
+  EXPECT_TRUE(report.regrant_reasons.empty());
+  const int by_fast =
+      report.starts_by_worker.count("fast") ? report.starts_by_worker.at("fast") : 0;
+  const int by_slow =
+      report.starts_by_worker.count("slow") ? report.starts_by_worker.at("slow") : 0;
+  EXPECT_EQ(by_fast + by_slow, 12);
+  EXPECT_GE(by_slow, 1);
+  EXPECT_GE(by_fast, 2 * by_slow) << "fast " << by_fast << ", slow " << by_slow;
 }
 
 TEST(DistributedQueryGenerator, GrantsAWorkerDoesNotHoldAreGrantedAgain) {

@@ -112,6 +112,51 @@ TEST(WorkerRegistry, ClassifiesWorkRequestSequenceNumbers) {
   EXPECT_EQ(registry.Find("nobody"), nullptr);
 }
 
+TEST(WorkerRegistry, AWorkRequestOrCandidateOfAKnownWorkerIsAsGoodAsAHeartbeat) {
+  WorkerRegistry registry = Registry();
+  registry.OnHeartbeat(Beat("a", kSession), 0.0);
+  // Its heartbeats lost on the way, but it talks: it stays available.
+  registry.OnMessageFrom("a", 1.0);
+  EXPECT_TRUE(registry.IsAvailable("a", 1.0 + kTimeout));
+  EXPECT_FALSE(registry.IsAvailable("a", 1.0 + kTimeout + 1e-9));
+  EXPECT_TRUE(registry.HeardAvailableWithin(3.0, 4.0));
+  registry.OnMessageFrom("a", 0.5);  // a late message does not set the clock back
+  EXPECT_EQ(registry.Find("a")->last_heard, 1.0);
+  // Only a heartbeat makes a worker known, and one of another session stays lost to us.
+  registry.OnMessageFrom("stranger", 1.0);
+  EXPECT_EQ(registry.Find("stranger"), nullptr);
+  registry.OnHeartbeat(Beat("theirs", kSession + 1), 0.0);
+  registry.OnMessageFrom("theirs", 1.0);
+  EXPECT_FALSE(registry.IsAvailable("theirs", 1.0));
+  EXPECT_EQ(registry.Find("theirs")->last_heard, 0.0);
+}
+
+TEST(WorkerRegistry, ARestartedWorkerWithTheSameIdStartsItsSequenceAgain) {
+  WorkerRegistry registry = Registry();
+  auto beat = Beat("w", kSession);
+  beat.pid = 100;
+  registry.OnHeartbeat(beat, 0.0);
+  dempref_lcm::work_grant_t grant{};
+  grant.worker_id = "w";
+  grant.request_id = 5;
+  grant.request_seq = 40;
+  registry.RecordGrant("w", grant);
+  using V = WorkerRegistry::SeqVerdict;
+  EXPECT_EQ(registry.CheckSeq("w", 0, 5), V::kStale);
+  EXPECT_FALSE(registry.OnHeartbeat(beat, 0.5).restarted);  // the same process
+  // kill -9 and started again under the same --id: a new pid, its seq from 0.
+  beat.pid = 101;
+  const WorkerRegistry::HeartbeatResult again = registry.OnHeartbeat(beat, 1.0);
+  EXPECT_TRUE(again.restarted);
+  EXPECT_FALSE(again.joined);
+  EXPECT_EQ(registry.CheckSeq("w", 0, 5), V::kNew);
+  EXPECT_FALSE(registry.Find("w")->last_grant.has_value());
+  EXPECT_EQ(registry.Find("w")->first_heard, 1.0);
+  // The same id on another host is another process too.
+  beat.host = "other";
+  EXPECT_TRUE(registry.OnHeartbeat(beat, 1.5).restarted);
+}
+
 TEST(WorkerRegistry, ForgetsTheStalestBeyondItsCapacity) {
   WorkerRegistry registry = Registry(/*max_workers_tracked=*/2);
   registry.OnHeartbeat(Beat("a"), 0.0);

@@ -33,3 +33,30 @@ dempref_add_service_test(service_three_hosts_test)
 
 dempref_add_service_test(coordinator_resume_test)
 dempref_add_service_test(service_weak_answers_test)
+
+# Faults (docs/robustness.md): a whole session on three simulated hosts under each fault condition
+# of scripts/netns/faults.sh, which prints the condition's figures and fails unless every query
+# came, every answer was counted once and m per query is the in-process session's. Fewer queries
+# and samples than the figures' runs, to stay within a few minutes on 2 cores.
+set(dempref_fault_conditions loss:5 loss:20 loss:40 burst cutoff kill stop stop-cont slow clock)
+set(dempref_fault_tests "")
+foreach(condition ${dempref_fault_conditions})
+  string(REPLACE ":" "" name "faults_${condition}")
+  string(REPLACE "-" "_" name "${name}")
+  set(queries 6)
+  if(condition STREQUAL "kill")
+    set(queries 15)
+  endif()
+  add_test(NAME ${name}
+           COMMAND ${DEMPREF_SOURCE_DIR}/scripts/netns/faults.sh --build ${CMAKE_BINARY_DIR}
+                   --queries ${queries} --samples 5000 --kills 10 ${condition})
+  list(APPEND dempref_fault_tests ${name})
+endforeach()
+add_test(NAME faults_kill_lander
+         COMMAND ${DEMPREF_SOURCE_DIR}/scripts/netns/faults.sh --build ${CMAKE_BINARY_DIR}
+                 -c ${DEMPREF_SOURCE_DIR}/configs/lander.json --queries 10 --samples 5000
+                 --kills 10 kill)
+list(APPEND dempref_fault_tests faults_kill_lander)
+# 77: the machine cannot make the namespaces (not root): skipped, not failed.
+set_tests_properties(${dempref_fault_tests} PROPERTIES LABELS "faults;multiprocess;netns"
+                     TIMEOUT 300 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)

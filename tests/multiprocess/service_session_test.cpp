@@ -80,10 +80,12 @@ TEST(ServiceSession, AKilledWorkerCostsOnlyItsStartsAndARestartedOneRejoins) {
   const DirCleanup cleanup(dir);
   const auto config = SessionConfig(4, 5000, 6);
   const std::string config_path = WriteConfig(dir, config);
-  // Slow starts (a delay before each) leave a wide window to kill a worker while it holds one.
+  // w1 never finishes a start (it waits an hour before each, until a newer request stops it), so
+  // it holds one when it is killed whatever the machine's speed; what it held in query 0 goes
+  // back overdue.
   auto w1 =
-      std::make_unique<Process>(WorkerArgs(dir, "w1", {"--start-delay", "0.4"}), dir + "/w1.log");
-  Process w2(WorkerArgs(dir, "w2", {"--start-delay", "0.4"}), dir + "/w2.log");
+      std::make_unique<Process>(WorkerArgs(dir, "w1", {"--start-delay", "3600"}), dir + "/w1.log");
+  Process w2(WorkerArgs(dir, "w2"), dir + "/w2.log");
   Process human(HumanArgs(dir), dir + "/human.log");
   Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
                       dir + "/coordinator.log");
@@ -96,8 +98,11 @@ TEST(ServiceSession, AKilledWorkerCostsOnlyItsStartsAndARestartedOneRejoins) {
   const auto result = ReadJson(dir + "/coordinator.json");
   ExpectCompleted(result, 4);
   ExpectSameAsReference(result, config);
+  // Query 1's start held by w1 came back: lost with w1 or, if this test was slower to kill it
+  // than the grant timeout, overdue before that.
   const auto& query = result.at("generator").at("per_query").at(1);
-  EXPECT_GE(query.at("regrant_reasons").value("worker_lost", 0), 1) << query.dump();
+  const auto& reasons = query.at("regrant_reasons");
+  EXPECT_GE(reasons.value("worker_lost", 0) + reasons.value("overdue", 0), 1) << query.dump();
   EXPECT_EQ(query.at("starts_done").get<int>(), 6);
   EXPECT_GT(WorkerStarts(result, "w1b"), 0) << result.at("generator").dump();
   EXPECT_EQ(w2.Stop(), 0);
@@ -106,14 +111,17 @@ TEST(ServiceSession, AKilledWorkerCostsOnlyItsStartsAndARestartedOneRejoins) {
   EXPECT_GT(ReadJson(dir + "/w1b.json").at("starts_done").get<int>(), 0);
 }
 
-TEST(ServiceSession, AFastWorkerPullsMoreStartsThanASlowOne) {
+// The share each worker pulls depends on the machine's load; that a faster one pulls more is
+// tested on an injected clock (DistributedQueryGenerator.AFastWorkerPullsMoreStartsThanASlowOne).
+// Here: a worker 10x slower than the other changes nothing of the result, and every start is done.
+TEST(ServiceSession, AWorkerTenTimesSlowerChangesNothingOfTheResult) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("pull");
   const DirCleanup cleanup(dir);
   const auto config = SessionConfig(3, 5000, 8, 30);
   const std::string config_path = WriteConfig(dir, config);
   Process fast(WorkerArgs(dir, "fast"), dir + "/fast.log");
-  Process slow(WorkerArgs(dir, "slow", {"--start-delay", "0.3"}), dir + "/slow.log");
+  Process slow(WorkerArgs(dir, "slow", {"--slowdown", "10"}), dir + "/slow.log");
   Process human(HumanArgs(dir), dir + "/human.log");
   Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
                       dir + "/coordinator.log");
@@ -121,8 +129,11 @@ TEST(ServiceSession, AFastWorkerPullsMoreStartsThanASlowOne) {
   const auto result = ReadJson(dir + "/coordinator.json");
   ExpectCompleted(result, 3);
   ExpectSameAsReference(result, config);
-  EXPECT_GT(WorkerStarts(result, "slow"), 0);
-  EXPECT_GE(WorkerStarts(result, "fast"), 2 * WorkerStarts(result, "slow"))
+  for (const auto& q : result.at("generator").at("per_query")) {
+    EXPECT_EQ(q.at("starts_done").get<int>(), 8) << q.dump();
+    EXPECT_EQ(q.at("starts_in_process").get<int>(), 0) << q.dump();
+  }
+  EXPECT_EQ(WorkerStarts(result, "fast") + WorkerStarts(result, "slow"), 3 * 8)
       << result.at("generator").dump();
   EXPECT_EQ(fast.Stop(), 0);
   EXPECT_EQ(slow.Stop(), 0);

@@ -115,9 +115,10 @@ TEST(Worker, RunsGrantedStartsAndReturnsTheInProcessCandidates) {
         << "start " << c.start_index;
     EXPECT_EQ(here.value, c.objective);
   }
-  // Freed threads pull again.
-  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
-  EXPECT_GT(coordinator.requests.back().request_seq, first.request_seq);
+  // Freed threads pull again, under a new seq (a request still without its grant would go again
+  // under its own).
+  ASSERT_TRUE(PumpUntil(
+      worker, [&] { return coordinator.requests.back().request_seq > first.request_seq; }));
 
   // The same grant again, a seq it never sent, another session's grant, another worker's grant.
   coordinator.Grant("w-test", 0, first.request_seq, {0, 3});
@@ -311,6 +312,113 @@ TEST(Worker, ShutsDownWithStartsNoThreadHasBegun) {
     EXPECT_TRUE(coordinator.candidates.empty());
   }  // the destructor takes its drain runs back from the executor rather than wait for a thread
   EXPECT_EQ(executor.threads(), 0);
+}
+
+TEST(Worker, AStartGrantedAgainAfterItsCandidateWentOutGetsTheSameCandidateAgain) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  Worker worker(&bus, Options(1));
+  DriverProblem p;
+  GrantFirstPull(worker, coordinator, p, {2});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
+  const int64_t first_seq = coordinator.requests.front().request_seq;
+  ASSERT_TRUE(
+      PumpUntil(worker, [&] { return coordinator.requests.back().request_seq > first_seq; }));
+  // The coordinator never got the candidate (lost on the way) and grants start 2 again: the
+  // worker sends what it found instead of running it again or ignoring the grant.
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {2});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 2; }));
+  const candidate_t& once = coordinator.candidates[0];
+  const candidate_t& again = coordinator.candidates[1];
+  EXPECT_EQ(again.start_index, 2);
+  EXPECT_EQ(again.request_id, once.request_id);
+  EXPECT_EQ(again.x, once.x);
+  EXPECT_EQ(again.objective, once.objective);
+  EXPECT_EQ(again.features, once.features);
+  const WorkerStats stats = worker.stats();
+  EXPECT_EQ(stats.candidates_resent, 1);
+  EXPECT_EQ(stats.starts_received, 1);  // it ran the start once
+  EXPECT_EQ(stats.starts_done, 1);
+}
+
+TEST(Worker, AWorkRequestWithoutItsGrantGoesAgainUnderItsOwnSeq) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  WorkerOptions options = Options(1);
+  options.work_retry_seconds = 0.05;
+  Worker worker(&bus, options);
+  DriverProblem p;
+  coordinator.Status("generating");
+  coordinator.sender.SetSamples(0, p.samples);
+  coordinator.sender.PublishAll();
+  bus.Publish(coordinator.Request(p, 0, 0));
+  // No grant comes (lost): the request goes again with the same seq, so a coordinator that did
+  // answer it sends the same grant again rather than granting more starts.
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 3; }));
+  for (const work_request_t& r : coordinator.requests)
+    EXPECT_EQ(r.request_seq, coordinator.requests.front().request_seq);
+  coordinator.Grant("w-test", 0, coordinator.requests.front().request_seq, {1});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
+  // Once answered, the next request is a new one.
+  ASSERT_TRUE(PumpUntil(worker, [&] {
+    return coordinator.requests.back().request_seq > coordinator.requests.front().request_seq;
+  }));
+}
+
+TEST(Worker, ReadsARequestsDeadlineOnTheCoordinatorsClock) {
+  query_request_t msg{};
+  msg.utime = 1'000'000'000;  // the coordinator's wall clock, whatever ours says
+  msg.deadline_utime = msg.utime + 2'500'000;
+  EXPECT_DOUBLE_EQ(SteadyDeadlineOf(msg, 50.0), 52.5);
+  msg.deadline_utime = 0;
+  EXPECT_EQ(SteadyDeadlineOf(msg, 50.0), std::numeric_limits<double>::infinity());
+
+  // A worker whose wall clock is an hour ahead still works for a request with 30 s left (read on
+  // its own clock, the deadline would have passed and it would never pull).
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  WorkerOptions options = Options(1);
+  options.clock_offset_seconds = 3600.0;
+  Worker worker(&bus, options);
+  DriverProblem p;
+  coordinator.Status("generating");
+  coordinator.sender.SetSamples(0, p.samples);
+  coordinator.sender.PublishAll();
+  query_request_t request = coordinator.Request(p, 0, 0);
+  request.utime = bus::NowUtime();
+  request.deadline_utime = request.utime + 30'000'000;
+  bus.Publish(request);
+  ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }));
+  coordinator.Grant("w-test", 0, coordinator.requests.front().request_seq, {0});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
+  EXPECT_NE(coordinator.candidates[0].status, candidate_t::STATUS_DEADLINE);
+  ExpectInProcessCandidates(coordinator, p);
+}
+
+TEST(Worker, TheTestKnobsAreChecked) {
+  std::string why;
+  WorkerOptions o = Options(1);
+  o.slowdown = 0.5;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("slowdown"), std::string::npos) << why;
+  o.slowdown = 10.0;
+  o.clock_offset_seconds = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("clock_offset_seconds"), std::string::npos) << why;
+  o.clock_offset_seconds = -2.0;
+  EXPECT_TRUE(o.IsValid(&why)) << why;
+}
+
+TEST(Worker, ASlowerWorkerFindsTheSameCandidates) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  WorkerOptions options = Options(1);
+  options.slowdown = 3.0;
+  Worker worker(&bus, options);
+  DriverProblem p;
+  GrantFirstPull(worker, coordinator, p, {0, 1});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 2; }));
+  ExpectInProcessCandidates(coordinator, p);
 }
 
 }  // namespace
