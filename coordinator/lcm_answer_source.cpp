@@ -153,11 +153,12 @@ Answer LcmAnswerSource::Ask(const ShownQuery& query) {
   if (on_ask_) on_ask_(query);
   bus_->Publish(msg);
   ++stats_.queries_published;
-  const double t0 = SteadyNow();
+  const std::function<double()> clock = options_.clock ? options_.clock : SteadyNow;
+  const double t0 = clock();
   double last_publish = t0;
   while (!pending_->answer) {
     if (poll_hook_) poll_hook_();
-    const double now = SteadyNow();
+    const double now = clock();
     if (options_.timeout_seconds > 0.0 && now - t0 > options_.timeout_seconds) {
       pending_.reset();
       throw std::runtime_error("no answer to query " + std::to_string(query.query_index) +

@@ -25,6 +25,9 @@ namespace dempref {
 struct LcmAnswerSourceOptions {
   double republish_seconds = 1.0;  // query_t re-sent while unanswered
   double timeout_seconds = 0.0;  // Ask() throws after this long without an answer; 0 = wait forever
+  // The steady clock (seconds) both are measured on; empty = SteadyNow(). Tests inject one they
+  // advance.
+  std::function<double()> clock;
   bool IsValid(std::string* why) const;
 };
 

@@ -227,7 +227,7 @@ for pid in "$w2" "$w3" "$human"; do wait "$pid" 2>/dev/null || true; done
 
 python3 - "$out" "$reference" "$condition" "$queries" "$status" "$kills_done" "$kills" \
   "$fault_note" "$started" "$ended" <<'EOF'
-import json, math, os, sys
+import json, math, os, re, sys
 out, reference, condition, queries, status, kills_done, kills, note, started, ended = sys.argv[1:]
 queries, status, kills_done, kills = int(queries), int(status), int(kills_done), int(kills)
 ref = [r["m"] for r in json.load(open(reference))["records"]]
@@ -237,6 +237,9 @@ except (OSError, ValueError) as e:
     result = {"records": [], "error": f"no coordinator.json: {e}"}
 records = result.get("records", [])
 completed = max(0, len(records) - 1)
+if not records:  # stopped without a result: count the queries its log says were generated
+    log = open(os.path.join(out, "coordinator.log"), errors="replace").read()
+    completed = len(re.findall(r"coordinator: request [0-9]+ done", log))
 m = [r["m"] for r in records]
 m_same = len(m) == len(ref) and all(abs(a - b) <= 1e-12 for a, b in zip(m, ref))
 answers = result.get("answers", {})

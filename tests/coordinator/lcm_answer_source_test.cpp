@@ -156,14 +156,20 @@ TEST(LcmAnswerSource, TimesOutWhenNobodyAnswers) {
   bus::BusOptions o;
   o.url = "memq://";
   bus::Bus bus(o);
+  // On a clock that moves 0.125 s per pump step (exact in binary), not on a loaded machine's.
+  double now = 100.0;
   LcmAnswerSourceOptions options;
-  options.timeout_seconds = 0.3;
-  options.republish_seconds = 0.1;
+  options.timeout_seconds = 1.0;
+  options.republish_seconds = 0.25;
+  options.clock = [&] { return now; };
   LcmAnswerSource source(&bus, kSession, "driver", nlohmann::json::object(), options);
+  source.set_poll_hook([&] { now += 0.125; });
   int published = 0;
   bus.Subscribe<query_t>([&](const query_t&) { ++published; });
   EXPECT_THROW(source.Ask(MakeShown(1)), std::runtime_error);
-  EXPECT_GE(published, 2);  // re-published while waiting
+  EXPECT_EQ(now, 101.125);  // the first step past the timeout
+  bus.HandleFor(0);
+  EXPECT_EQ(published, 5);  // at 0, then every 0.25 s up to 1.0
 }
 
 }  // namespace
