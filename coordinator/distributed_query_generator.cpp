@@ -171,8 +171,18 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
   Request& r = *active_;
   switch (registry_.CheckSeq(msg.worker_id, msg.request_seq, r.request_id)) {
     case WorkerRegistry::SeqVerdict::kRepeat: {
-      // The worker did not get our grant: send the same one again.
+      // The worker did not get our grant: send it again, with only the starts it still holds (one
+      // taken back meanwhile, not_held, may be another worker's now).
       dempref_lcm::work_grant_t again = *registry_.Find(msg.worker_id)->last_grant;
+      std::vector<int32_t> held;
+      for (const int32_t k : again.start_indices) {
+        if (scheduler_.HolderOf(k) == msg.worker_id) held.push_back(k);
+      }
+      if (held.size() != again.start_indices.size()) {
+        again.start_indices = std::move(held);
+        again.num_starts = static_cast<int32_t>(again.start_indices.size());
+        again.starts_remaining = static_cast<int32_t>(scheduler_.pool().size());
+      }
       again.utime = bus::NowUtime();
       bus_->Publish(again);
       return;

@@ -91,7 +91,14 @@ fi
 
 # On the bridge from here on (the outer namespace of three-hosts.sh).
 read -r -a hosts <<< "$DEMPREF_HOSTS"
-on_host() { "$DEMPREF_ON_HOST" "$@"; }
+# Runs PROG on host K as this shell's child with PROG's own pid (nsenter execs it; ip netns exec
+# would stay its parent, and kill -9 or SIGSTOP must reach the program itself).
+on_host() {
+  local k="$1" name="${hosts[$(($1 - 1))]}"
+  shift
+  DEMPREF_NETNS="$(ip netns exec "$name" readlink /proc/self/ns/net)" DEMPREF_HOST_INDEX="$k" \
+    exec nsenter --net="/run/netns/$name" -- "$@"
+}
 nft_on() { local k="$1"; shift; ip netns exec "${hosts[$((k - 1))]}" nft "$@"; }
 url='udpm://239.255.76.67:7667?ttl=1&recv_buf_size=4194304'
 session_flags=(-c "$config" --queries "$queries" --seed "$seed")

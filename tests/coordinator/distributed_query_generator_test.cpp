@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <functional>
 #include <limits>
 #include <map>
@@ -376,6 +377,60 @@ TEST(DistributedQueryGenerator, GrantsAWorkerDoesNotHoldAreGrantedAgain) {
   EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"not_held", 2}}));
   EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
   EXPECT_GT(clock.now - t0, options.not_held_seconds);
+}
+
+// A grant that arrives late (the worker's request repeated after its grant went missing) carries
+// only the starts the worker still holds: those taken back meanwhile may be another's now.
+TEST(DistributedQueryGenerator, ARepeatedWorkRequestGetsOnlyTheStartsItStillHolds) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker late(&bus, "late", 2, clock.Function());
+  late.claims_in_progress = 0;  // its heartbeats say it holds nothing: the grant never came
+  FakeWorker honest(&bus, "honest", 1, clock.Function());
+  honest.AnswerEverything(p);
+  std::vector<work_grant_t> to_late;
+  bus.Subscribe<work_grant_t>([&](const work_grant_t& g) {
+    if (g.worker_id == "late") to_late.push_back(g);
+  });
+  bool repeated = false;
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    late.Tick();
+    honest.Tick();
+    if (repeated || to_late.size() != 1) return;
+    // Once the honest worker was granted one of them, they were taken back: now the late
+    // worker's request comes again, under the same seq.
+    for (const int32_t k : to_late[0].start_indices) {
+      if (std::find(honest.granted.begin(), honest.granted.end(), k) == honest.granted.end())
+        continue;
+      work_request_t r{};
+      r.utime = bus::NowUtime();
+      r.session_id = kSession;
+      r.request_id = to_late[0].request_id;
+      r.worker_id = "late";
+      r.request_seq = to_late[0].request_seq;
+      r.max_starts = 2;
+      bus.Publish(r);
+      repeated = true;
+      return;
+    }
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  ASSERT_TRUE(repeated) << "the scenario did not happen";
+  ASSERT_EQ(to_late.size(), 2U);
+  EXPECT_EQ(to_late[0].start_indices.size(), 2U);
+  EXPECT_EQ(to_late[1].request_seq, to_late[0].request_seq);
+  EXPECT_TRUE(to_late[1].start_indices.empty());
+  EXPECT_EQ(to_late[1].num_starts, 0);
+  const QueryReport& report = generator.reports().back();
+  EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"not_held", 2}}));
+  EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
 }
 
 TEST(DistributedQueryGenerator, AnOverdueGrantIsGrantedAgain) {
