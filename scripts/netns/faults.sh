@@ -22,6 +22,7 @@
 #   stop-cont   worker 3 SIGSTOPped at request 2 and SIGCONTed at request 5
 #   slow        worker 3 is 10x slower (--slowdown 10)
 #   clock       worker 3's wall clock 32 s ahead, worker 2's 2 s behind; coordinator --deadline 30
+#               (also fails unless worker 3 ran starts and no query hit the deadline)
 # Options:
 #   -c FILE       session config (default configs/driver.json); --queries N (default 15);
 #   --samples N   posterior samples (default the config's); --seed S (default 0);
@@ -259,8 +260,13 @@ def pct(p):
     if not lat:
         return float("nan")
     return lat[min(len(lat) - 1, max(0, math.ceil(p / 100 * len(lat)) - 1))]
+# The clock condition also needs the worker whose clock is ahead to have worked (reading the
+# deadline on its own clock it would never pull) and no query to have hit the deadline.
+clock_ok = condition != "clock" or (
+    generator.get("starts_by_worker", {}).get("w3", 0) > 0
+    and not any(q.get("deadline_hit") for q in generator.get("per_query", [])))
 ok = (status == 0 and result.get("completed", False) and completed == queries and answers_once
-      and m_same and (condition != "kill" or kills_done == kills))
+      and m_same and (condition != "kill" or kills_done == kills) and clock_ok)
 summary = {
     "condition": condition, "fault": note, "ok": ok, "coordinator_status": status,
     "queries_completed": completed, "queries_expected": queries,

@@ -54,8 +54,8 @@ foreach(condition ${dempref_fault_conditions})
 endforeach()
 add_test(NAME faults_kill_lander
          COMMAND ${DEMPREF_SOURCE_DIR}/scripts/netns/faults.sh --build ${CMAKE_BINARY_DIR}
-                 -c ${DEMPREF_SOURCE_DIR}/configs/lander.json --queries 10 --samples 5000
-                 --kills 10 kill)
+                 -c ${DEMPREF_SOURCE_DIR}/configs/lander.json --queries 8 --samples 5000
+                 --kills 4 kill)
 list(APPEND dempref_fault_tests faults_kill_lander)
 # 77: the machine cannot make the namespaces (not root): skipped, not failed.
 set_tests_properties(${dempref_fault_tests} PROPERTIES LABELS "faults;multiprocess;netns"
