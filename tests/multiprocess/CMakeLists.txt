@@ -57,6 +57,8 @@ add_test(NAME faults_kill_lander
                  -c ${DEMPREF_SOURCE_DIR}/configs/lander.json --queries 8 --samples 5000
                  --kills 4 kill)
 list(APPEND dempref_fault_tests faults_kill_lander)
-# 77: the machine cannot make the namespaces (not root): skipped, not failed.
+# 77: the machine cannot make the namespaces (not root): skipped, not failed. Lander's session and
+# its in-process reference took 3 min together at load 20.
 set_tests_properties(${dempref_fault_tests} PROPERTIES LABELS "faults;multiprocess;netns"
                      TIMEOUT 300 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
+set_tests_properties(faults_kill_lander PROPERTIES TIMEOUT 600)
