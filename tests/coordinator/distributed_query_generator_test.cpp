@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <functional>
 #include <limits>
 #include <map>
@@ -83,6 +84,8 @@ struct FakeWorker {
   int claims_in_progress = 1;              // what its heartbeats say it runs while it holds starts
   const DriverProblem* answers = nullptr;  // set: answers each start at the next Tick()
   std::function<void(StartResult&)> tamper;  // applied to each answer before it goes out
+  int ticks_per_start = 0;  // > 0: answers one start per this many ticks (a slower machine)
+  int ticks_held = 0;
   std::optional<int64_t> request_id;
   int64_t posterior_version = -1;
   std::vector<int32_t> granted;
@@ -124,7 +127,12 @@ struct FakeWorker {
   bool Holds() const { return answers ? answered < granted.size() : !granted.empty(); }
   void Tick() {
     const double now = clock();
-    for (; answers && answered < granted.size(); ++answered) Answer(granted[answered]);
+    if (ticks_per_start == 0) {
+      for (; answers && answered < granted.size(); ++answered) Answer(granted[answered]);
+    } else if (answers && answered < granted.size() && ++ticks_held >= ticks_per_start) {
+      ticks_held = 0;
+      Answer(granted[answered++]);
+    }
     if (heartbeat && (!beaten || now - last_beat >= 0.1)) {
       worker_heartbeat_t h{};
       h.utime = bus::NowUtime();
@@ -308,6 +316,41 @@ TEST(DistributedQueryGenerator, StartsOfALostWorkerAreGrantedAgain) {
   EXPECT_GT(clock.now - ghost.last_beat, options.heartbeat_timeout_seconds);
 }
 
+// Pulling gives a faster worker more starts, counted in steps of the injected clock, not in
+// seconds of a loaded machine: one worker answers a start per tick, the other per 10 ticks.
+TEST(DistributedQueryGenerator, AFastWorkerPullsMoreStartsThanASlowOne) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  p.options.num_starts = 12;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker fast(&bus, "fast", 1, clock.Function());
+  FakeWorker slow(&bus, "slow", 1, clock.Function());
+  fast.AnswerEverything(p);
+  slow.AnswerEverything(p);
+  fast.ticks_per_start = 1;
+  slow.ticks_per_start = 10;
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    slow.Tick();  // the slow one first: it is not ahead in the order it is heard
+    fast.Tick();
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  const QueryReport& report = generator.reports().back();
+  EXPECT_TRUE(report.regrant_reasons.empty());
+  const int by_fast =
+      report.starts_by_worker.count("fast") ? report.starts_by_worker.at("fast") : 0;
+  const int by_slow =
+      report.starts_by_worker.count("slow") ? report.starts_by_worker.at("slow") : 0;
+  EXPECT_EQ(by_fast + by_slow, 12);
+  EXPECT_GE(by_slow, 1);
+  EXPECT_GE(by_fast, 2 * by_slow) << "fast " << by_fast << ", slow " << by_slow;
+}
+
 TEST(DistributedQueryGenerator, GrantsAWorkerDoesNotHoldAreGrantedAgain) {
   bus::Bus bus(Memq());
   DriverProblem p;
@@ -334,6 +377,60 @@ TEST(DistributedQueryGenerator, GrantsAWorkerDoesNotHoldAreGrantedAgain) {
   EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"not_held", 2}}));
   EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
   EXPECT_GT(clock.now - t0, options.not_held_seconds);
+}
+
+// A grant that arrives late (the worker's request repeated after its grant went missing) carries
+// only the starts the worker still holds: those taken back meanwhile may be another's now.
+TEST(DistributedQueryGenerator, ARepeatedWorkRequestGetsOnlyTheStartsItStillHolds) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker late(&bus, "late", 2, clock.Function());
+  late.claims_in_progress = 0;  // its heartbeats say it holds nothing: the grant never came
+  FakeWorker honest(&bus, "honest", 1, clock.Function());
+  honest.AnswerEverything(p);
+  std::vector<work_grant_t> to_late;
+  bus.Subscribe<work_grant_t>([&](const work_grant_t& g) {
+    if (g.worker_id == "late") to_late.push_back(g);
+  });
+  bool repeated = false;
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    late.Tick();
+    honest.Tick();
+    if (repeated || to_late.size() != 1) return;
+    // Once the honest worker was granted one of them, they were taken back: now the late
+    // worker's request comes again, under the same seq.
+    for (const int32_t k : to_late[0].start_indices) {
+      if (std::find(honest.granted.begin(), honest.granted.end(), k) == honest.granted.end())
+        continue;
+      work_request_t r{};
+      r.utime = bus::NowUtime();
+      r.session_id = kSession;
+      r.request_id = to_late[0].request_id;
+      r.worker_id = "late";
+      r.request_seq = to_late[0].request_seq;
+      r.max_starts = 2;
+      bus.Publish(r);
+      repeated = true;
+      return;
+    }
+  });
+  ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  ASSERT_TRUE(repeated) << "the scenario did not happen";
+  ASSERT_EQ(to_late.size(), 2U);
+  EXPECT_EQ(to_late[0].start_indices.size(), 2U);
+  EXPECT_EQ(to_late[1].request_seq, to_late[0].request_seq);
+  EXPECT_TRUE(to_late[1].start_indices.empty());
+  EXPECT_EQ(to_late[1].num_starts, 0);
+  const QueryReport& report = generator.reports().back();
+  EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"not_held", 2}}));
+  EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
 }
 
 TEST(DistributedQueryGenerator, AnOverdueGrantIsGrantedAgain) {
