@@ -28,17 +28,29 @@ std::string ToString(LocalOptimizer optimizer) {
       return "mma";
     case LocalOptimizer::kIpopt:
       return "ipopt";
+    case LocalOptimizer::kNloptBobyqa:
+      return "bobyqa";
+    case LocalOptimizer::kNloptSbplx:
+      return "sbplx";
+    case LocalOptimizer::kNloptCobyla:
+      return "cobyla";
   }
   return "?";
+}
+
+bool IsDerivativeFree(LocalOptimizer optimizer) {
+  return optimizer == LocalOptimizer::kNloptBobyqa || optimizer == LocalOptimizer::kNloptSbplx ||
+         optimizer == LocalOptimizer::kNloptCobyla;
 }
 
 namespace {
 
 // Every local optimiser with its name: the one list the parser and the JSON field list read.
 const std::vector<std::pair<std::string, LocalOptimizer>>& LocalOptimizerNames() {
-  static const auto names =
-      NamesByToString({LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp,
-                       LocalOptimizer::kNloptMma, LocalOptimizer::kIpopt});
+  static const auto names = NamesByToString(
+      {LocalOptimizer::kNloptLbfgs, LocalOptimizer::kNloptSlsqp, LocalOptimizer::kNloptMma,
+       LocalOptimizer::kIpopt, LocalOptimizer::kNloptBobyqa, LocalOptimizer::kNloptSbplx,
+       LocalOptimizer::kNloptCobyla});
   return names;
 }
 
@@ -80,6 +92,7 @@ const JsonFields<QueryOptimizerOptions>& QueryOptimizerOptionsFields() {
           .Integer("start_candidates", &O::start_candidates, 1, 1000000)
           .Integer("search_samples", &O::search_samples, 0, 100000000)
           .Number("relative_tolerance", &O::relative_tolerance, Interval::AtLeast(0.0))
+          .Number("initial_step", &O::initial_step, Interval::Closed(0.0, 1.0))
           .Number("deadline_seconds", &O::deadline_seconds, Interval::Above(0.0).OrInfinite())
           .Integer("threads", &O::threads, 1, 1024)
           .Integer("seed", &O::seed);
@@ -371,6 +384,12 @@ nlopt::algorithm NloptAlgorithm(LocalOptimizer optimizer) {
       return nlopt::LD_SLSQP;
     case LocalOptimizer::kNloptMma:
       return nlopt::LD_MMA;
+    case LocalOptimizer::kNloptBobyqa:
+      return nlopt::LN_BOBYQA;
+    case LocalOptimizer::kNloptSbplx:
+      return nlopt::LN_SBPLX;
+    case LocalOptimizer::kNloptCobyla:
+      return nlopt::LN_COBYLA;
     default:
       return nlopt::LD_LBFGS;
   }
@@ -387,6 +406,12 @@ StartStatus RunNlopt(StartContext& ctx, const QueryOptimizerOptions& options, Ei
   opt.set_maxeval(options.max_evaluations_per_start + 1);
   opt.set_xtol_rel(options.relative_tolerance);
   opt.set_ftol_rel(options.relative_tolerance);
+  if (IsDerivativeFree(options.optimizer) && options.initial_step > 0.0) {
+    std::vector<double> step(n);
+    for (unsigned i = 0; i < n; ++i)
+      step[i] = options.initial_step * (ctx.upper()[i] - ctx.lower()[i]);
+    opt.set_initial_step(step);
+  }
   std::vector<double> x(x0.data(), x0.data() + n);
   double value = 0.0;
   try {

@@ -21,9 +21,23 @@
 
 namespace dempref {
 
-enum class LocalOptimizer { kNloptLbfgs, kNloptSlsqp, kNloptMma, kIpopt };
+// Gradient-based (L-BFGS, SLSQP, MMA, Ipopt: a Jacobian per new option per step) or
+// derivative-free (NLopt's BOBYQA, Subplex, COBYLA: values only, one rollout per new option per
+// evaluation; what Lander and Fetch use, whose Jacobians cost dozens of rollouts).
+enum class LocalOptimizer {
+  kNloptLbfgs,
+  kNloptSlsqp,
+  kNloptMma,
+  kIpopt,
+  kNloptBobyqa,
+  kNloptSbplx,
+  kNloptCobyla
+};
 std::string ToString(LocalOptimizer optimizer);
-// "lbfgs", "slsqp", "mma", "ipopt"; throws std::invalid_argument naming the text otherwise.
+// True for the derivative-free optimisers (no gradient is ever computed).
+bool IsDerivativeFree(LocalOptimizer optimizer);
+// "lbfgs", "slsqp", "mma", "ipopt", "bobyqa", "sbplx", "cobyla"; throws std::invalid_argument
+// naming the text otherwise.
 LocalOptimizer LocalOptimizerFromString(const std::string& text);
 
 enum class GradientMode {
@@ -44,6 +58,9 @@ struct QueryOptimizerOptions {
   // a few thousand of 50,000), so a thinned set is nearly as informative and many times cheaper.
   int search_samples = 5000;
   double relative_tolerance = 1e-5;  // on x and on the objective, per start
+  // The derivative-free solvers' first step per variable, as a fraction of its bound width (their
+  // initial trust radius or simplex size); 0 = NLopt's own choice. Ignored by the others.
+  double initial_step = 0.0;
   double deadline_seconds = std::numeric_limits<double>::infinity();  // for all starts together
   int threads = 1;  // starts run in parallel on this many threads
   std::uint64_t seed = 0;

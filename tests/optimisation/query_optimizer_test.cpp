@@ -220,6 +220,77 @@ TEST(QueryOptimizer, TheBudgetsLastEvaluationComputesNoGradient) {
   }
 }
 
+// The derivative-free local search: from the best screened candidate, values only (no Jacobian is
+// ever asked for), within its budget, better than the screened point, and the same start on any
+// number of threads and on its own.
+TEST(QueryOptimizer, DerivativeFreeSearchImprovesOnTheScreenedPointWithoutJacobians) {
+  Fixture f;
+  JacobianCountingDomain counting;
+  f.problem.domain = &counting;
+  for (auto algorithm :
+       {LocalOptimizer::kNloptBobyqa, LocalOptimizer::kNloptSbplx, LocalOptimizer::kNloptCobyla}) {
+    for (double step : {0.0, 0.1}) {
+      QueryOptimizerOptions options;
+      options.optimizer = algorithm;
+      options.initial_step = step;
+      options.num_starts = 2;
+      options.start_candidates = 4;
+      options.max_evaluations_per_start = 80;
+      options.seed = 4;
+      const std::string what = ToString(algorithm) + " step " + std::to_string(step);
+      counting.jacobians = 0;
+      const QueryOptimizerSummary one = OptimizeQuery(f.problem, options);
+      EXPECT_EQ(counting.jacobians, 0) << what;
+      EXPECT_TRUE(IsDerivativeFree(algorithm)) << what;
+      ASSERT_EQ(one.starts.size(), 2u) << what;
+      QueryEvaluator evaluator(f.problem);
+      for (const StartResult& r : one.starts) {
+        double screened = -1e300;
+        for (int c = 0; c < 4; ++c) {
+          screened = std::max(
+              screened, evaluator.Evaluate(StartingPoint(f.problem, 4, r.start_index, c), nullptr));
+        }
+        EXPECT_GT(r.value, screened + 1e-4) << what << " start " << r.start_index;
+        EXPECT_LE(r.evaluations, 4 + 80) << what;
+        EXPECT_GT(r.evaluations, 4 + 10) << what;
+      }
+      options.threads = 2;
+      const QueryOptimizerSummary two = OptimizeQuery(f.problem, options);
+      EXPECT_EQ(one.best.start_index, two.best.start_index) << what;
+      EXPECT_EQ(one.best.x, two.best.x) << what;
+      EXPECT_EQ(one.best.value, two.best.value) << what;
+      const StartResult alone = RunStart(f.problem, options, one.best.start_index,
+                                         std::numeric_limits<double>::infinity());
+      EXPECT_EQ(alone.x, one.best.x) << what;
+    }
+  }
+}
+
+// initial_step is the derivative-free solvers' first step: a different step is a different search
+// (so the option reaches NLopt), and the gradient solvers ignore it.
+TEST(QueryOptimizer, InitialStepSetsTheDerivativeFreeFirstStepOnly) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.optimizer = LocalOptimizer::kNloptSbplx;
+  options.num_starts = 1;
+  options.max_evaluations_per_start = 30;
+  options.seed = 6;
+  options.initial_step = 0.02;
+  const StartResult small =
+      RunStart(f.problem, options, 0, std::numeric_limits<double>::infinity());
+  options.initial_step = 0.3;
+  const StartResult large =
+      RunStart(f.problem, options, 0, std::numeric_limits<double>::infinity());
+  EXPECT_NE(small.x, large.x);
+  options.optimizer = LocalOptimizer::kNloptLbfgs;
+  const StartResult lbfgs_large =
+      RunStart(f.problem, options, 0, std::numeric_limits<double>::infinity());
+  options.initial_step = 0.0;
+  const StartResult lbfgs_none =
+      RunStart(f.problem, options, 0, std::numeric_limits<double>::infinity());
+  EXPECT_EQ(lbfgs_large.x, lbfgs_none.x);
+}
+
 TEST(QueryOptimizer, FiniteDifferenceBaselineCountsItsEvaluations) {
   Fixture f;
   QueryOptimizerOptions options;
@@ -267,11 +338,18 @@ TEST(QueryOptimizer, OptionErrorsNameThePathAndTheValueAsWritten) {
             "request.json.optimizer: unknown key \"num_startz\", did you mean \"num_starts\"? "
             "(valid keys: optimizer, "
             "gradient, num_starts, max_evaluations_per_start, start_candidates, search_samples, "
-            "relative_tolerance, "
+            "relative_tolerance, initial_step, "
             "deadline_seconds, threads, seed)");
   EXPECT_EQ(OptionsError({{"optimizer", "newton"}}),
             "request.json.optimizer.optimizer must be one of \"lbfgs\", \"slsqp\", \"mma\", "
-            "\"ipopt\", got \"newton\"");
+            "\"ipopt\", \"bobyqa\", \"sbplx\", \"cobyla\", got \"newton\"");
+  EXPECT_EQ(OptionsError({{"initial_step", 1.5}}),
+            "request.json.optimizer.initial_step must be a number in [0, 1], got 1.5");
+  EXPECT_EQ(OptionsError({{"initial_step", -0.1}}),
+            "request.json.optimizer.initial_step must be a number in [0, 1], got -0.1");
+  EXPECT_NE(OptionsError({{"initial_stepp", 0.1}})
+                .find("unknown key \"initial_stepp\", did you mean \"initial_step\"?"),
+            std::string::npos);
   EXPECT_EQ(OptionsError({{"num_starts", 1e12}}),
             "request.json.optimizer.num_starts must be an integer in [1, 1000000], got 1e12");
   EXPECT_EQ(OptionsError({{"max_evaluations_per_start", true}}),
@@ -297,13 +375,18 @@ TEST(QueryOptimizer, OptionsRoundTripThroughJson) {
   o.start_candidates = 4;
   o.search_samples = 0;
   o.relative_tolerance = 1e-7;
+  o.initial_step = 0.25;
   o.deadline_seconds = 3.0;
   o.threads = 2;
   o.seed = 12345678901234ULL;
   const nlohmann::json json = o.ToJson();
   EXPECT_EQ(json.at("optimizer"), "ipopt");
   EXPECT_EQ(json.at("gradient"), "finite_difference");
+  EXPECT_EQ(json.at("initial_step"), 0.25);
   EXPECT_EQ(QueryOptimizerOptions::FromJson(json).ToJson(), json);
+  o.optimizer = LocalOptimizer::kNloptSbplx;
+  EXPECT_EQ(o.ToJson().at("optimizer"), "sbplx");
+  EXPECT_EQ(QueryOptimizerOptions::FromJson(o.ToJson()).optimizer, LocalOptimizer::kNloptSbplx);
   EXPECT_FALSE(
       QueryOptimizerOptions{}.ToJson().contains("deadline_seconds"));  // infinite: no deadline
   EXPECT_TRUE(std::isinf(

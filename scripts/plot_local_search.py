@@ -1,0 +1,78 @@
+#!/usr/bin/env python3
+"""Draws bench_local_search CSVs: objective reached against CPU seconds per query, one panel per
+posterior (answers so far), one curve per search family (labels that differ only in their budget),
+medians over the query seeds. Also prints the table docs/local_search.md shows.
+
+usage: scripts/plot_local_search.py OUT.png RESULTS.csv [RESULTS.csv ...]
+"""
+import csv
+import re
+import statistics
+import sys
+from collections import defaultdict
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def family(label):
+    # "screen 2x8 + sbplx 100" -> "screen 2x8 + sbplx"; "lbfgs 2x20 (today)" -> "lbfgs 2x"
+    label = label.replace(" (today)", "")
+    return re.sub(r"\s*\d+$", "", label) if "+" in label else re.sub(r"\d+$", "", label)
+
+
+def main():
+    out, paths = sys.argv[1], sys.argv[2:]
+    rows = [r for p in paths for r in csv.DictReader(open(p))]
+    domain = rows[0]["domain"]
+    answers = sorted({int(r["answers"]) for r in rows})
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    cell = defaultdict(list)  # (answers, method) -> rows
+    for r in rows:
+        cell[(int(r["answers"]), r["method"])].append(r)
+    fig, axes = plt.subplots(1, len(answers), figsize=(5.2 * len(answers), 4.4), squeeze=False)
+    for ax, a in zip(axes[0], answers):
+        curves = defaultdict(list)
+        for m in methods:
+            rs = cell[(a, m)]
+            if not rs:
+                continue
+            cpu = statistics.median(float(r["cpu_seconds"]) for r in rs)
+            obj = statistics.median(float(r["objective"]) for r in rs)
+            curves[family(m)].append((cpu, obj, m))
+        for fam, pts in curves.items():
+            pts.sort()
+            style = "o-" if "+" in fam or fam.startswith("lbfgs") else "s--"
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], style, label=fam, ms=4)
+            for p in pts:
+                if "today" in p[2]:
+                    ax.plot(p[0], p[1], "k*", ms=13, zorder=5)
+        ax.set_xscale("log")
+        ax.set_xlabel("CPU seconds per query (one thread; / 2 = latency on 2 workers)")
+        ax.set_ylabel("objective (information gain, full sample set), median")
+        ax.set_title(f"{domain}: posterior after {a} answers")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].legend(fontsize=7, loc="lower right")
+    fig.suptitle(f"{domain}: objective reached against CPU time (black star: today's default)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=90)
+
+    # Table: per method, median CPU s and, per posterior, median and worst objective.
+    head = "| method | CPU s / query (median) | " + " | ".join(
+        f"objective after {a} (median / worst)" for a in answers) + " |"
+    print(head)
+    print("|" + "---|" * (2 + len(answers)))
+    for m in methods:
+        rs = [r for a in answers for r in cell[(a, m)]]
+        cpu = statistics.median(float(r["cpu_seconds"]) for r in rs)
+        parts = []
+        for a in answers:
+            objs = [float(r["objective"]) for r in cell[(a, m)]]
+            parts.append(f"{statistics.median(objs):.4f} / {min(objs):.4f}" if objs else "-")
+        print(f"| {m} | {cpu:.3f} | " + " | ".join(parts) + " |")
+
+
+if __name__ == "__main__":
+    main()
