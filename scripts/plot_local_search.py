@@ -1,9 +1,10 @@
-#!/usr/bin/env python3
+#!/usr/bin/python3
 """Draws bench_local_search CSVs: objective reached against CPU seconds per query, one panel per
 posterior (answers so far), one curve per search family (labels that differ only in their budget),
 medians over the query seeds. Also prints the table docs/local_search.md shows.
 
-usage: scripts/plot_local_search.py OUT.png RESULTS.csv [RESULTS.csv ...]
+usage: scripts/plot_local_search.py OUT.png SHIPPED_LABEL RESULTS.csv [RESULTS.csv ...]
+(SHIPPED_LABEL: the method the config now uses, drawn as a red star)
 """
 import csv
 import re
@@ -18,14 +19,23 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 
 def family(label):
-    # "screen 2x8 + sbplx 100" -> "screen 2x8 + sbplx"; "lbfgs 2x20 (today)" -> "lbfgs 2x"
+    # "screen 2x8 + sbplx 100" -> "screen 2x8 + sbplx"; "screen 6x8" -> "screening only";
+    # "lbfgs 2x20" -> "lbfgs from random points"
     label = label.replace(" (today)", "")
-    return re.sub(r"\s*\d+$", "", label) if "+" in label else re.sub(r"\d+$", "", label)
+    if "+" in label:
+        return re.sub(r" \d+( step [0-9.]+)?$", lambda m: m.group(1) or "", label)
+    return "screening only" if label.startswith("screen") else label.split()[0] + " from random points"
 
 
 def main():
-    out, paths = sys.argv[1], sys.argv[2:]
-    rows = [r for p in paths for r in csv.DictReader(open(p))]
+    out, shipped, paths = sys.argv[1], sys.argv[2], sys.argv[3:]
+    rows, seen = [], set()
+    for p in paths:  # a (posterior, seed, method) measured in two files counts once (the first)
+        for r in csv.DictReader(open(p)):
+            key = (r["answers"], r["seed"], r["method"])
+            if key not in seen:
+                seen.add(key)
+                rows.append(r)
     domain = rows[0]["domain"]
     answers = sorted({int(r["answers"]) for r in rows})
     methods = list(dict.fromkeys(r["method"] for r in rows))
@@ -49,13 +59,15 @@ def main():
             for p in pts:
                 if "today" in p[2]:
                     ax.plot(p[0], p[1], "k*", ms=13, zorder=5)
+                if p[2] == shipped:
+                    ax.plot(p[0], p[1], "r*", ms=13, zorder=5)
         ax.set_xscale("log")
         ax.set_xlabel("CPU seconds per query (one thread; / 2 = latency on 2 workers)")
         ax.set_ylabel("objective (information gain, full sample set), median")
         ax.set_title(f"{domain}: posterior after {a} answers")
         ax.grid(True, which="both", alpha=0.3)
     axes[0][0].legend(fontsize=7, loc="lower right")
-    fig.suptitle(f"{domain}: objective reached against CPU time (black star: today's default)")
+    fig.suptitle(f"{domain}: objective reached against CPU time (black star: the old default, red: the new)")
     fig.tight_layout()
     fig.savefig(out, dpi=90)
 
