@@ -266,6 +266,54 @@ TEST(QueryOptimizer, DerivativeFreeSearchImprovesOnTheScreenedPointWithoutJacobi
   }
 }
 
+// The searches Lander's and Fetch's configs ship (budgets cut for the test; Fetch on a 25-step
+// horizon): the same query from the same seed on 1 and 2 threads and start by start on its own,
+// within the budget (screening plus the solver's evaluations).
+TEST(QueryOptimizer, ShippedSearchesOnLanderAndFetchAreDeterministic) {
+  struct Case {
+    std::string domain;
+    nlohmann::json domain_options;
+    LocalOptimizer optimizer;
+  };
+  for (const Case& c : {Case{"lander", {}, LocalOptimizer::kNloptCobyla},
+                        Case{"fetch", {{"steps", 25}}, LocalOptimizer::kNloptSbplx}}) {
+    const std::unique_ptr<Domain> domain = MakeDomain(c.domain, c.domain_options);
+    Eigen::MatrixXd samples =
+        DemoSamples(1000).leftCols(domain->FeatureDim()).rowwise().normalized();
+    const QueryObjective objective(ObjectiveKind::kInformationGain, AnswerModel::kRanking, 5.0, 3,
+                                   &samples);
+    QueryProblem problem;
+    problem.domain = domain.get();
+    problem.objective = &objective;
+    auto ws = domain->MakeWorkspace();
+    problem.fixed_options =
+        domain->Rollout(*ws, domain->DefaultScenario(), Eigen::VectorXd::Zero(domain->ControlDim()))
+            .features.transpose();
+    QueryOptimizerOptions options;
+    options.optimizer = c.optimizer;
+    options.num_starts = 2;
+    options.start_candidates = 3;
+    options.max_evaluations_per_start = 10;
+    options.search_samples = 500;
+    options.seed = 21;
+    const QueryOptimizerSummary one = OptimizeQuery(problem, options);
+    options.threads = 2;
+    const QueryOptimizerSummary two = OptimizeQuery(problem, options);
+    ASSERT_EQ(one.starts.size(), 2u) << c.domain;
+    ASSERT_EQ(two.starts.size(), 2u) << c.domain;
+    QueryEvaluator evaluator(problem);
+    for (size_t k = 0; k < 2; ++k) {
+      EXPECT_EQ(one.starts[k].x, two.starts[k].x) << c.domain << " start " << k;
+      EXPECT_EQ(one.starts[k].value, two.starts[k].value) << c.domain << " start " << k;
+      const StartResult alone =
+          RunStart(problem, options, static_cast<int>(k), std::numeric_limits<double>::infinity());
+      EXPECT_EQ(alone.x, one.starts[k].x) << c.domain << " start " << k;
+      EXPECT_LE(alone.evaluations, 3 + 10) << c.domain;
+    }
+    EXPECT_EQ(one.best.x, two.best.x) << c.domain;
+  }
+}
+
 // initial_step is the derivative-free solvers' first step: a different step is a different search
 // (so the option reaches NLopt), and the gradient solvers ignore it.
 TEST(QueryOptimizer, InitialStepSetsTheDerivativeFreeFirstStepOnly) {
