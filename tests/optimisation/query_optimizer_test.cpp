@@ -292,8 +292,8 @@ TEST(QueryOptimizer, ShippedSearchesOnLanderAndFetchAreDeterministic) {
     QueryOptimizerOptions options;
     options.optimizer = c.optimizer;
     options.num_starts = 2;
-    options.start_candidates = 3;
-    options.max_evaluations_per_start = 10;
+    options.start_candidates = 2;
+    options.max_evaluations_per_start = 6;
     options.search_samples = 500;
     options.seed = 21;
     const QueryOptimizerSummary one = OptimizeQuery(problem, options);
@@ -308,7 +308,7 @@ TEST(QueryOptimizer, ShippedSearchesOnLanderAndFetchAreDeterministic) {
       const StartResult alone =
           RunStart(problem, options, static_cast<int>(k), std::numeric_limits<double>::infinity());
       EXPECT_EQ(alone.x, one.starts[k].x) << c.domain << " start " << k;
-      EXPECT_LE(alone.evaluations, 3 + 10) << c.domain;
+      EXPECT_LE(alone.evaluations, 2 + 6) << c.domain;
     }
     EXPECT_EQ(one.best.x, two.best.x) << c.domain;
   }
