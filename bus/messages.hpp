@@ -31,6 +31,10 @@ inline constexpr char kQueryChannel[] = "QUERY";
 inline constexpr char kAnswerChannel[] = "ANSWER";
 inline constexpr char kAnswerAckChannel[] = "ANSWER_ACK";
 inline constexpr char kSessionStatusChannel[] = "SESSION_STATUS";
+// The sample sets of speculative requests (query_request_t.speculative), numbered by their own
+// counter; interfaces that show the live posterior (dempref-web) never see them.
+inline constexpr char kSpeculativeSampleChunkChannel[] = "SPECULATIVE_SAMPLE_CHUNK";
+inline constexpr char kSpeculativeSampleResendChannel[] = "SPECULATIVE_SAMPLE_RESEND";
 
 // The default short channel of a message type (Bus::Publish(msg) / Subscribe<T>(handler) use it).
 template <class T>

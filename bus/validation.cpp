@@ -311,6 +311,7 @@ bool IsValid(const dempref_lcm::query_request_t& m, std::string* why) {
   c.Json("optimizer_settings_json", m.optimizer_settings_json, kMaxSettingsJsonBytes);
   c.Range("total_starts", m.total_starts, 1, kMaxTotalStarts);
   c.AtLeast("deadline_utime", m.deadline_utime, 0);
+  c.Range("speculative", m.speculative, 0, 1);
   return c.ok();
 }
 

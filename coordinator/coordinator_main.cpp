@@ -19,6 +19,7 @@
 #include "bus/ids.hpp"
 #include "coordinator/distributed_query_generator.hpp"
 #include "coordinator/lcm_answer_source.hpp"
+#include "coordinator/speculator.hpp"
 #include "coordinator/status_publisher.hpp"
 #include "domains/trajectory_io.hpp"
 #include "service/service_common.hpp"
@@ -74,6 +75,8 @@ int Main(int argc, char** argv) {
   ServiceFlags service;
   DistributedQueryGeneratorOptions generator_options;
   LcmAnswerSourceOptions answer_options;
+  bool no_speculate = false;
+  SpeculatorOptions speculator_options;
 
   flags.AddTo(&app);  // --threads: in-process optimisation (fallback, --in-process)
   app.add_option("--deadline", deadline, "per-query optimisation deadline, seconds (0 = none)");
@@ -98,6 +101,12 @@ int Main(int argc, char** argv) {
                  "seconds to wait for an answer (0 = forever)");
   app.add_option("--linger", linger_seconds,
                  "seconds to keep acknowledging late answers at the end");
+  app.add_flag("--no-speculate", no_speculate,
+               "optimise each query only once its answer is in (the cold path; default: while the "
+               "person answers, prepare the next query for the most probable answers)");
+  app.add_option("--speculate-budget", speculator_options.budget,
+                 "answers per query to prepare the next query for, most probable first")
+      ->check(CLI::Range(0, 100000));
   app.add_option("--resume", resume_path,
                  "go on with the session of this journal (written with --journal) after a crash: "
                  "its settings, answers and session id; no -c or session flags");
@@ -140,7 +149,10 @@ int Main(int argc, char** argv) {
     distributed = std::make_unique<DistributedQueryGenerator>(&bus, session_id, generator_options);
     distributed->set_poll_hook(check_stop);
     // Run r of a session numbers its requests from r * 2^32, above every id of the runs before.
-    if (journal) distributed->set_next_request_id(int64_t{journal->resumes + 1} << 32);
+    if (journal) {
+      distributed->set_next_request_id(int64_t{journal->resumes + 1} << 32);
+      distributed->set_next_speculative_set((int64_t{journal->resumes + 1} << 32) + 1);
+    }
     generator = distributed.get();
   }
   std::unique_ptr<LcmAnswerSource> lcm_answers;
@@ -175,6 +187,42 @@ int Main(int argc, char** argv) {
     }
   }
   if (distributed) distributed->set_samples(&session.samples());
+  // Speculation needs an answer that comes while this process works: an interface over LCM.
+  std::unique_ptr<SpeculativeQueryGenerator> speculative_generator;
+  std::unique_ptr<Speculator> speculator;
+  if (!no_speculate && lcm_answers && speculator_options.budget > 0) {
+    QueryGenerator* spec_generator = &local;
+    Speculator::Hooks hooks;
+    if (distributed) {
+      speculative_generator = std::make_unique<SpeculativeQueryGenerator>(distributed.get());
+      spec_generator = speculative_generator.get();
+      hooks.abandon = [&distributed] { distributed->AbandonRequest(); };
+      const int search_samples = options.optimizer.search_samples;
+      hooks.publish_live = [&distributed, search_samples](const Eigen::MatrixXd& samples,
+                                                          int version) {
+        distributed->PublishLiveSamples(samples, version, search_samples);
+      };
+    }
+    speculator = std::make_unique<Speculator>(&session, spec_generator, speculator_options,
+                                              std::move(hooks));
+    Speculator* spec = speculator.get();
+    if (distributed) {
+      distributed->set_poll_hook([check_stop, spec] {
+        check_stop();
+        spec->CheckCancel();
+      });
+    }
+    lcm_answers->set_idle_work([spec] { return spec->Work(); });
+    lcm_answers->set_on_ask([&status, spec](const ShownQuery& q) {
+      status.SetState("waiting_for_answer", "query " + std::to_string(q.query_index));
+      spec->OnAsk(q);
+    });
+    lcm_answers->set_on_accept([&session, spec](int64_t query_id, const Answer& a) {
+      session.CommitAnswer(static_cast<int>(query_id), a);
+      spec->OnAnswer(static_cast<int>(query_id), a);
+    });
+    session.set_branch_source([spec](const Answer& a) { return spec->Take(a); });
+  }
   nlohmann::json result = {
       {"session_id", session_id}, {"options", options.ToJson()}, {"completed", false}};
   if (journal) {
@@ -189,6 +237,7 @@ int Main(int argc, char** argv) {
     result["w_true"] = VectorToJson(session.w_true());
     if (distributed) result["generator"] = distributed->StatsJson();
     if (lcm_answers) result["answers"] = lcm_answers->StatsJson();
+    result["speculation"] = speculator ? speculator->StatsJson() : nlohmann::json(nullptr);
     result["bus"] = BusCountersJson(bus);
     result["error"] = error;
     WriteStatsFile(result_path, result);

@@ -47,6 +47,13 @@ std::optional<std::pair<const char*, std::string>> MisfitOf(const dempref_lcm::c
   return std::nullopt;
 }
 
+bus::SampleSetSenderOptions SpeculativeSenderOptions() {
+  bus::SampleSetSenderOptions o;
+  o.chunk_channel = bus::kSpeculativeSampleChunkChannel;
+  o.resend_channel = bus::kSpeculativeSampleResendChannel;
+  return o;
+}
+
 }  // namespace
 
 bool DistributedQueryGeneratorOptions::IsValid(std::string* why) const {
@@ -81,7 +88,8 @@ DistributedQueryGenerator::DistributedQueryGenerator(bus::Bus* bus, int64_t sess
       registry_(session_id, LocalHostName(), options_.heartbeat_timeout_seconds,
                 options_.max_workers_tracked),
       scheduler_(StartSchedulerOptions{options_.grant_timeout_seconds, options_.not_held_seconds,
-                                       options_.stall_seconds}) {
+                                       options_.stall_seconds}),
+      speculative_sender_(bus, session_id, SpeculativeSenderOptions()) {
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument("distributed query generator: " + why);
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::worker_heartbeat_t>(
@@ -377,11 +385,22 @@ void DistributedQueryGenerator::PublishSamples(const Eigen::MatrixXd& samples, i
   sender_.PublishAll();
 }
 
+void DistributedQueryGenerator::PublishLiveSamples(const Eigen::MatrixXd& samples,
+                                                   int posterior_version, int search_samples) {
+  PublishSamples(samples, posterior_version, search_samples);
+}
+
 void DistributedQueryGenerator::BeginRequest(const QueryProblem& problem,
                                              const QueryOptimizerOptions& options,
-                                             int posterior_version, double t0) {
+                                             int posterior_version, double t0, bool speculative) {
   active_.emplace();
   Request& r = *active_;
+  r.speculative = speculative;
+  r.report.speculative = speculative;
+  const Eigen::MatrixXd& set = speculative ? speculative_samples_ : sent_samples_;
+  const int64_t wire_version =
+      speculative ? speculative_sender_.posterior_version() : int64_t{posterior_version};
+  const uint64_t checksum = speculative ? speculative_sender_.checksum() : sender_.checksum();
   r.request_id = next_request_id_++;
   r.posterior_version = posterior_version;
   r.problem = &problem;
@@ -389,8 +408,7 @@ void DistributedQueryGenerator::BeginRequest(const QueryProblem& problem,
   r.options.deadline_seconds = std::min(options.deadline_seconds, options_.deadline_seconds);
   scheduler_.Begin(options.num_starts, t0);
   r.results.resize(static_cast<std::size_t>(options.num_starts));
-  r.scorer =
-      std::make_unique<CandidateScorer>(problem, sent_samples_, options_.objective_tolerance);
+  r.scorer = std::make_unique<CandidateScorer>(problem, set, options_.objective_tolerance);
   problem.Bounds(&r.lower, &r.upper);
   r.deadline =
       std::isfinite(r.options.deadline_seconds) ? t0 + r.options.deadline_seconds : kInfinity;
@@ -402,14 +420,14 @@ void DistributedQueryGenerator::BeginRequest(const QueryProblem& problem,
   // The set sent is already the search set: the workers search on all of it.
   QueryOptimizerOptions wire_options = r.options;
   wire_options.search_samples = 0;
-  r.msg =
-      MakeQueryRequest(problem, wire_options, session_id_, r.request_id, posterior_version,
-                       sender_.checksum(), static_cast<int>(sent_samples_.rows()), deadline_utime);
+  r.msg = MakeQueryRequest(problem, wire_options, session_id_, r.request_id, wire_version, checksum,
+                           static_cast<int>(set.rows()), deadline_utime);
+  r.msg.speculative = speculative ? 1 : 0;
   r.report.request_id = r.request_id;
   r.report.posterior_version = posterior_version;
   r.report.total_starts = options.num_starts;
   r.report.workers_at_start = registry_.NumAvailable(clock_());
-  ++stats_.queries;
+  ++(speculative ? stats_.speculative_queries : stats_.queries);
 }
 
 QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& problem,
@@ -430,7 +448,43 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
   // Heartbeats that queued while the caller was busy (sampling) count before anything is decided.
   bus_->HandleFor(0);
   PublishSamples(samples, posterior_version, options.search_samples);
-  BeginRequest(problem, options, posterior_version, t0);
+  return Serve(problem, options, posterior_version, t0, /*speculative=*/false);
+}
+
+QueryOptimizerSummary DistributedQueryGenerator::GenerateSpeculative(
+    const QueryProblem& problem, const QueryOptimizerOptions& options, int posterior_version) {
+  std::string why;
+  if (!problem.IsValid(&why)) throw std::invalid_argument("query problem: " + why);
+  if (!options.IsValid(&why)) throw std::invalid_argument("optimizer options: " + why);
+  if (posterior_version < 0)
+    throw std::invalid_argument("distributed query generator: posterior_version < 0");
+  const double t0 = clock_();
+  bus_->HandleFor(0);
+  speculative_samples_ = ThinSamples(problem.objective->samples(), options.search_samples);
+  speculative_sender_.SetSamples(next_speculative_set_++, speculative_samples_);
+  ++stats_.speculative_sample_sets_published;
+  speculative_sender_.PublishAll();
+  return Serve(problem, options, posterior_version, t0, /*speculative=*/true);
+}
+
+void DistributedQueryGenerator::AbandonRequest() {
+  if (!active_) return;
+  Request& r = *active_;
+  scheduler_.Close();
+  r.report.cancelled = true;
+  r.report.seconds = clock_() - r.t0;
+  ++stats_.requests_cancelled;
+  spdlog::info("coordinator: request {} cancelled", r.request_id);
+  reports_.push_back(r.report);
+  active_.reset();
+}
+
+QueryOptimizerSummary DistributedQueryGenerator::Serve(const QueryProblem& problem,
+                                                       const QueryOptimizerOptions& options,
+                                                       int posterior_version, double t0,
+                                                       bool speculative) {
+  BeginRequest(problem, options, posterior_version, t0, speculative);
+  active_->t0 = t0;
 
   if (!registry_.HeardAvailableWithin(options_.no_worker_seconds, t0)) {
     if (!said_in_process_) spdlog::warn(kNoWorkerLog);
@@ -529,7 +583,8 @@ QueryOptimizerSummary DistributedQueryGenerator::Finish(double t0) {
   r.report.best_value = summary.best.x.size() > 0 ? summary.best.value : 0.0;
   r.report.seconds = summary.seconds;
   r.report.deadline_hit = summary.deadline_hit;
-  if (r.report.starts_in_process == summary.starts_requested) ++stats_.queries_all_in_process;
+  if (r.report.starts_in_process == summary.starts_requested && !r.speculative)
+    ++stats_.queries_all_in_process;
   spdlog::info(
       "coordinator: request {} done in {:.3f} s: {} of {} starts ({} in-process), best start {} "
       "objective {:.6g}{}",
@@ -542,9 +597,11 @@ QueryOptimizerSummary DistributedQueryGenerator::Finish(double t0) {
 }
 
 nlohmann::json DistributedQueryGenerator::StatsJson() const {
+  // Live requests in per_query (as without speculation), speculative ones apart.
   nlohmann::json queries = nlohmann::json::array();
+  nlohmann::json speculative = nlohmann::json::array();
   for (const QueryReport& q : reports_) {
-    queries.push_back({{"request_id", q.request_id},
+    (q.speculative ? speculative : queries).push_back({{"request_id", q.request_id},
                        {"posterior_version", q.posterior_version},
                        {"total_starts", q.total_starts},
                        {"starts_done", q.starts_done},
@@ -558,7 +615,9 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
                        {"best_start", q.best_start},
                        {"best_value", q.best_value},
                        {"seconds", q.seconds},
-                       {"deadline_hit", q.deadline_hit}});
+                       {"deadline_hit", q.deadline_hit},
+                       {"speculative", q.speculative},
+                       {"cancelled", q.cancelled}});
   }
   nlohmann::json workers = nlohmann::json::object();
   const double now = clock_();
@@ -575,6 +634,9 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
   return {{"queries", stats_.queries},
           {"queries_all_in_process", stats_.queries_all_in_process},
           {"sample_sets_published", stats_.sample_sets_published},
+          {"speculative_sample_sets_published", stats_.speculative_sample_sets_published},
+          {"speculative_queries", stats_.speculative_queries},
+          {"requests_cancelled", stats_.requests_cancelled},
           {"chunks_published", sender.chunks_published},
           {"resend_requests", sender.resend_requests},
           {"chunks_resent", sender.chunks_resent},
@@ -591,6 +653,7 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
           {"starts_by_worker", stats_.starts_by_worker},
           {"drops", stats_.drops},
           {"per_query", queries},
+          {"speculative_per_query", speculative},
           {"workers", workers}};
 }
 

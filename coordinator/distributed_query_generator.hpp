@@ -103,12 +103,17 @@ struct QueryReport {
   double best_value = 0.0;
   double seconds = 0.0;
   bool deadline_hit = false;
+  bool speculative = false;  // a query for an answer not given yet (GenerateSpeculative)
+  bool cancelled = false;    // abandoned before it finished (AbandonRequest)
 };
 
 struct DistributedQueryGeneratorStats {
   int64_t queries = 0;
   int64_t queries_all_in_process = 0;
   int64_t sample_sets_published = 0;
+  int64_t speculative_sample_sets_published = 0;
+  int64_t speculative_queries = 0;
+  int64_t requests_cancelled = 0;
   int64_t starts_granted = 0;
   int64_t starts_regranted = 0;
   int64_t candidates_accepted = 0;
@@ -149,6 +154,23 @@ class DistributedQueryGenerator : public QueryGenerator {
 
   QueryOptimizerSummary Generate(const QueryProblem& problem, const QueryOptimizerOptions& options,
                                  int posterior_version) override;
+  // Generate() for a speculative query (the next query for an answer not given yet): its sample
+  // set goes out on the speculative channels under the next speculative set number, and the
+  // request is marked speculative. The problem's samples need not be set_samples()'s.
+  QueryOptimizerSummary GenerateSpeculative(const QueryProblem& problem,
+                                            const QueryOptimizerOptions& options,
+                                            int posterior_version);
+  // After the poll hook threw out of a Generate*(): forgets its request (reported as cancelled).
+  // The workers stop its starts when the next request comes. No-op without one.
+  void AbandonRequest();
+  // Sends `samples` (thinned to search_samples) as the live set of posterior_version, as
+  // Generate() does first: for a posterior a speculation computed, whose next query is shown
+  // without a Generate().
+  void PublishLiveSamples(const Eigen::MatrixXd& samples, int posterior_version,
+                          int search_samples);
+  // The next speculative set's number (1 at first); a resumed coordinator starts above the
+  // crashed run's, as for request ids.
+  void set_next_speculative_set(int64_t n) { next_speculative_set_ = n; }
 
   // Pumps the bus until at least min_workers workers are available (heard recently, serving this
   // session or none) or timeout_seconds pass; returns how many are available.
@@ -182,6 +204,8 @@ class DistributedQueryGenerator : public QueryGenerator {
     double last_publish = 0.0;
     double no_worker_since = -1.0;
     QueryReport report;
+    bool speculative = false;
+    double t0 = 0.0;  // on clock_
   };
 
   void OnHeartbeat(const dempref_lcm::worker_heartbeat_t& msg);
@@ -194,8 +218,13 @@ class DistributedQueryGenerator : public QueryGenerator {
   // Publishes ThinSamples(samples, search_samples), the set the workers search on.
   void PublishSamples(const Eigen::MatrixXd& samples, int64_t version, int search_samples);
   // Makes active_ for the problem and the published sample set; the start of its clock is t0.
+  // set: the search set sent for it (sent_samples_ or speculative_samples_), named on the wire by
+  // wire_version and checksum.
   void BeginRequest(const QueryProblem& problem, const QueryOptimizerOptions& options,
-                    int posterior_version, double t0);
+                    int posterior_version, double t0, bool speculative);
+  // Generate() and GenerateSpeculative() after the samples are sent.
+  QueryOptimizerSummary Serve(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                              int posterior_version, double t0, bool speculative);
   // Pumps the bus, grants, recovers and scores until every start is done, the deadline passes or
   // the rest ran in-process (no worker, or a stall).
   void WaitForCandidates();
@@ -227,6 +256,10 @@ class DistributedQueryGenerator : public QueryGenerator {
   int64_t next_request_id_ = 0;
   int64_t sent_version_ = -1;
   Eigen::MatrixXd sent_samples_;  // the set of sent_version_ on the bus
+  // Speculative sets (SPECULATIVE_SAMPLE_CHUNK): numbered 1, 2, ... by a counter of their own.
+  bus::SampleSetSender speculative_sender_;
+  int64_t next_speculative_set_ = 1;
+  Eigen::MatrixXd speculative_samples_;  // the newest one
   bool said_in_process_ = false;
   std::optional<Request> active_;
   std::vector<bus::Bus::SubscriptionId> subscriptions_;

@@ -135,6 +135,7 @@ void LcmAnswerSource::OnAnswer(const dempref_lcm::answer_t& msg) {
   // Stored (journaled) first, acknowledged after: an acknowledged answer is never lost.
   if (on_accept_) on_accept_(msg.query_id, answer);
   p.answer = answer;
+  last_accepted_ = SteadyNow();
   answered_[msg.query_id] = answer;
   ++stats_.answers_accepted;
   spdlog::info("coordinator: query {} answered {} by {}", msg.query_id, FormatAnswer(*p.answer),
@@ -152,6 +153,10 @@ Answer LcmAnswerSource::Ask(const ShownQuery& query) {
                      std::nullopt};
   if (on_ask_) on_ask_(query);
   bus_->Publish(msg);
+  if (last_accepted_ >= 0.0) {
+    stats_.answer_to_next_query_seconds.push_back(SteadyNow() - last_accepted_);
+    last_accepted_ = -1.0;
+  }
   ++stats_.queries_published;
   const double t0 = SteadyNow();
   double last_publish = t0;
@@ -168,6 +173,10 @@ Answer LcmAnswerSource::Ask(const ShownQuery& query) {
       bus_->Publish(msg);
       last_publish = now;
     }
+    if (idle_work_ && idle_work_()) {
+      bus_->HandleFor(0);
+      continue;
+    }
     bus_->HandleOnce(50);
     bus_->HandleFor(0);
   }
@@ -181,7 +190,8 @@ nlohmann::json LcmAnswerSource::StatsJson() const {
           {"answers_accepted", stats_.answers_accepted},
           {"answers_duplicate", stats_.answers_duplicate},
           {"answers_refused", stats_.answers_refused},
-          {"answers_other_session", stats_.answers_other_session}};
+          {"answers_other_session", stats_.answers_other_session},
+          {"answer_to_next_query_seconds", stats_.answer_to_next_query_seconds}};
 }
 
 }  // namespace dempref

@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "bus/bus.hpp"
 #include "session/session.hpp"
@@ -34,6 +35,9 @@ struct LcmAnswerSourceStats {
   int64_t answers_duplicate = 0;  // acknowledged again (already stored)
   int64_t answers_refused = 0;  // acknowledged with accepted = false (unknown query, wrong answer)
   int64_t answers_other_session = 0;
+  // Per answer that a next query followed: seconds on this process's steady clock from the
+  // answer's acceptance (journaled) to the first publication of the next query.
+  std::vector<double> answer_to_next_query_seconds;
 };
 
 class LcmAnswerSource : public AnswerSource {
@@ -59,6 +63,9 @@ class LcmAnswerSource : public AnswerSource {
   void set_on_accept(std::function<void(int64_t query_id, const Answer&)> hook) {
     on_accept_ = std::move(hook);
   }
+  // Work to do while Ask() waits (the speculative next query): called instead of an idle wait
+  // until it returns false; it must pump the bus itself when it runs long (the generator does).
+  void set_idle_work(std::function<bool()> work) { idle_work_ = std::move(work); }
   // An answer stored by an earlier run of this session (resumed from its journal): a resend of
   // it is acknowledged as already stored.
   void RestoreAnswered(int64_t query_id, const Answer& answer) { answered_[query_id] = answer; }
@@ -88,8 +95,10 @@ class LcmAnswerSource : public AnswerSource {
   std::function<void()> poll_hook_;
   std::function<void(const ShownQuery&)> on_ask_;
   std::function<void(int64_t, const Answer&)> on_accept_;
+  std::function<bool()> idle_work_;
   bus::Bus::SubscriptionId subscription_ = 0;
   LcmAnswerSourceStats stats_;
+  double last_accepted_ = -1.0;  // steady time of the last accepted answer; -1 = measured
 };
 
 }  // namespace dempref

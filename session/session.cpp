@@ -267,19 +267,22 @@ Session::Session(SessionOptions options, QueryGenerator* generator, AnswerSource
   posterior_.beta_pref = options_.beta_pref;
 }
 
-void Session::Resample(IterationRecord* record) {
+void Session::Resample(IterationRecord* record) { samples_ = SampleOf(posterior_, record); }
+
+Eigen::MatrixXd Session::SampleOf(const PosteriorModel& posterior, IterationRecord* record) const {
   SamplerOptions sampler = options_.sampler;
   sampler.seed =
       MixSeed(options_.seed, kSamplerStream + static_cast<std::uint64_t>(record->iteration));
   SamplerSummary summary;
-  samples_ = SamplePosterior(posterior_, sampler, &summary);
-  const PosteriorSummary s = SummarizeSamples(samples_);
-  record->m = ExpectedCosine(samples_, w_true_);
+  Eigen::MatrixXd samples = SamplePosterior(posterior, sampler, &summary);
+  const PosteriorSummary s = SummarizeSamples(samples);
+  record->m = ExpectedCosine(samples, w_true_);
   record->mean = s.mean;
   record->variance = s.variance;
   record->acceptance_rate = summary.acceptance_rate;
   record->effective_sample_size = summary.effective_sample_size;
   record->sample_seconds = summary.seconds;
+  return samples;
 }
 
 struct Session::OpenQuery {
@@ -358,23 +361,102 @@ const IterationRecord& Session::Start() {
   return records_.back();
 }
 
+int Session::IncumbentSlotOf(std::uint64_t draw, std::size_t n) const {
+  SplitMix64 rng(MixSeed(MixSeed(options_.seed, kIncumbentStream), draw));
+  return static_cast<int>(rng.Next() % n);
+}
+
 int Session::DrawIncumbentSlot() {
   // IC: one option is a stored trajectory (drawn at random among the demonstrations' slots).
   if (!options_.iterated_correction || incumbents_.empty()) return -1;
-  SplitMix64 rng(MixSeed(MixSeed(options_.seed, kIncumbentStream), incumbent_draws_++));
-  return static_cast<int>(rng.Next() % incumbents_.size());
+  return IncumbentSlotOf(incumbent_draws_++, incumbents_.size());
 }
 
 void Session::Learn(const ShownQuery& shown, int slot, const Answer& answer) {
-  posterior_.AddAnswer({shown.features, answer, options_.answer_model});
+  LearnInto(shown, slot, answer, &posterior_, &incumbents_);
+}
+
+void Session::LearnInto(const ShownQuery& shown, int slot, const Answer& answer,
+                        PosteriorModel* posterior, std::vector<Trajectory>* incumbents) const {
+  posterior->AddAnswer({shown.features, answer, options_.answer_model});
   // IC keeps the stored trajectory when the person found the options about the same.
   if (options_.iterated_correction && answer.front() != kAboutTheSame) {
     const Trajectory& chosen = shown.options[static_cast<size_t>(answer.front())];
     if (slot >= 0)
-      incumbents_[static_cast<size_t>(slot)] = chosen;
+      (*incumbents)[static_cast<size_t>(slot)] = chosen;
     else
-      incumbents_.push_back(chosen);  // no demonstration: the first pick becomes the stored one
+      incumbents->push_back(chosen);  // no demonstration: the first pick becomes the stored one
   }
+}
+
+PreparedQuery Session::MakeQuery(int iteration, int slot,
+                                 const std::vector<Trajectory>& incumbents,
+                                 const Eigen::MatrixXd& samples, QueryGenerator* generator) const {
+  PreparedQuery q;
+  q.incumbent_slot = slot;
+  QueryProblem problem;
+  problem.domain = domain_.get();
+  if (slot >= 0) problem.fixed_options = incumbents[static_cast<size_t>(slot)].features.transpose();
+  const QueryObjective objective(options_.objective, options_.answer_model, options_.beta_pref,
+                                 options_.num_options, &samples);
+  problem.objective = &objective;
+  QueryOptimizerOptions optimizer = options_.optimizer;
+  optimizer.seed = MixSeed(options_.seed, kQueryStream + static_cast<std::uint64_t>(iteration));
+  const int posterior_version = iteration - 1;
+  const QueryOptimizerSummary result = generator->Generate(problem, optimizer, posterior_version);
+  if (result.best.x.size() == 0) throw std::runtime_error("session: no query candidate came back");
+  q.query_seconds = result.seconds;
+  q.objective = result.best.value;
+  q.evaluations = result.evaluations;
+  q.starts_done = result.starts_done;
+
+  ShownQuery& shown = q.shown;
+  shown.query_index = iteration;
+  shown.posterior_version = posterior_version;
+  shown.model = options_.answer_model;
+  if (slot >= 0) shown.options.push_back(incumbents[static_cast<size_t>(slot)]);
+  const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
+  for (int j = 0; j < problem.NumNew(); ++j) {
+    shown.options.push_back(
+        domain_->Rollout(*workspace_, scenario, problem.ControlsOf(result.best.x, j)));
+  }
+  shown.features.resize(static_cast<Eigen::Index>(shown.options.size()), domain_->FeatureDim());
+  for (size_t i = 0; i < shown.options.size(); ++i) {
+    shown.features.row(static_cast<Eigen::Index>(i)) = shown.options[i].features.transpose();
+  }
+  return q;
+}
+
+std::unique_ptr<SessionBranch> Session::Branch(const Answer& answer) const {
+  if (!asking_query_) throw std::logic_error("session: Branch() while no query is being asked");
+  ValidateAnswer(options_.answer_model, options_.num_options, answer);
+  const JournaledQuery& q = *asking_query_;
+  auto branch = std::make_unique<SessionBranch>();
+  branch->answer = answer;
+  branch->posterior = posterior_;
+  branch->incumbents = incumbents_;
+  LearnInto(q.shown, q.incumbent_slot, answer, &branch->posterior, &branch->incumbents);
+  IterationRecord& record = branch->record;
+  record.iteration = q.shown.query_index;
+  record.query_seconds = q.query_seconds;
+  record.objective = q.objective;
+  record.evaluations = q.evaluations;
+  record.starts_done = q.starts_done;
+  record.answer = answer;
+  branch->samples = SampleOf(branch->posterior, &record);
+  return branch;
+}
+
+void Session::PrepareNext(SessionBranch* branch, QueryGenerator* generator) const {
+  const int iteration = branch->record.iteration + 1;
+  if (iteration > options_.num_queries) return;
+  // The draw the next Step() makes: the session's next one, if the branch has incumbents.
+  const bool drew = options_.iterated_correction && !branch->incumbents.empty();
+  const int slot = drew ? IncumbentSlotOf(incumbent_draws_, branch->incumbents.size()) : -1;
+  auto next = std::make_unique<PreparedQuery>(
+      MakeQuery(iteration, slot, branch->incumbents, branch->samples, generator));
+  next->drew_slot = drew;
+  branch->next = std::move(next);
 }
 
 const IterationRecord& Session::Step() {
@@ -389,40 +471,24 @@ const IterationRecord& Session::Step() {
     q = std::move(resumed_query_->query);
     resumed_query_.reset();
   } else {
-    q.incumbent_slot = DrawIncumbentSlot();
-    const int slot = q.incumbent_slot;
-    QueryProblem problem;
-    problem.domain = domain_.get();
-    if (slot >= 0)
-      problem.fixed_options = incumbents_[static_cast<size_t>(slot)].features.transpose();
-    const QueryObjective objective(options_.objective, options_.answer_model, options_.beta_pref,
-                                   options_.num_options, &samples_);
-    problem.objective = &objective;
-    QueryOptimizerOptions optimizer = options_.optimizer;
-    optimizer.seed = MixSeed(options_.seed, kQueryStream + static_cast<std::uint64_t>(iteration));
-    const QueryOptimizerSummary result =
-        generator_->Generate(problem, optimizer, posterior_version);
-    if (result.best.x.size() == 0)
-      throw std::runtime_error("session: no query candidate came back");
-    q.query_seconds = result.seconds;
-    q.objective = result.best.value;
-    q.evaluations = result.evaluations;
-    q.starts_done = result.starts_done;
-
-    ShownQuery& shown = q.shown;
-    shown.query_index = iteration;
-    shown.posterior_version = posterior_version;
-    shown.model = options_.answer_model;
-    if (slot >= 0) shown.options.push_back(incumbents_[static_cast<size_t>(slot)]);
-    const Eigen::VectorXd scenario = problem.ScenarioOf(result.best.x);
-    for (int j = 0; j < problem.NumNew(); ++j) {
-      shown.options.push_back(
-          domain_->Rollout(*workspace_, scenario, problem.ControlsOf(result.best.x, j)));
+    PreparedQuery p;
+    if (prepared_) {
+      // A speculation made it, from the inputs the lines below would use.
+      p = std::move(*prepared_);
+      prepared_.reset();
+      if (p.drew_slot) ++incumbent_draws_;
+    } else {
+      const int slot = DrawIncumbentSlot();
+      p = MakeQuery(iteration, slot, incumbents_, samples_, generator_);
     }
-    shown.features.resize(static_cast<Eigen::Index>(shown.options.size()), domain_->FeatureDim());
-    for (size_t i = 0; i < shown.options.size(); ++i) {
-      shown.features.row(static_cast<Eigen::Index>(i)) = shown.options[i].features.transpose();
-    }
+    const int slot = p.incumbent_slot;
+    q.shown = std::move(p.shown);
+    q.incumbent_slot = slot;
+    q.query_seconds = p.query_seconds;
+    q.objective = p.objective;
+    q.evaluations = p.evaluations;
+    q.starts_done = p.starts_done;
+    const ShownQuery& shown = q.shown;
     if (journal_) {
       // Journaled before it is shown: what the person sees can always be shown again.
       nlohmann::json options = nlohmann::json::array();
@@ -441,26 +507,40 @@ const IterationRecord& Session::Step() {
   }
 
   asking_ = &q.shown;
+  asking_query_ = &q;
   Answer answer;
+  std::unique_ptr<SessionBranch> branch;
   try {
     answer = answers_->Ask(q.shown);
     if (committed_query_ != iteration) CommitAnswer(iteration, answer);
+    if (branch_source_) branch = branch_source_(answer);
   } catch (...) {
     asking_ = nullptr;
+    asking_query_ = nullptr;
     throw;
   }
   asking_ = nullptr;
+  asking_query_ = nullptr;
   Crash("answered", iteration);
-  Learn(q.shown, q.incumbent_slot, answer);
 
   IterationRecord record;
-  record.iteration = iteration;
-  record.query_seconds = q.query_seconds;
-  record.objective = q.objective;
-  record.evaluations = q.evaluations;
-  record.starts_done = q.starts_done;
-  record.answer = answer;
-  Resample(&record);
+  if (branch && branch->answer == answer && branch->record.iteration == iteration) {
+    // Speculated: the same Learn and Resample, done while the person was answering.
+    posterior_ = std::move(branch->posterior);
+    incumbents_ = std::move(branch->incumbents);
+    samples_ = std::move(branch->samples);
+    record = std::move(branch->record);
+    prepared_ = std::move(branch->next);
+  } else {
+    Learn(q.shown, q.incumbent_slot, answer);
+    record.iteration = iteration;
+    record.query_seconds = q.query_seconds;
+    record.objective = q.objective;
+    record.evaluations = q.evaluations;
+    record.starts_done = q.starts_done;
+    record.answer = answer;
+    Resample(&record);
+  }
   records_.push_back(record);
   JournalPosterior(record);
   Crash("posterior_journaled", iteration);

@@ -134,7 +134,31 @@ struct IterationRecord {
 //   "starts_done", "answer"} per record]: the records of a session's result file.
 nlohmann::json IterationRecordsJson(const std::vector<IterationRecord>& records);
 
+// A query optimised and rolled out, not yet shown (Step() shows it; a speculation prepares one).
+struct PreparedQuery {
+  ShownQuery shown;
+  int incumbent_slot = -1;  // the IC slot of option 0; -1 = no stored option
+  bool drew_slot = false;   // whether choosing the slot took one of the session's IC draws
+  double query_seconds = 0.0;
+  double objective = 0.0;
+  long evaluations = 0;
+  int starts_done = 0;
+};
+
+// What the session becomes after one answer to the query being asked, computed before that
+// answer comes (speculation: coordinator/speculator.hpp) from exactly the inputs Step() uses
+// after it: the posterior with the answer, its samples and record, and perhaps the next query.
+struct SessionBranch {
+  Answer answer;
+  PosteriorModel posterior;
+  std::vector<Trajectory> incumbents;
+  Eigen::MatrixXd samples;
+  IterationRecord record;  // the record Step() would make for the answer
+  std::unique_ptr<PreparedQuery> next;  // null until PrepareNext (or when no query follows)
+};
+
 struct SessionJournal;
+struct JournaledQuery;
 class JournalWriter;
 
 class Session {
@@ -175,6 +199,20 @@ class Session {
     crash_hook_ = std::move(hook);
   }
 
+  // Speculation. While Ask() is out: the branch of `answer` to the query being asked (Learn and
+  // Resample on copies). Throws std::logic_error when no query is being asked,
+  // std::invalid_argument for an answer that does not fit.
+  std::unique_ptr<SessionBranch> Branch(const Answer& answer) const;
+  // Optimises (on `generator`) and rolls out the query that follows the branch's answer, as Step()
+  // would; no-op when that answer is the last. Whatever the generator throws leaves the session
+  // and the branch as they were.
+  void PrepareNext(SessionBranch* branch, QueryGenerator* generator) const;
+  // Asked by Step() once an answer is committed: the branch computed for that answer, or null
+  // (then Step() learns and samples itself). A branch's next query is shown by the next Step().
+  void set_branch_source(std::function<std::unique_ptr<SessionBranch>(const Answer&)> source) {
+    branch_source_ = std::move(source);
+  }
+
   const std::vector<IterationRecord>& records() const { return records_; }
   const Eigen::MatrixXd& samples() const { return samples_; }
   const PosteriorModel& posterior() const { return posterior_; }
@@ -186,6 +224,16 @@ class Session {
 
  private:
   void Resample(IterationRecord* record);
+  // Resample's draw for `posterior`, without touching the session.
+  Eigen::MatrixXd SampleOf(const PosteriorModel& posterior, IterationRecord* record) const;
+  // Learn's update, on the given posterior and incumbents.
+  void LearnInto(const ShownQuery& shown, int slot, const Answer& answer, PosteriorModel* posterior,
+                 std::vector<Trajectory>* incumbents) const;
+  // The IC slot of draw number `draw` among n incumbents.
+  int IncumbentSlotOf(std::uint64_t draw, std::size_t n) const;
+  // Optimises and rolls out query `iteration` on these incumbents and samples.
+  PreparedQuery MakeQuery(int iteration, int slot, const std::vector<Trajectory>& incumbents,
+                          const Eigen::MatrixXd& samples, QueryGenerator* generator) const;
   void AppendCsv(const IterationRecord& record) const;
   void JournalAnswer(const ShownQuery& query, const Answer& answer) const;
   int DrawIncumbentSlot();
@@ -214,6 +262,9 @@ class Session {
   std::function<void(const char*, int)> crash_hook_;
   std::unique_ptr<OpenQuery> resumed_query_;  // shown before the crash, unanswered: shown again
   const ShownQuery* asking_ = nullptr;        // the query Ask() is out with
+  const JournaledQuery* asking_query_ = nullptr;  // ... with its slot and figures
+  std::unique_ptr<PreparedQuery> prepared_;       // a speculation's query: the next one shown
+  std::function<std::unique_ptr<SessionBranch>(const Answer&)> branch_source_;
   int committed_query_ = 0;                   // the last query whose answer is journaled
 };
 

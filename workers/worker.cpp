@@ -64,6 +64,8 @@ Worker::Worker(bus::Bus* bus, WorkerOptions options, Executor* executor)
                    bus_->CountDrop(channel, "other_session", detail);
                  }}),
       receiver_(nullptr),
+      speculative_receiver_(nullptr, {bus::kSpeculativeSampleChunkChannel,
+                                      bus::kSpeculativeSampleResendChannel}),
       loss_rng_(options_.seed),
       executor_(executor != nullptr ? *executor : Executor::Shared()) {
   std::string why;
@@ -85,7 +87,10 @@ Worker::Worker(bus::Bus* bus, WorkerOptions options, Executor* executor)
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::session_status_t>(
       [this](const dempref_lcm::session_status_t& m) { OnStatus(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::sample_chunk_t>(
-      [this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m); }));
+      [this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m, &receiver_); }));
+  subscriptions_.push_back(bus_->Subscribe<dempref_lcm::sample_chunk_t>(
+      bus::kSpeculativeSampleChunkChannel,
+      [this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m, &speculative_receiver_); }));
   spdlog::info("worker {} on {}: {} thread(s), domains {}", id_, host_, num_threads_,
                nlohmann::json(DomainNames()).dump());
 }
@@ -199,6 +204,7 @@ void Worker::PublishCandidates() {
 void Worker::AdoptSession(int64_t session_id) {
   CancelActive("new session");
   receiver_.SetSession(session_id);
+  speculative_receiver_.SetSession(session_id);
   {
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.sessions_adopted;
@@ -262,7 +268,7 @@ void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
     spdlog::info("worker {}: request {} (posterior version {}, {} starts, {} on {})", id_,
                  msg.request_id, msg.posterior_version, msg.total_starts, msg.domain,
                  msg.objective_kind);
-    receiver_.Expect(msg.session_id, msg.posterior_version);
+    ReceiverOf(msg).Expect(msg.session_id, msg.posterior_version);
     next_resend_ = now + options_.resend_seconds;  // chunks normally arrive before the request
   }
   next_heartbeat_ = 0.0;
@@ -324,7 +330,11 @@ void Worker::OnStatus(const dempref_lcm::session_status_t& msg) {
   follower_.OfferStatus(msg, SteadyNow());
 }
 
-void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
+bus::SampleSetReceiver& Worker::ReceiverOf(const dempref_lcm::query_request_t& msg) {
+  return msg.speculative ? speculative_receiver_ : receiver_;
+}
+
+void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg, bus::SampleSetReceiver* receiver) {
   if (options_.chunk_loss > 0.0 &&
       std::uniform_real_distribution<double>(0.0, 1.0)(loss_rng_) < options_.chunk_loss) {
     std::lock_guard<std::mutex> lock(stats_mutex_);
@@ -332,7 +342,7 @@ void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
     return;
   }
   if (!follower_.Accept(msg.session_id, bus::kSampleChunkChannel, "chunk")) return;
-  const bus::ChunkResult result = receiver_.Accept(msg);
+  const bus::ChunkResult result = receiver->Accept(msg);
   switch (result) {
     case bus::ChunkResult::kAdded:
     case bus::ChunkResult::kDuplicate:
@@ -351,7 +361,7 @@ void Worker::OnChunk(const dempref_lcm::sample_chunk_t& msg) {
 
 void Worker::MaybeBuildTask() {
   if (!active_ || !active_->spec || active_->task) return;
-  const auto set = receiver_.complete_set();
+  const auto set = ReceiverOf(active_->msg).complete_set();
   if (!set || set->session_id != active_->msg.session_id ||
       set->posterior_version != active_->msg.posterior_version) {
     return;
@@ -383,11 +393,16 @@ void Worker::MaybeRequestSamples(double now) {
   if (now < next_resend_) return;
   next_resend_ = now + options_.resend_seconds;
   if (!active_ || !active_->spec || active_->task) return;
-  if (receiver_.posterior_version() != active_->msg.posterior_version) return;
-  const auto request = receiver_.MakeResendRequest(id_);
+  bus::SampleSetReceiver& receiver = ReceiverOf(active_->msg);
+  if (receiver.posterior_version() != active_->msg.posterior_version) return;
+  const auto request = receiver.MakeResendRequest(id_);
   if (!request) return;
   try {
-    bus_->Publish(*request);
+    if (active_->msg.speculative) {
+      bus_->Publish(bus::kSpeculativeSampleResendChannel, *request);
+    } else {
+      bus_->Publish(*request);
+    }
     std::lock_guard<std::mutex> lock(stats_mutex_);
     ++stats_.resend_requests_sent;
   } catch (const std::exception& e) {

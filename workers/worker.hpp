@@ -115,7 +115,9 @@ class Worker {
   void OnQueryRequest(const dempref_lcm::query_request_t& msg);
   void OnGrant(const dempref_lcm::work_grant_t& msg);
   void OnStatus(const dempref_lcm::session_status_t& msg);
-  void OnChunk(const dempref_lcm::sample_chunk_t& msg);
+  void OnChunk(const dempref_lcm::sample_chunk_t& msg, bus::SampleSetReceiver* receiver);
+  // The receiver of the set a request names: the live one, or the speculative sets'.
+  bus::SampleSetReceiver& ReceiverOf(const dempref_lcm::query_request_t& msg);
   void AdoptSession(int64_t session_id);
   void CancelActive(const char* why);
   void MaybeBuildTask();
@@ -138,6 +140,7 @@ class Worker {
   int num_threads_ = 1;
   SessionFollower follower_;
   bus::SampleSetReceiver receiver_;
+  bus::SampleSetReceiver speculative_receiver_;  // SPECULATIVE_SAMPLE_CHUNK (speculative requests)
   DomainCache domains_;
   std::optional<Active> active_;
   int64_t next_seq_ = 0;

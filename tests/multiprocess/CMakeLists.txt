@@ -33,3 +33,4 @@ dempref_add_service_test(service_three_hosts_test)
 
 dempref_add_service_test(coordinator_resume_test)
 dempref_add_service_test(service_weak_answers_test)
+dempref_add_service_test(service_speculation_test)

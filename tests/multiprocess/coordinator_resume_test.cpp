@@ -156,9 +156,13 @@ class CoordinatorResume : public ::testing::Test {
     }
     // The queries the crash left to do were optimised by the two workers, not in-process (a
     // query shown before the crash is shown again as journaled, not optimised again).
+    // A query a speculation prepared is shown without a live request of its own.
     const auto& per_query = result.at("generator").at("per_query");
-    EXPECT_EQ(per_query.size(), static_cast<std::size_t>(config.at("num_queries").get<int>()) -
-                                    crashed.queries.size())
+    const auto shown_prepared =
+        result.at("speculation").at("queries_shown_prepared").get<std::size_t>();
+    EXPECT_EQ(per_query.size() + shown_prepared,
+              static_cast<std::size_t>(config.at("num_queries").get<int>()) -
+                  crashed.queries.size())
         << per_query.dump();
     for (const auto& q : per_query) EXPECT_EQ(q.at("starts_in_process").get<int>(), 0) << q.dump();
     // The journal now holds the whole session, once.

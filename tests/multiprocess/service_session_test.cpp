@@ -51,8 +51,9 @@ TEST(ServiceSession, LauncherRunsAFullSimulatedSessionOnTwoWorkers) {
   const DirCleanup cleanup(dir);
   const auto config = SessionConfig(4, 5000, 4);
   const std::string config_path = WriteConfig(dir, config);
+  // The cold path (--no-speculate): every start of every query counted exactly.
   Process launcher({kSource + "/scripts/launch.sh", "--build", kBuild, "--workers", "2", "--out",
-                    dir, "--", "-c", config_path},
+                    dir, "--", "-c", config_path, "--no-speculate"},
                    dir + "/launch.log");
   ASSERT_EQ(launcher.WaitFor(150.0), 0)
       << ReadText(dir + "/launch.log") << ReadText(dir + "/coordinator.log");
@@ -85,8 +86,9 @@ TEST(ServiceSession, AKilledWorkerCostsOnlyItsStartsAndARestartedOneRejoins) {
       std::make_unique<Process>(WorkerArgs(dir, "w1", {"--start-delay", "0.4"}), dir + "/w1.log");
   Process w2(WorkerArgs(dir, "w2", {"--start-delay", "0.4"}), dir + "/w2.log");
   Process human(HumanArgs(dir), dir + "/human.log");
-  Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
-                      dir + "/coordinator.log");
+  Process coordinator(
+      CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2", "--no-speculate"}),
+      dir + "/coordinator.log");
   ASSERT_TRUE(WaitForText(dir + "/w1.log", "request 1 start", 90.0))
       << ReadText(dir + "/coordinator.log");
   w1->Signal(SIGKILL);
@@ -343,6 +345,8 @@ bool ValidOnChannel(const std::string& channel, const lcm::LogEvent& e, int64_t*
   if (channel == bus::kAnswerChannel) return check(answer_t{});
   if (channel == bus::kAnswerAckChannel) return check(answer_ack_t{});
   if (channel == bus::kSessionStatusChannel) return check(session_status_t{});
+  if (channel == bus::kSpeculativeSampleChunkChannel) return check(sample_chunk_t{});
+  if (channel == bus::kSpeculativeSampleResendChannel) return check(sample_resend_t{});
   return false;
 }
 
@@ -391,6 +395,12 @@ TEST(ServiceSession, LauncherRecordsEveryChannelOfTheSessionWithLcmLogger) {
         bus::kCandidateChannel, bus::kQueryChannel, bus::kAnswerChannel, bus::kAnswerAckChannel,
         bus::kSessionStatusChannel}) {
     EXPECT_GT(valid[channel], 0) << channel << " (" << total[channel] << " events in the log)";
+    EXPECT_EQ(valid[channel], total[channel]) << channel;
+    EXPECT_EQ(authentic[channel], total[channel]) << channel;
+  }
+  // The speculative sets' channels carry traffic only when a speculation got that far.
+  for (const char* channel :
+       {bus::kSpeculativeSampleChunkChannel, bus::kSpeculativeSampleResendChannel}) {
     EXPECT_EQ(valid[channel], total[channel]) << channel;
     EXPECT_EQ(authentic[channel], total[channel]) << channel;
   }

@@ -6,3 +6,4 @@ dempref_add_test(demonstration_cache_test SOURCES demonstration_cache_test.cpp L
 dempref_add_test(session_journal_test SOURCES session_journal_test.cpp LIBS dempref::session)
 dempref_add_test(session_resume_test SOURCES session_resume_test.cpp LIBS dempref::session)
 dempref_add_test(weak_answers_session_test SOURCES weak_answers_session_test.cpp LIBS dempref::session)
+dempref_add_test(session_speculation_test SOURCES session_speculation_test.cpp LIBS dempref::session)
