@@ -214,7 +214,11 @@ int Main(int argc, char** argv) {
     }
     lcm_answers->set_idle_work([spec] { return spec->Work(); });
     lcm_answers->set_on_ask([&status, spec](const ShownQuery& q) {
-      status.SetState("waiting_for_answer", "query " + std::to_string(q.query_index));
+      // The status says how ready this query was when the last answer came.
+      const std::string outcome = spec->LastOutcome();
+      status.SetState("waiting_for_answer",
+                      "query " + std::to_string(q.query_index) +
+                          (outcome.empty() ? "" : " (speculation: " + outcome + ")"));
       spec->OnAsk(q);
     });
     lcm_answers->set_on_accept([&session, spec](int64_t query_id, const Answer& a) {

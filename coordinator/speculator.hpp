@@ -15,6 +15,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "coordinator/distributed_query_generator.hpp"
@@ -91,6 +92,10 @@ class Speculator {
   // "answer_to_next_query_seconds"}]}.
   nlohmann::json StatsJson() const;
   int hits() const { return hits_; }
+  // The outcome of the last answer taken ("hit", "partial", "miss"); empty before the first.
+  std::string LastOutcome() const {
+    return per_query_.empty() ? std::string() : per_query_.back().at("outcome").get<std::string>();
+  }
 
  private:
   double Now() const;

@@ -214,6 +214,11 @@ TEST(Validation, QueryRequest) {
   ExpectRefused<T>(v, "total_starts", [](T& m) { m.total_starts = 0; });
   ExpectRefused<T>(v, "deadline_utime", [](T& m) { m.deadline_utime = -5; });
   ExpectRefused<T>(v, "request_id", [](T& m) { m.request_id = -1; });
+  ExpectRefused<T>(v, "speculative", [](T& m) { m.speculative = 2; });
+  ExpectRefused<T>(v, "speculative", [](T& m) { m.speculative = -1; });
+  T speculative = v;
+  speculative.speculative = 1;
+  EXPECT_TRUE(IsValid(speculative, nullptr));
   // All options new: no fixed features at all.
   T fresh = v;
   fresh.num_new_options = 3;

@@ -85,7 +85,7 @@ TEST(SpeculationPlan, WithoutANextQueryABranchIsReadyOnceSampled) {
   ASSERT_EQ(steps.size(), 3U);
   for (const auto& s : steps) EXPECT_TRUE(s.sample);
   for (const auto& b : plan.branches()) EXPECT_EQ(b.stage, Stage::kReady);
-  EXPECT_EQ(plan.Answered(kRankings[4], 2.0), SpeculationOutcome::kHit);
+  EXPECT_EQ(plan.Answered(kRankings[5], 2.0), SpeculationOutcome::kHit);
 }
 
 TEST(SpeculationPlan, AnAnswerWhoseNextQueryIsReadyIsAHitAndStopsTheRest) {

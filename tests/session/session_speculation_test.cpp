@@ -90,7 +90,8 @@ void ExpectSameSession(const SessionOptions& o, bool prepare) {
 }
 
 TEST(SessionSpeculation, PreparedNextQueriesGiveTheSameSessionAsTheColdPath) {
-  ExpectSameSession(SmallSession(1, AnswerModel::kRanking, 3), /*prepare=*/true);
+  // Two stored options: which slot each query draws matters.
+  ExpectSameSession(SmallSession(2, AnswerModel::kRanking, 3), /*prepare=*/true);
 }
 
 TEST(SessionSpeculation, BranchesWithoutTheirQueryGiveTheSameSessionToo) {
