@@ -221,10 +221,12 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
                                      " from " + msg.worker_id);
   }
   Request& r = *active_;
-  if (msg.posterior_version != r.posterior_version) {
+  // The set the request named (a speculative set's number for a speculative request).
+  if (msg.posterior_version != r.msg.posterior_version) {
     return drop("stale_version", "candidate on posterior version " +
                                      std::to_string(msg.posterior_version) +
-                                     ", the request is on " + std::to_string(r.posterior_version));
+                                     ", the request is on " +
+                                     std::to_string(r.msg.posterior_version));
   }
   if (!scheduler_.InRange(msg.start_index)) {
     return drop("bad_start", "start " + std::to_string(msg.start_index) + " of " +

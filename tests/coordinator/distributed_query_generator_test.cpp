@@ -215,6 +215,62 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   EXPECT_EQ(generator.stats().candidates_accepted, accepted_before);
 }
 
+TEST(DistributedQueryGenerator, ASpeculativeRequestGivesTheSameResultOnItsOwnSetsAndCanBeAbandoned) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  DistributedQueryGenerator generator(&bus, kSession);
+  Worker worker(&bus, RealWorker(2));
+  std::map<int64_t, int> live_sets, speculative_sets;  // version -> chunks seen
+  bus.Subscribe<sample_chunk_t>([&](const sample_chunk_t& c) { ++live_sets[c.posterior_version]; });
+  bus.Subscribe<sample_chunk_t>(bus::kSpeculativeSampleChunkChannel, [&](const sample_chunk_t& c) {
+    ++speculative_sets[c.posterior_version];
+  });
+  std::vector<query_request_t> requests;
+  bus.Subscribe<query_request_t>([&](const query_request_t& r) { requests.push_back(r); });
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] { worker.Poll(0); });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  // Live version 0, then a speculation on the same problem: the same starts, the same result,
+  // on a set of the speculative channel (number 1), in a request marked speculative.
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
+  ExpectSameAsInProcess(p, generator.GenerateSpeculative(p.problem, p.options, 1));
+  EXPECT_EQ(speculative_sets.count(1), 1U);
+  EXPECT_EQ(live_sets.count(1), 0U);  // the live channel never carries a speculative set
+  ASSERT_FALSE(requests.empty());
+  EXPECT_EQ(requests.back().speculative, 1);
+  EXPECT_EQ(requests.back().posterior_version, 1);
+  EXPECT_EQ(requests.front().speculative, 0);
+  EXPECT_TRUE(generator.reports().back().speculative);
+  EXPECT_EQ(generator.stats().queries, 1);
+  EXPECT_EQ(generator.stats().speculative_queries, 1);
+
+  // A speculation abandoned after its first candidate: the next live request starts clean and
+  // gives the in-process result.
+  const int64_t accepted = generator.stats().candidates_accepted;
+  EXPECT_THROW(
+      {
+        generator.set_poll_hook([&] {
+          worker.Poll(0);
+          if (generator.stats().candidates_accepted > accepted) throw std::runtime_error("moot");
+        });
+        generator.GenerateSpeculative(p.problem, p.options, 1);
+      },
+      std::runtime_error);
+  generator.AbandonRequest();
+  EXPECT_TRUE(generator.reports().back().cancelled);
+  EXPECT_EQ(generator.stats().requests_cancelled, 1);
+  generator.set_poll_hook([&] { worker.Poll(0); });
+  // The live set of version 1 (say, the branch's samples once its answer came).
+  generator.PublishLiveSamples(p.samples, 1, p.options.search_samples);
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 1));
+  EXPECT_EQ(live_sets.count(1), 1U);  // delivered while Generate() pumped
+  EXPECT_EQ(generator.stats().sample_sets_published, 2);  // Generate() found it sent already
+  EXPECT_FALSE(generator.reports().back().cancelled);
+  const nlohmann::json stats = generator.StatsJson();
+  EXPECT_EQ(stats.at("per_query").size(), 2U);
+  EXPECT_EQ(stats.at("speculative_per_query").size(), 2U);
+}
+
 TEST(DistributedQueryGenerator, MaxWorkersLeavesTheOthersIdle) {
   bus::Bus bus(Memq());
   DriverProblem p;
