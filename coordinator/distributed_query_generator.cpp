@@ -223,10 +223,9 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   Request& r = *active_;
   // The set the request named (a speculative set's number for a speculative request).
   if (msg.posterior_version != r.msg.posterior_version) {
-    return drop("stale_version", "candidate on posterior version " +
-                                     std::to_string(msg.posterior_version) +
-                                     ", the request is on " +
-                                     std::to_string(r.msg.posterior_version));
+    return drop("stale_version",
+                "candidate on posterior version " + std::to_string(msg.posterior_version) +
+                    ", the request is on " + std::to_string(r.msg.posterior_version));
   }
   if (!scheduler_.InRange(msg.start_index)) {
     return drop("bad_start", "start " + std::to_string(msg.start_index) + " of " +
@@ -603,23 +602,24 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
   nlohmann::json queries = nlohmann::json::array();
   nlohmann::json speculative = nlohmann::json::array();
   for (const QueryReport& q : reports_) {
-    (q.speculative ? speculative : queries).push_back({{"request_id", q.request_id},
-                       {"posterior_version", q.posterior_version},
-                       {"total_starts", q.total_starts},
-                       {"starts_done", q.starts_done},
-                       {"starts_in_process", q.starts_in_process},
-                       {"in_process_reason", q.in_process_reason},
-                       {"starts_by_worker", q.starts_by_worker},
-                       {"starts_granted", q.starts_granted},
-                       {"starts_regranted", q.starts_regranted},
-                       {"regrant_reasons", q.regrant_reasons},
-                       {"workers_at_start", q.workers_at_start},
-                       {"best_start", q.best_start},
-                       {"best_value", q.best_value},
-                       {"seconds", q.seconds},
-                       {"deadline_hit", q.deadline_hit},
-                       {"speculative", q.speculative},
-                       {"cancelled", q.cancelled}});
+    (q.speculative ? speculative : queries)
+        .push_back({{"request_id", q.request_id},
+                    {"posterior_version", q.posterior_version},
+                    {"total_starts", q.total_starts},
+                    {"starts_done", q.starts_done},
+                    {"starts_in_process", q.starts_in_process},
+                    {"in_process_reason", q.in_process_reason},
+                    {"starts_by_worker", q.starts_by_worker},
+                    {"starts_granted", q.starts_granted},
+                    {"starts_regranted", q.starts_regranted},
+                    {"regrant_reasons", q.regrant_reasons},
+                    {"workers_at_start", q.workers_at_start},
+                    {"best_start", q.best_start},
+                    {"best_value", q.best_value},
+                    {"seconds", q.seconds},
+                    {"deadline_hit", q.deadline_hit},
+                    {"speculative", q.speculative},
+                    {"cancelled", q.cancelled}});
   }
   nlohmann::json workers = nlohmann::json::object();
   const double now = clock_();

@@ -19,8 +19,8 @@ const char* ToString(SpeculationOutcome outcome) {
 }
 
 void SpeculationPlan::Begin(int query_index, const std::vector<Answer>& answers,
-                            const std::vector<double>& probabilities, int budget,
-                            bool with_queries, double now) {
+                            const std::vector<double>& probabilities, int budget, bool with_queries,
+                            double now) {
   if (answers.size() != probabilities.size()) {
     throw std::invalid_argument("speculation plan: " + std::to_string(answers.size()) +
                                 " answers but " + std::to_string(probabilities.size()) +

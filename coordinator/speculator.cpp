@@ -43,7 +43,8 @@ Speculator::Speculator(Session* session, QueryGenerator* generator, SpeculatorOp
                        Hooks hooks)
     : session_(session), generator_(generator), options_(options), hooks_(std::move(hooks)) {
   std::string why;
-  if (!session_ || !generator_) throw std::invalid_argument("speculator: needs a session and a generator");
+  if (!session_ || !generator_)
+    throw std::invalid_argument("speculator: needs a session and a generator");
   if (!options_.IsValid(&why)) throw std::invalid_argument("speculator options: " + why);
 }
 
@@ -58,8 +59,9 @@ void Speculator::OnAsk(const ShownQuery& query) {
   branches_.clear();
   const SessionOptions& o = session_->options();
   const std::vector<Answer> answers = AllAnswers(o.answer_model, o.num_options);
-  const std::vector<double> p = AnswerProbabilitiesUnder(
-      session_->samples(), query.features, o.answer_model, o.beta_pref, options_.probability_samples);
+  const std::vector<double> p =
+      AnswerProbabilitiesUnder(session_->samples(), query.features, o.answer_model, o.beta_pref,
+                               options_.probability_samples);
   plan_.Begin(query.query_index, answers, p, options_.budget, query.query_index < o.num_queries,
               now);
   branches_.resize(plan_.branches().size());
@@ -160,12 +162,9 @@ std::unique_ptr<SessionBranch> Speculator::Take(const Answer& answer) {
 }
 
 nlohmann::json Speculator::StatsJson() const {
-  return {{"budget", options_.budget},
-          {"hits", hits_},
-          {"partials", partials_},
-          {"misses", misses_},
-          {"cancelled", cancelled_},
-          {"queries_shown_prepared", shown_prepared_},
+  return {{"budget", options_.budget}, {"hits", hits_},
+          {"partials", partials_},     {"misses", misses_},
+          {"cancelled", cancelled_},   {"queries_shown_prepared", shown_prepared_},
           {"per_query", per_query_}};
 }
 

@@ -389,8 +389,7 @@ void Session::LearnInto(const ShownQuery& shown, int slot, const Answer& answer,
   }
 }
 
-PreparedQuery Session::MakeQuery(int iteration, int slot,
-                                 const std::vector<Trajectory>& incumbents,
+PreparedQuery Session::MakeQuery(int iteration, int slot, const std::vector<Trajectory>& incumbents,
                                  const Eigen::MatrixXd& samples, QueryGenerator* generator) const {
   PreparedQuery q;
   q.incumbent_slot = slot;

@@ -153,7 +153,7 @@ struct SessionBranch {
   PosteriorModel posterior;
   std::vector<Trajectory> incumbents;
   Eigen::MatrixXd samples;
-  IterationRecord record;  // the record Step() would make for the answer
+  IterationRecord record;               // the record Step() would make for the answer
   std::unique_ptr<PreparedQuery> next;  // null until PrepareNext (or when no query follows)
 };
 
@@ -260,12 +260,12 @@ class Session {
   std::unique_ptr<JournalWriter> journal_;
   nlohmann::json journal_meta_ = nlohmann::json::object();
   std::function<void(const char*, int)> crash_hook_;
-  std::unique_ptr<OpenQuery> resumed_query_;  // shown before the crash, unanswered: shown again
-  const ShownQuery* asking_ = nullptr;        // the query Ask() is out with
+  std::unique_ptr<OpenQuery> resumed_query_;      // shown before the crash, unanswered: shown again
+  const ShownQuery* asking_ = nullptr;            // the query Ask() is out with
   const JournaledQuery* asking_query_ = nullptr;  // ... with its slot and figures
   std::unique_ptr<PreparedQuery> prepared_;       // a speculation's query: the next one shown
   std::function<std::unique_ptr<SessionBranch>(const Answer&)> branch_source_;
-  int committed_query_ = 0;                   // the last query whose answer is journaled
+  int committed_query_ = 0;  // the last query whose answer is journaled
 };
 
 }  // namespace dempref

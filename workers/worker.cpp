@@ -64,8 +64,8 @@ Worker::Worker(bus::Bus* bus, WorkerOptions options, Executor* executor)
                    bus_->CountDrop(channel, "other_session", detail);
                  }}),
       receiver_(nullptr),
-      speculative_receiver_(nullptr, {bus::kSpeculativeSampleChunkChannel,
-                                      bus::kSpeculativeSampleResendChannel}),
+      speculative_receiver_(
+          nullptr, {bus::kSpeculativeSampleChunkChannel, bus::kSpeculativeSampleResendChannel}),
       loss_rng_(options_.seed),
       executor_(executor != nullptr ? *executor : Executor::Shared()) {
   std::string why;

@@ -215,7 +215,8 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   EXPECT_EQ(generator.stats().candidates_accepted, accepted_before);
 }
 
-TEST(DistributedQueryGenerator, ASpeculativeRequestGivesTheSameResultOnItsOwnSetsAndCanBeAbandoned) {
+TEST(DistributedQueryGenerator,
+     ASpeculativeRequestGivesTheSameResultOnItsOwnSetsAndCanBeAbandoned) {
   bus::Bus bus(Memq());
   DriverProblem p;
   DistributedQueryGenerator generator(&bus, kSession);
@@ -263,7 +264,7 @@ TEST(DistributedQueryGenerator, ASpeculativeRequestGivesTheSameResultOnItsOwnSet
   // The live set of version 1 (say, the branch's samples once its answer came).
   generator.PublishLiveSamples(p.samples, 1, p.options.search_samples);
   ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 1));
-  EXPECT_EQ(live_sets.count(1), 1U);  // delivered while Generate() pumped
+  EXPECT_EQ(live_sets.count(1), 1U);                      // delivered while Generate() pumped
   EXPECT_EQ(generator.stats().sample_sets_published, 2);  // Generate() found it sent already
   EXPECT_FALSE(generator.reports().back().cancelled);
   const nlohmann::json stats = generator.StatsJson();

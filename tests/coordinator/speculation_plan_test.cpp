@@ -126,7 +126,7 @@ TEST(SpeculationPlan, AnAnswerWhileItsBranchIsInProgressIsPartialAndItsWorkIsNot
 TEST(SpeculationPlan, AnotherAnswerMakesTheWorkInProgressMootAndIsAMissWhenNotBegun) {
   SpeculationPlan plan;
   plan.Begin(1, kRankings, kP, 6, true, 0.0);
-  RunSteps(&plan, 2, 1.0);  // branch 0 ready
+  RunSteps(&plan, 2, 1.0);     // branch 0 ready
   const auto w = plan.Next();  // branch 1's update
   ASSERT_TRUE(w);
   plan.Started(*w);

@@ -160,9 +160,9 @@ class CoordinatorResume : public ::testing::Test {
     const auto& per_query = result.at("generator").at("per_query");
     const auto shown_prepared =
         result.at("speculation").at("queries_shown_prepared").get<std::size_t>();
-    EXPECT_EQ(per_query.size() + shown_prepared,
-              static_cast<std::size_t>(config.at("num_queries").get<int>()) -
-                  crashed.queries.size())
+    EXPECT_EQ(
+        per_query.size() + shown_prepared,
+        static_cast<std::size_t>(config.at("num_queries").get<int>()) - crashed.queries.size())
         << per_query.dump();
     for (const auto& q : per_query) EXPECT_EQ(q.at("starts_in_process").get<int>(), 0) << q.dump();
     // The journal now holds the whole session, once.

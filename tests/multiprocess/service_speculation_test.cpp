@@ -72,9 +72,9 @@ void PlayThePerson(const nlohmann::json& config, AnswerWhen when, const std::str
       ShownQuery shown;
       shown.query_index = static_cast<int>(open->query_id);
       shown.model = AnswerModelFromString(open->answer_model);
-      shown.features = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic,
-                                                      Eigen::RowMajor>>(
-          open->features.data(), open->num_options, open->feature_dim);
+      shown.features =
+          Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+              open->features.data(), open->num_options, open->feature_dim);
       const Answer answer = person->Ask(shown);
       // The last query has no next one: its speculation ends with the posterior update.
       const bool last = open->query_id == options.num_queries;
@@ -113,23 +113,22 @@ void RunAndCompare(AnswerWhen when, const std::string& name) {
   const Reference reference = RunReference(config, dir);
   // Slow starts (a delay before each) make a speculative query take long enough to be answered
   // in the middle of it.
-  const std::vector<std::string> delay =
-      when == AnswerWhen::kNextQueryHalfDone ? std::vector<std::string>{"--start-delay", "1.0"}
+  const std::vector<std::string> delay = when == AnswerWhen::kNextQueryHalfDone
+                                             ? std::vector<std::string>{"--start-delay", "1.0"}
                                              : std::vector<std::string>{};
   auto worker = [&](const std::string& id) {
-    std::vector<std::string> a = {kWorker,   "--id",    id, "--threads",
-                                  "1",       "--url",   kUdpm, "--stats",
-                                  dir + "/" + id + ".json"};
+    std::vector<std::string> a = {
+        kWorker, "--id", id, "--threads", "1", "--url", kUdpm, "--stats", dir + "/" + id + ".json"};
     a.insert(a.end(), delay.begin(), delay.end());
     return a;
   };
   Process w1(worker("w1"), dir + "/w1.log");
   Process w2(worker("w2"), dir + "/w2.log");
   const std::string log = dir + "/coordinator.log";
-  Process coordinator({kCoordinator, "-c", config_path, "--url", kUdpm, "--result",
-                       dir + "/coordinator.json", "--answers", dir + "/answers.jsonl",
-                       "--wait-workers", "2", "--linger", "0.5"},
-                      log);
+  Process coordinator(
+      {kCoordinator, "-c", config_path, "--url", kUdpm, "--result", dir + "/coordinator.json",
+       "--answers", dir + "/answers.jsonl", "--wait-workers", "2", "--linger", "0.5"},
+      log);
   PlayThePerson(config, when, log, &coordinator);
   ASSERT_EQ(coordinator.WaitFor(5.0), 0) << ReadText(log);
   EXPECT_EQ(w1.Stop(), 0);
@@ -156,8 +155,7 @@ void RunAndCompare(AnswerWhen when, const std::string& name) {
   ASSERT_EQ(per_query.size(), 3U) << speculation.dump();
   for (std::size_t i = 0; i < per_query.size(); ++i) {
     const bool last = i + 1 == per_query.size();
-    const std::string want =
-        when == AnswerWhen::kNextQueryReady || last ? "hit" : "partial";
+    const std::string want = when == AnswerWhen::kNextQueryReady || last ? "hit" : "partial";
     EXPECT_EQ(per_query[i].at("outcome"), want) << speculation.dump();
   }
   EXPECT_EQ(speculation.at("hits").get<int>(), when == AnswerWhen::kNextQueryReady ? 3 : 1);

@@ -1,5 +1,5 @@
-// Session::Branch / PrepareNext, the pieces the coordinator's speculation is made of: a session that
-// takes, after each answer, the branch prepared for it while the person was answering shows
+// Session::Branch / PrepareNext, the pieces the coordinator's speculation is made of: a session
+// that takes, after each answer, the branch prepared for it while the person was answering shows
 // exactly the queries and learns exactly the posteriors of the session that does not.
 
 #include <gtest/gtest.h>
