@@ -67,7 +67,7 @@ for domain in $domains; do
       dir="$out/$domain-think$think-$mode"
       extra=()
       [[ "$mode" == cold ]] && extra=(--no-speculate)
-      "$here/launch.sh" --build "$build" --workers 2 --out "$dir" --human-args "--think $think" \
+      "$here/launch.sh" --build "$build" --workers 2 --out "$dir" --human-args "--think $think --domain $domain" \
         -- -c "$repo/configs/$domain.json" --queries "$queries" "${extra[@]}" >"$dir.log" 2>&1 ||
         dempref_die "$domain think $think $mode failed: see $dir.log and $dir/"
       summarise "$dir" "$mode" "$domain" "$think"
