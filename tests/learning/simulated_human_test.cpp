@@ -116,7 +116,7 @@ TEST(SimulatedHumanTest, BadInputThrows) {
   EXPECT_THROW(optimal.Respond(Eigen::MatrixXd::Zero(1, 2), AnswerModel::kPickBest),
                std::invalid_argument);
   EXPECT_THROW(NoisyHuman(Eigen::Vector2d(1.0, 0.0), -1.0, 0), std::invalid_argument);
-  EXPECT_THROW(OptimalHuman(Eigen::VectorXd()), std::invalid_argument);
+  EXPECT_THROW(OptimalHuman(Eigen::VectorXd{}), std::invalid_argument);
 }
 
 }  // namespace
