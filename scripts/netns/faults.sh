@@ -133,9 +133,13 @@ fi
 coordinator_flags=("${session_flags[@]}" --url "$url" --wait-workers 2 --result "$out/coordinator.json")
 w2_flags=()
 w3_flags=()
+human_flags=()
 case "$condition" in
   slow) w3_flags=(--slowdown 10) ;;
   clock) coordinator_flags+=(--deadline 30); w2_flags=(--test-clock-offset -2); w3_flags=(--test-clock-offset 32) ;;
+  # N kills must fit in the session: a person who answers at once ends a Driver session on a
+  # quiet machine after about 9 kill cycles; thinking 1 s a query gives it about 3x that.
+  kill) human_flags=(--think 1) ;;
 esac
 
 worker_pid=""
@@ -151,7 +155,7 @@ w2=$worker_pid
 start_worker 3 "$out/w3.log" ${w3_flags[@]+"${w3_flags[@]}"}
 w3=$worker_pid
 on_host 1 "$build/interface/dempref-human" --domain "$domain" --url "$url" --stats "$out/human.json" \
-  >"$out/human.log" 2>&1 &
+  ${human_flags[@]+"${human_flags[@]}"} >"$out/human.log" 2>&1 &
 human=$!
 started=$(date +%s.%N)
 on_host 1 "$build/coordinator/dempref-coordinator" "${coordinator_flags[@]}" >"$out/coordinator.log" 2>&1 &
