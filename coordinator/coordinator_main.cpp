@@ -203,6 +203,10 @@ int Main(int argc, char** argv) {
         distributed->PublishLiveSamples(samples, version, search_samples);
       };
     }
+    hooks.pump = [&bus, check_stop] {
+      check_stop();
+      bus.HandleFor(0);
+    };
     speculator = std::make_unique<Speculator>(&session, spec_generator, speculator_options,
                                               std::move(hooks));
     Speculator* spec = speculator.get();

@@ -92,7 +92,10 @@ bool Speculator::Work() {
   }
   try {
     if (work->sample) {
-      branches_[i] = session_->Branch(answer);
+      branches_[i] = session_->Branch(answer, [this] {
+        if (hooks_.pump) hooks_.pump();
+        CheckCancel();
+      });
     } else {
       session_->PrepareNext(branches_[i].get(), generator_);
     }

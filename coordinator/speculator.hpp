@@ -9,7 +9,8 @@
 //
 // Threads: single-threaded, on the thread that pumps the bus. Work() runs inside the answer
 // source's wait (LcmAnswerSource::set_idle_work); OnAnswer() runs in the answer handler, which
-// fires while Work() pumps the bus; CheckCancel() runs in the generator's poll hook.
+// fires while Work() pumps the bus; CheckCancel() runs in the generator's poll hook and, with
+// Hooks::pump, in the sampler's poll.
 
 #include <functional>
 #include <memory>
@@ -67,6 +68,9 @@ class Speculator {
     // its next query is shown without a Generate(); may be empty.
     std::function<void(const Eigen::MatrixXd& samples, int version)> publish_live;
     std::function<double()> clock;  // steady seconds; empty = SteadyNow()
+    // Handles what the bus holds without waiting, so that an answer is seen while a branch's
+    // posterior is sampled (and a moot update stops); may be empty.
+    std::function<void()> pump;
   };
   // session and generator must outlive the speculator. Throws std::invalid_argument for invalid
   // options.

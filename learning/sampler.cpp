@@ -114,6 +114,7 @@ void RunAdaptiveMetropolis(const PosteriorModel& model, const SamplerOptions& op
   long accepted = 0;
   int updates = 0;
   for (long t = 1; t <= total; ++t) {
+    if (options.poll && t % options.poll_interval == 0) options.poll();
     for (int i = 0; i < d; ++i) z[i] = draws.Normal();
     for (int i = 0; i < d; ++i) {
       double step = 0.0;
@@ -201,6 +202,9 @@ bool SamplerOptions::IsValid(std::string* why) const {
   }
   if (!std::isfinite(adapt_epsilon) || adapt_epsilon < 0.0) {
     return fail("adapt_epsilon must be finite and >= 0, got " + std::to_string(adapt_epsilon));
+  }
+  if (poll_interval < 1) {
+    return fail("poll_interval must be >= 1, got " + std::to_string(poll_interval));
   }
   return true;
 }

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 #include <string>
 
 #include "learning/posterior.hpp"
@@ -24,6 +25,10 @@ struct SamplerOptions {
   std::uint64_t seed = 0;
   // The ESS costs O(N · lags) per dimension (a few ms for 50,000 samples); off leaves it at 0.
   bool compute_effective_sample_size = true;
+  // Called every poll_interval iterations (empty: never). Whatever it throws ends the run there:
+  // the coordinator's speculation stops a moot branch's update this way, as a new answer comes.
+  std::function<void()> poll;
+  int poll_interval = 1024;
   bool IsValid(std::string* why) const;
 };
 

@@ -561,7 +561,12 @@ def main():
                     run.state = "todo"
                 runs.append(run)
     runs.sort(key=lambda r: (-DOMAIN_COST[r.cond.domain], -r.cond.session["num_options"]))
-    given = [shlex.quote(a) for a in sys.argv[1:] if not a.startswith("--dempref")]
+    # What was asked, less the binary (named first): "--dempref=PATH" or "--dempref PATH".
+    given, argv = [], sys.argv[1:]
+    for i, a in enumerate(argv):
+        if a.startswith("--dempref") or (i > 0 and argv[i - 1] == "--dempref"):
+            continue
+        given.append(shlex.quote(a))
     resume = " ".join([shlex.quote(args.dempref), "reproduce"] + given)
     todo = sum(r.state != "done" for r in runs)
     print("reproduce: %d runs (%d conditions x %d methods x %d seeds), %d finished already, %d to "

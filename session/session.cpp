@@ -269,8 +269,10 @@ Session::Session(SessionOptions options, QueryGenerator* generator, AnswerSource
 
 void Session::Resample(IterationRecord* record) { samples_ = SampleOf(posterior_, record); }
 
-Eigen::MatrixXd Session::SampleOf(const PosteriorModel& posterior, IterationRecord* record) const {
+Eigen::MatrixXd Session::SampleOf(const PosteriorModel& posterior, IterationRecord* record,
+                                  const std::function<void()>& poll) const {
   SamplerOptions sampler = options_.sampler;
+  sampler.poll = poll;
   sampler.seed =
       MixSeed(options_.seed, kSamplerStream + static_cast<std::uint64_t>(record->iteration));
   SamplerSummary summary;
@@ -426,7 +428,8 @@ PreparedQuery Session::MakeQuery(int iteration, int slot, const std::vector<Traj
   return q;
 }
 
-std::unique_ptr<SessionBranch> Session::Branch(const Answer& answer) const {
+std::unique_ptr<SessionBranch> Session::Branch(const Answer& answer,
+                                              const std::function<void()>& poll) const {
   if (!asking_query_) throw std::logic_error("session: Branch() while no query is being asked");
   ValidateAnswer(options_.answer_model, options_.num_options, answer);
   const JournaledQuery& q = *asking_query_;
@@ -442,7 +445,7 @@ std::unique_ptr<SessionBranch> Session::Branch(const Answer& answer) const {
   record.evaluations = q.evaluations;
   record.starts_done = q.starts_done;
   record.answer = answer;
-  branch->samples = SampleOf(branch->posterior, &record);
+  branch->samples = SampleOf(branch->posterior, &record, poll);
   return branch;
 }
 

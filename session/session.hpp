@@ -200,9 +200,11 @@ class Session {
   }
 
   // Speculation. While Ask() is out: the branch of `answer` to the query being asked (Learn and
-  // Resample on copies). Throws std::logic_error when no query is being asked,
-  // std::invalid_argument for an answer that does not fit.
-  std::unique_ptr<SessionBranch> Branch(const Answer& answer) const;
+  // Resample on copies). `poll` (may be empty) is called every thousand or so sampler iterations;
+  // what it throws leaves Branch() and the session as it was. Throws std::logic_error when no
+  // query is being asked, std::invalid_argument for an answer that does not fit.
+  std::unique_ptr<SessionBranch> Branch(const Answer& answer,
+                                        const std::function<void()>& poll = {}) const;
   // Optimises (on `generator`) and rolls out the query that follows the branch's answer, as Step()
   // would; no-op when that answer is the last. Whatever the generator throws leaves the session
   // and the branch as they were.
@@ -225,7 +227,8 @@ class Session {
  private:
   void Resample(IterationRecord* record);
   // Resample's draw for `posterior`, without touching the session.
-  Eigen::MatrixXd SampleOf(const PosteriorModel& posterior, IterationRecord* record) const;
+  Eigen::MatrixXd SampleOf(const PosteriorModel& posterior, IterationRecord* record,
+                           const std::function<void()>& poll = {}) const;
   // Learn's update, on the given posterior and incumbents.
   void LearnInto(const ShownQuery& shown, int slot, const Answer& answer, PosteriorModel* posterior,
                  std::vector<Trajectory>* incumbents) const;

@@ -253,6 +253,31 @@ TEST(SamplerTest, SamplesAreTheNormalisedChain) {
   }
 }
 
+TEST(SamplerTest, PollIsCalledEveryIntervalAndCanStopTheRun) {
+  const PosteriorModel model = TestModel(3, 4, 9);
+  SamplerOptions options;
+  options.num_samples = 2000;
+  options.burn_in = 500;
+  options.seed = 5;
+  const Eigen::MatrixXd unpolled = SamplePosterior(model, options);
+  std::vector<long> calls;
+  long iteration = 0;
+  options.poll_interval = 100;
+  options.poll = [&] { calls.push_back(iteration += 100); };
+  // Polling does not change the draw.
+  EXPECT_TRUE(SamplePosterior(model, options) == unpolled);
+  ASSERT_EQ(calls.size(), 25u);  // (500 + 2000) / 100
+  EXPECT_EQ(calls.back(), 2500);
+  // A poll that throws ends the run at once: no further poll, the exception comes out.
+  struct Stop {};
+  int polls = 0;
+  options.poll = [&] {
+    if (++polls == 3) throw Stop{};
+  };
+  EXPECT_THROW(SamplePosterior(model, options), Stop);
+  EXPECT_EQ(polls, 3);
+}
+
 TEST(SamplerTest, RejectsBadOptionsAndModels) {
   const PosteriorModel model = TestModel(2, 1, 1);
   std::string why;
@@ -269,6 +294,10 @@ TEST(SamplerTest, RejectsBadOptionsAndModels) {
   options = SamplerOptions();
   options.adapt_interval = 0;
   EXPECT_FALSE(options.IsValid(&why));
+  options = SamplerOptions();
+  options.poll_interval = 0;
+  EXPECT_FALSE(options.IsValid(&why));
+  EXPECT_NE(why.find("poll_interval"), std::string::npos);
   EXPECT_THROW(SamplePosterior(PosteriorModel(0), SamplerOptions()), std::invalid_argument);
 }
 
