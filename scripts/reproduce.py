@@ -48,7 +48,9 @@ EXPERIMENTS = [
 
 DOMAIN_LABELS = {"driver": "Driver", "lander": "Lunar Lander", "fetch": "Fetch Reach"}
 # Relative cost of one query per domain (measured, docs/reproduce.md): the longest runs start first.
-DOMAIN_COST = {"fetch": 6.0, "lander": 2.0, "driver": 1.0}
+# Relative CPU time of a query (docs/reproduce.md's estimate): the longest runs go first, and a
+# domain not measured yet is estimated from the measured ones with these ratios.
+DOMAIN_COST = {"fetch": 20.0, "lander": 5.0, "driver": 1.0}
 
 
 class Condition:
@@ -236,12 +238,13 @@ class Progress:
         if not self.lines:
             return None
         per_line = {d: self.seconds[d] / self.lines[d] for d in self.lines}
-        fallback = sum(per_line.values()) / len(per_line)
+        per_cost = sum(per_line[d] / DOMAIN_COST[d] for d in per_line) / len(per_line)
         left = 0.0
         for run in self.runs:
             if run.state == "done":
                 continue
-            left += max(0, self.queries + 1 - run.lines) * per_line.get(run.cond.domain, fallback)
+            d = run.cond.domain
+            left += max(0, self.queries + 1 - run.lines) * per_line.get(d, per_cost * DOMAIN_COST[d])
         return left / self.jobs
 
     def draw(self, final=False):

@@ -429,7 +429,7 @@ PreparedQuery Session::MakeQuery(int iteration, int slot, const std::vector<Traj
 }
 
 std::unique_ptr<SessionBranch> Session::Branch(const Answer& answer,
-                                              const std::function<void()>& poll) const {
+                                               const std::function<void()>& poll) const {
   if (!asking_query_) throw std::logic_error("session: Branch() while no query is being asked");
   ValidateAnswer(options_.answer_model, options_.num_options, answer);
   const JournaledQuery& q = *asking_query_;

@@ -41,7 +41,8 @@ class AnswerDuringTheFirstUpdate : public AnswerSource {
     const std::vector<Answer> answers = AllAnswers(o.answer_model, o.num_options);
     const std::vector<double> p = AnswerProbabilitiesUnder(session_->samples(), q.features,
                                                            o.answer_model, o.beta_pref, 2000);
-    const auto pick = own_ ? std::max_element(p.begin(), p.end()) : std::min_element(p.begin(), p.end());
+    const auto pick =
+        own_ ? std::max_element(p.begin(), p.end()) : std::min_element(p.begin(), p.end());
     answer_ = answers[static_cast<std::size_t>(pick - p.begin())];
     query_index_ = q.query_index;
     pumps_this_query = 0;
@@ -115,7 +116,8 @@ std::vector<IterationRecord> ColdRecords(const std::vector<IterationRecord>& war
   return cold.records();
 }
 
-void ExpectSameRecords(const std::vector<IterationRecord>& a, const std::vector<IterationRecord>& b) {
+void ExpectSameRecords(const std::vector<IterationRecord>& a,
+                       const std::vector<IterationRecord>& b) {
   ASSERT_EQ(a.size(), b.size());
   for (std::size_t i = 0; i < a.size(); ++i) {
     EXPECT_EQ(a[i].m, b[i].m) << "iteration " << i;
