@@ -42,12 +42,15 @@ else
   targets=(executor_test parallel_for_test json_option_test bus_checksum_test bus_validation_test
            bus_bus_test bus_sample_set_test bus_auth_test bus_udpm_test bus_probe workers_worker_test
            distributed_query_generator_test lcm_answer_source_test coordinator_start_scheduler_test
-           coordinator_worker_registry_test coordinator_candidate_scorer_test service_query_task_test
+           coordinator_worker_registry_test coordinator_candidate_scorer_test
+           coordinator_speculation_plan_test coordinator_speculator_test service_query_task_test
            service_session_follower_test service_session_tracker_test service_service_flags_test
            service_session_test service_three_hosts_test coordinator_resume_test
-           service_weak_answers_test)
+           service_weak_answers_test service_speculation_test)
   cmake --build "$build" -j "$(nproc)" --target "${targets[@]}"
   export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
   cd "$build"
-  ctest --output-on-failure -j "$(nproc)" -L '^(common|bus|workers|coordinator|service|multiprocess)$' "$@"
+  # Not the faults label: whole sessions against time limits, which the plain suite runs.
+  ctest --output-on-failure -j "$(nproc)" -L '^(common|bus|workers|coordinator|service|multiprocess)$' \
+    -LE '^faults$' "$@"
 fi
