@@ -53,8 +53,14 @@ enum class Channel {
   kAnswer,
   kAnswerAck,
   kSessionStatus,
+  kSpeculativeSampleChunk,  // the speculative next query's sample sets (their own numbering)
+  kSpeculativeSampleResend,
 };
-constexpr int kNumChannels = static_cast<int>(Channel::kSessionStatus) + 1;
+constexpr int kNumChannels = static_cast<int>(Channel::kSpeculativeSampleResend) + 1;
+
+bool IsSpeculative(Channel c) {
+  return c == Channel::kSpeculativeSampleChunk || c == Channel::kSpeculativeSampleResend;
+}
 
 // The kinds of hostile traffic, in the order the injector cycles through them (the --stats keys).
 enum class Category {
@@ -94,6 +100,10 @@ const char* ChannelName(Channel c) {
       return bus::kAnswerAckChannel;
     case Channel::kSessionStatus:
       return bus::kSessionStatusChannel;
+    case Channel::kSpeculativeSampleChunk:
+      return bus::kSpeculativeSampleChunkChannel;
+    case Channel::kSpeculativeSampleResend:
+      return bus::kSpeculativeSampleResendChannel;
   }
   return "?";
 }
@@ -144,7 +154,8 @@ class Injector {
       if (Own(m)) return;
       if (m.session_id == real_session_ && m.domain_options_json != kInjectedMark) {
         request_id_ = std::max(request_id_, m.request_id);
-        version_ = std::max(version_, m.posterior_version);
+        int64_t& version = m.speculative ? speculative_version_ : version_;
+        version = std::max(version, m.posterior_version);
         Keep(&requests_, m);
       }
     });
@@ -180,6 +191,15 @@ class Injector {
     listen->Subscribe<sample_resend_t>([this](const sample_resend_t& m) {
       if (!Own(m)) Real(m.session_id, &resends_, m);
     });
+    listen->Subscribe<sample_chunk_t>(bus::kSpeculativeSampleChunkChannel,
+                                      [this](const sample_chunk_t& m) {
+                                        if (Own(m) || m.num_values <= 64) return;
+                                        Real(m.session_id, &speculative_chunks_, m);
+                                      });
+    listen->Subscribe<sample_resend_t>(bus::kSpeculativeSampleResendChannel,
+                                       [this](const sample_resend_t& m) {
+                                         if (!Own(m)) Real(m.session_id, &speculative_resends_, m);
+                                       });
     listen->Subscribe<session_status_t>([this](const session_status_t& m) {
       if (!Own(m)) Real(m.session_id, &statuses_, m);
     });
@@ -256,6 +276,7 @@ class Injector {
     bus_->PublishRawSigned(ChannelName(c), bytes.data(), static_cast<int>(bytes.size()));
     return true;
   }
+  int64_t VersionOn(Channel c) const { return IsSpeculative(c) ? speculative_version_ : version_; }
   template <class T>
   bool Own(const T& m) const {
     return m.auth_sender == own_sender_;
@@ -410,8 +431,10 @@ class Injector {
       case Channel::kWorkerHeartbeat:
         return Encode(Heartbeat(s));
       case Channel::kSampleChunk:
+      case Channel::kSpeculativeSampleChunk:
         return Encode(Chunk(s, 0));
       case Channel::kSampleResend:
+      case Channel::kSpeculativeSampleResend:
         return Encode(Resend(s, 0));
       case Channel::kQueryRequest:
         return Encode(Request(s, 0, 0));
@@ -437,8 +460,9 @@ class Injector {
   std::vector<uint8_t> Nan(Channel c) {
     const int64_t s = real_session_ != 0 ? real_session_ : OtherSession();
     switch (c) {
-      case Channel::kSampleChunk: {
-        auto m = Chunk(s, version_);
+      case Channel::kSampleChunk:
+      case Channel::kSpeculativeSampleChunk: {
+        auto m = Chunk(s, VersionOn(c));
         m.values[3] = kNaN;
         return Encode(m);
       }
@@ -467,8 +491,9 @@ class Injector {
         m.threads = -3;
         return Encode(m);
       }
-      case Channel::kSampleResend: {
-        auto m = Resend(s, version_);
+      case Channel::kSampleResend:
+      case Channel::kSpeculativeSampleResend: {
+        auto m = Resend(s, VersionOn(c));
         m.chunk_indices = {-5};
         return Encode(m);
       }
@@ -505,8 +530,9 @@ class Injector {
         m.domains = {"driver", "Not A Name!"};
         return Encode(m);
       }
-      case Channel::kSampleChunk: {
-        auto m = Chunk(s, version_);
+      case Channel::kSampleChunk:
+      case Channel::kSpeculativeSampleChunk: {
+        auto m = Chunk(s, VersionOn(c));
         m.num_samples = 11;  // 44 values expected, 40 carried
         return Encode(m);
       }
@@ -535,8 +561,9 @@ class Injector {
         m.start_indices.assign(5000, 0);
         return Encode(m);
       }
-      case Channel::kSampleResend: {
-        auto m = Resend(s, version_);
+      case Channel::kSampleResend:
+      case Channel::kSpeculativeSampleResend: {
+        auto m = Resend(s, VersionOn(c));
         m.request_all = false;
         m.chunk_indices.clear();
         return Encode(m);
@@ -570,9 +597,11 @@ class Injector {
       // Only older versions: a chunk of a newer version of the real session is indistinguishable
       // from the coordinator's next set (that would be forgery, not staleness).
       case Channel::kSampleChunk:
-        return version_ > 0 ? Encode(Chunk(s, version_ - 1)) : std::vector<uint8_t>{};
+      case Channel::kSpeculativeSampleChunk:
+        return VersionOn(c) > 0 ? Encode(Chunk(s, VersionOn(c) - 1)) : std::vector<uint8_t>{};
       case Channel::kSampleResend:
-        return Encode(Resend(s, std::max<int64_t>(0, version_ - 1)));
+      case Channel::kSpeculativeSampleResend:
+        return Encode(Resend(s, std::max<int64_t>(0, VersionOn(c) - 1)));
       case Channel::kQueryRequest:
         return request_id_ > 0 ? Encode(Request(s, request_id_ - 1, version_))
                                : std::vector<uint8_t>{};
@@ -616,18 +645,21 @@ class Injector {
         m.status = "idle";
         return Encode(m);
       }
-      case Channel::kSampleChunk: {
-        // The next posterior version's set, checksums right, values made up.
-        if (chunks_.empty()) return {};
-        const auto& real = chunks_.back();
+      case Channel::kSampleChunk:
+      case Channel::kSpeculativeSampleChunk: {
+        // The next posterior version's (or speculative set's) set, checksums right, values made up.
+        const auto& chunks = IsSpeculative(c) ? speculative_chunks_ : chunks_;
+        if (chunks.empty()) return {};
+        const auto& real = chunks.back();
         const int32_t rows = 10;
         std::vector<double> values(static_cast<std::size_t>(rows * real.dim));
         for (auto& v : values) v = std::uniform_real_distribution<double>(-1.0, 1.0)(rng_);
         return Encode(
             bus::MakeSampleChunks(s, real.posterior_version + 1, rows, real.dim, values)[0]);
       }
-      case Channel::kSampleResend: {
-        auto m = Resend(s, version_);
+      case Channel::kSampleResend:
+      case Channel::kSpeculativeSampleResend: {
+        auto m = Resend(s, VersionOn(c));
         m.worker_id = worker;
         m.request_all = true;
         m.chunk_indices.clear();
@@ -744,6 +776,10 @@ class Injector {
         return pick(acks_);
       case Channel::kSessionStatus:
         return pick(statuses_);
+      case Channel::kSpeculativeSampleChunk:
+        return pick(speculative_chunks_);
+      case Channel::kSpeculativeSampleResend:
+        return pick(speculative_resends_);
     }
     return {};
   }
@@ -753,7 +789,8 @@ class Injector {
   std::mt19937_64 rng_;
   int64_t real_session_ = 0;
   int64_t request_id_ = 0;
-  int64_t version_ = 0;
+  int64_t version_ = 0;              // the live posterior's, from the requests
+  int64_t speculative_version_ = 0;  // the speculative sets' number, from speculative requests
   std::set<int64_t> fake_sessions_;
   std::set<std::string> workers_;
   std::deque<query_request_t> requests_;
@@ -766,6 +803,8 @@ class Injector {
   std::deque<query_t> queries_;
   std::deque<answer_ack_t> acks_;
   std::deque<sample_resend_t> resends_;
+  std::deque<sample_chunk_t> speculative_chunks_;
+  std::deque<sample_resend_t> speculative_resends_;
   std::deque<session_status_t> statuses_;
 };
 

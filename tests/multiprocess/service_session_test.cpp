@@ -297,7 +297,8 @@ TEST(ServiceSession, ForgeriesAndReplaysOnEveryChannelAreRefusedAndTheResultIsUn
          {bus::kWorkerHeartbeatChannel, bus::kSampleChunkChannel, bus::kSampleResendChannel,
           bus::kQueryRequestChannel, bus::kWorkRequestChannel, bus::kWorkGrantChannel,
           bus::kCandidateChannel, bus::kQueryChannel, bus::kAnswerChannel, bus::kAnswerAckChannel,
-          bus::kSessionStatusChannel}) {
+          bus::kSessionStatusChannel, bus::kSpeculativeSampleChunkChannel,
+          bus::kSpeculativeSampleResendChannel}) {
       EXPECT_GT(sent.value(channel, nlohmann::json::object()).value("forged", 0), 0)
           << forger << " " << channel;
     }
@@ -323,6 +324,7 @@ TEST(ServiceSession, ForgeriesAndReplaysOnEveryChannelAreRefusedAndTheResultIsUn
                    {{bus::kQueryRequestChannel, 1},
                     {bus::kWorkGrantChannel, 1},
                     {bus::kSampleChunkChannel, 1},
+                    {bus::kSpeculativeSampleChunkChannel, 1},
                     {bus::kSessionStatusChannel, 1}});
   }
   expect_refused(
