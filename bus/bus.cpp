@@ -44,15 +44,17 @@ bool BusOptions::IsValid(std::string* why) const {
 namespace internal {
 
 void SubscriptionBase::OnMessage(const lcm::ReceiveBuffer* rbuf, const std::string& channel) {
+  DispatchObserver* observer = bus_->dispatch_observer_;
+  if (observer != nullptr) observer->BeforeDispatch(channel_);
   try {
-    CountReceived();
-    if (!Authenticate(*rbuf)) return;
-    Dispatch(*rbuf, channel);
+    CountReceived(rbuf->data_size);
+    if (Authenticate(*rbuf)) Dispatch(*rbuf, channel);
   } catch (...) {
     // Dispatch already guards decode and the handler; this catches failures of the bookkeeping
     // itself (bad_alloc), which must not unwind through LCM's C code either.
     RecordHandlerException(std::current_exception());
   }
+  if (observer != nullptr) observer->AfterDispatch(channel_);
 }
 
 bool SubscriptionBase::Authenticate(const lcm::ReceiveBuffer& rbuf) {
@@ -83,7 +85,10 @@ bool SubscriptionBase::Authenticate(const lcm::ReceiveBuffer& rbuf) {
   return true;
 }
 
-void SubscriptionBase::CountReceived() { bus_->Bump(channel_, &ChannelCounters::received); }
+void SubscriptionBase::CountReceived(std::uint32_t bytes) {
+  bus_->BumpWithBytes(channel_, &ChannelCounters::received, &ChannelCounters::received_bytes,
+                      static_cast<int64_t>(bytes));
+}
 
 void SubscriptionBase::CountDecodeFailure(const char* type, const std::string& why) {
   bus_->Warn(channel_, "decode", &ChannelCounters::decode_failures,
@@ -174,7 +179,7 @@ void Bus::PublishEncoded(const std::string& channel, uint8_t* data, int size, bo
     throw std::runtime_error("Bus::Publish on " + channel + ": LCM could not send " +
                              std::to_string(size) + " bytes on " + url_);
   }
-  Bump(channel, &ChannelCounters::published);
+  BumpWithBytes(channel, &ChannelCounters::published, &ChannelCounters::published_bytes, size);
 }
 
 Bus::SubscriptionId Bus::AddSubscription(std::unique_ptr<internal::SubscriptionBase> subscription) {
@@ -269,6 +274,14 @@ void Bus::NoteSenders(const std::string& channel, std::size_t senders) {
 void Bus::Bump(const std::string& channel, int64_t ChannelCounters::*counter) {
   std::lock_guard<std::mutex> lock(counters_mutex_);
   ++(counters_[channel].*counter);
+}
+
+void Bus::BumpWithBytes(const std::string& channel, int64_t ChannelCounters::*counter,
+                        int64_t ChannelCounters::*bytes_counter, int64_t bytes) {
+  std::lock_guard<std::mutex> lock(counters_mutex_);
+  ChannelCounters& c = counters_[channel];
+  ++(c.*counter);
+  c.*bytes_counter += bytes;
 }
 
 void Bus::Warn(const std::string& channel, const char* reason, int64_t ChannelCounters::*counter,

@@ -66,9 +66,11 @@ struct MessageInfo {
 // "invalid" and "handler_exception", and with a key "unsigned", "bad_mac" and "replay"; owners
 // add their own with CountDrop().
 struct ChannelCounters {
-  int64_t published = 0;         // messages handed to LCM
+  int64_t published = 0;        // messages handed to LCM
+  int64_t published_bytes = 0;  // their encoded bytes (LCM's own headers and fragments not counted)
   int64_t publish_failures = 0;  // LCM refused to send
   int64_t received = 0;          // messages delivered to a subscription (decoded or not)
+  int64_t received_bytes = 0;    // their encoded bytes
   int64_t handled = 0;           // handler calls (even ones that threw)
   int64_t decode_failures = 0;   // bytes that are not this type (wrong fingerprint, truncated, ...)
   int64_t invalid = 0;           // decoded but failed IsValid()
@@ -82,6 +84,16 @@ struct ChannelCounters {
 };
 
 class Bus;
+
+// Told of every message a subscription is about to take (its authentication, decoding and
+// handler) and when it is done, on the pumping thread, with the full channel name: lets an owner
+// account its time per channel (the coordinator's CPU accounting). Must not throw.
+class DispatchObserver {
+ public:
+  virtual ~DispatchObserver() = default;
+  virtual void BeforeDispatch(const std::string& channel) noexcept = 0;
+  virtual void AfterDispatch(const std::string& channel) noexcept = 0;
+};
 
 namespace internal {
 
@@ -110,7 +122,7 @@ class SubscriptionBase {
 
  protected:
   virtual void Dispatch(const lcm::ReceiveBuffer& rbuf, const std::string& channel) = 0;
-  void CountReceived();
+  void CountReceived(std::uint32_t bytes);
   void CountDecodeFailure(const char* type, const std::string& why);
   void CountInvalid(const std::string& why);
   void CountHandled();
@@ -189,6 +201,10 @@ class Bus {
   Bus(const Bus&) = delete;
   Bus& operator=(const Bus&) = delete;
 
+  // The observer of every dispatch (may be null: none); it must outlive its use. Set it while no
+  // thread pumps.
+  void set_dispatch_observer(DispatchObserver* observer) { dispatch_observer_ = observer; }
+
   // The URL in use (after $LCM_DEFAULT_URL and LCM's default).
   const std::string& url() const { return url_; }
   const BusOptions& options() const { return options_; }
@@ -262,6 +278,9 @@ class Bus {
   void Warn(const std::string& channel, const char* reason, int64_t ChannelCounters::*counter,
             const std::string& text);
   void Bump(const std::string& channel, int64_t ChannelCounters::*counter);
+  // Bump() of a message count and its byte count together.
+  void BumpWithBytes(const std::string& channel, int64_t ChannelCounters::*counter,
+                     int64_t ChannelCounters::*bytes_counter, int64_t bytes);
   void RecordHandlerException(const std::string& channel, std::exception_ptr error);
   void FinishHandle(int status);
 
@@ -282,6 +301,7 @@ class Bus {
   // written into the middle of another thread's message corrupts the stream for good).
   std::mutex write_mutex_;
   std::unique_ptr<MessageAuthenticator> authenticator_;  // null without a key
+  DispatchObserver* dispatch_observer_ = nullptr;
   const int64_t sender_id_;
   int64_t counter_ = 0;  // the last auth_counter sent; under write_mutex_
   std::unique_ptr<lcm::LCM> lcm_;

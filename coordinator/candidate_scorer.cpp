@@ -17,8 +17,8 @@ double RelativeDifference(double a, double b) {
 }  // namespace
 
 CandidateScorer::CandidateScorer(const QueryProblem& problem, const Eigen::MatrixXd& search_samples,
-                                 double objective_tolerance)
-    : problem_(problem), objective_tolerance_(objective_tolerance) {
+                                 double objective_tolerance, CpuAccount* cpu)
+    : problem_(problem), objective_tolerance_(objective_tolerance), cpu_(cpu) {
   // The workers search on the set sent (the thinned one) and report their objective on it.
   if (search_samples.rows() != problem.objective->samples().rows()) {
     const QueryObjective& full = *problem.objective;
@@ -70,6 +70,7 @@ CandidateScore CandidateScorer::ScoreOne(const UnscoredCandidate& c, StartResult
                                          Lane& lane) {
   // Its features as reported, then, when that score could beat the best checked so far, its x
   // simulated here too.
+  const CpuAccount::Scope scoring(cpu_, CpuActivity::kScoring);
   CandidateScore out;
   out.candidate = c;
   Eigen::MatrixXd& features = result.new_features;
@@ -88,7 +89,11 @@ CandidateScore CandidateScorer::ScoreOne(const UnscoredCandidate& c, StartResult
     }
     if (could_win) {
       out.simulated = true;
-      const Eigen::MatrixXd simulated = lane.full->NewFeatures(result.x);
+      Eigen::MatrixXd simulated;
+      {
+        const CpuAccount::Scope rollout(cpu_, CpuActivity::kRollouts);
+        simulated = lane.full->NewFeatures(result.x);
+      }
       if (simulated != features) {
         const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());
         out.features_mismatch =
@@ -124,6 +129,7 @@ void CandidateScorer::Apply(const CandidateScore& score, StartResult& result) {
 
 void CandidateScorer::ScoreTrusted(StartResult* result) {
   if (result->x.size() == 0) return;
+  const CpuAccount::Scope scoring(cpu_, CpuActivity::kScoring);
   // One objective for every candidate: the score the workers' candidates get.
   QueryEvaluator& evaluator = *lanes_.front().full;
   result->value = evaluator.Score(result->new_features);

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "coordinator/cpu_accounting.hpp"
 #include "learning/query_objective.hpp"
 #include "optimisation/query_optimizer.hpp"
 
@@ -45,9 +46,10 @@ class CandidateScorer {
  public:
   // problem (and what it points to) and search_samples (the set the workers search on; with as
   // many rows as the problem's samples it is the full set) must outlive the scorer.
-  // objective_tolerance: relative, see DistributedQueryGeneratorOptions.
+  // objective_tolerance: relative, see DistributedQueryGeneratorOptions. cpu (may be null, else
+  // outlives the scorer): scoring and rollouts are accounted there, on the threads that do them.
   CandidateScorer(const QueryProblem& problem, const Eigen::MatrixXd& search_samples,
-                  double objective_tolerance);
+                  double objective_tolerance, CpuAccount* cpu = nullptr);
   CandidateScorer(const CandidateScorer&) = delete;
   CandidateScorer& operator=(const CandidateScorer&) = delete;
 
@@ -79,6 +81,7 @@ class CandidateScorer {
 
   const QueryProblem& problem_;
   const double objective_tolerance_;
+  CpuAccount* const cpu_;
   std::unique_ptr<QueryObjective> search_objective_;  // null when the search set is the full set
   QueryProblem search_problem_;
   std::vector<Lane> lanes_;  // lanes_[0] always exists

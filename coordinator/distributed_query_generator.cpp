@@ -92,6 +92,15 @@ DistributedQueryGenerator::DistributedQueryGenerator(bus::Bus* bus, int64_t sess
       speculative_sender_(bus, session_id, SpeculativeSenderOptions()) {
   std::string why;
   if (!options_.IsValid(&why)) throw std::invalid_argument("distributed query generator: " + why);
+  process_cpu_at_construction_ = ProcessCpuSeconds();
+  cpu_observer_ = std::make_unique<ChannelCpuObserver>(
+      bus_, &cpu_,
+      std::map<std::string, CpuActivity>{
+          {bus::kWorkRequestChannel, CpuActivity::kGrants},
+          {bus::kCandidateChannel, CpuActivity::kCandidates},
+          {bus::kWorkerHeartbeatChannel, CpuActivity::kHeartbeats},
+          {bus::kSampleResendChannel, CpuActivity::kSampleSets},
+          {bus::kSpeculativeSampleResendChannel, CpuActivity::kSampleSets}});
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::worker_heartbeat_t>(
       [this](const dempref_lcm::worker_heartbeat_t& m) { OnHeartbeat(m); }));
   subscriptions_.push_back(bus_->Subscribe<dempref_lcm::work_request_t>(
@@ -102,6 +111,16 @@ DistributedQueryGenerator::DistributedQueryGenerator(bus::Bus* bus, int64_t sess
 
 DistributedQueryGenerator::~DistributedQueryGenerator() {
   for (auto id : subscriptions_) bus_->Unsubscribe(id);
+}
+
+DistributedQueryGenerator::Baseline DistributedQueryGenerator::TakeBaseline() const {
+  return Baseline{cpu_.Snapshot(), ProcessCpuSeconds(), TrafficOf(*bus_)};
+}
+
+void DistributedQueryGenerator::CloseFigures(Request& r) const {
+  r.report.cpu = cpu_.Snapshot() - r.cpu_at_start;
+  r.report.process_cpu_seconds = ProcessCpuSeconds() - r.process_cpu_at_start;
+  r.report.traffic = TrafficBetween(r.traffic_at_start, TrafficOf(*bus_));
 }
 
 void DistributedQueryGenerator::Drop(const char* channel, const std::string& reason,
@@ -364,6 +383,7 @@ void DistributedQueryGenerator::Record(StartResult result, const std::string& wh
 void DistributedQueryGenerator::RunInProcess(const std::vector<int>& starts,
                                              const std::string& reason) {
   if (starts.empty()) return;
+  const CpuAccount::Scope in_process(&cpu_, CpuActivity::kInProcess);
   Request& r = *active_;
   r.report.in_process_reason = reason;
   r.report.starts_in_process += static_cast<int>(starts.size());
@@ -388,6 +408,7 @@ void DistributedQueryGenerator::RunInProcess(const std::vector<int>& starts,
 
 void DistributedQueryGenerator::PublishSamples(const Eigen::MatrixXd& samples, int64_t version,
                                                int search_samples) {
+  const CpuAccount::Scope sample_sets(&cpu_, CpuActivity::kSampleSets);
   Eigen::MatrixXd search = ThinSamples(samples, search_samples);
   if (version != sent_version_) {
     sent_samples_ = std::move(search);
@@ -410,9 +431,13 @@ void DistributedQueryGenerator::PublishLiveSamples(const Eigen::MatrixXd& sample
 
 void DistributedQueryGenerator::BeginRequest(const QueryProblem& problem,
                                              const QueryOptimizerOptions& options,
-                                             int posterior_version, double t0, bool speculative) {
+                                             int posterior_version, double t0, bool speculative,
+                                             Baseline baseline) {
   active_.emplace();
   Request& r = *active_;
+  r.cpu_at_start = baseline.cpu;
+  r.process_cpu_at_start = baseline.process_cpu;
+  r.traffic_at_start = std::move(baseline.traffic);
   r.speculative = speculative;
   r.report.speculative = speculative;
   const Eigen::MatrixXd& set = speculative ? speculative_samples_ : sent_samples_;
@@ -426,7 +451,7 @@ void DistributedQueryGenerator::BeginRequest(const QueryProblem& problem,
   r.options.deadline_seconds = std::min(options.deadline_seconds, options_.deadline_seconds);
   scheduler_.Begin(options.num_starts, t0);
   r.results.resize(static_cast<std::size_t>(options.num_starts));
-  r.scorer = std::make_unique<CandidateScorer>(problem, set, options_.objective_tolerance);
+  r.scorer = std::make_unique<CandidateScorer>(problem, set, options_.objective_tolerance, &cpu_);
   problem.Bounds(&r.lower, &r.upper);
   r.deadline =
       std::isfinite(r.options.deadline_seconds) ? t0 + r.options.deadline_seconds : kInfinity;
@@ -463,10 +488,15 @@ QueryOptimizerSummary DistributedQueryGenerator::Generate(const QueryProblem& pr
   if (posterior_version < 0)
     throw std::invalid_argument("distributed query generator: posterior_version < 0");
   const double t0 = clock_();
-  // Heartbeats that queued while the caller was busy (sampling) count before anything is decided.
-  bus_->HandleFor(0);
+  Baseline baseline = TakeBaseline();
+  {
+    const CpuAccount::Scope other(&cpu_, CpuActivity::kOther);
+    // Heartbeats that queued while the caller was busy (sampling) count before anything is
+    // decided.
+    bus_->HandleFor(0);
+  }
   PublishSamples(samples, posterior_version, options.search_samples);
-  return Serve(problem, options, posterior_version, t0, /*speculative=*/false);
+  return Serve(problem, options, posterior_version, t0, /*speculative=*/false, std::move(baseline));
 }
 
 QueryOptimizerSummary DistributedQueryGenerator::GenerateSpeculative(
@@ -477,12 +507,19 @@ QueryOptimizerSummary DistributedQueryGenerator::GenerateSpeculative(
   if (posterior_version < 0)
     throw std::invalid_argument("distributed query generator: posterior_version < 0");
   const double t0 = clock_();
-  bus_->HandleFor(0);
-  speculative_samples_ = ThinSamples(problem.objective->samples(), options.search_samples);
-  speculative_sender_.SetSamples(next_speculative_set_++, speculative_samples_);
-  ++stats_.speculative_sample_sets_published;
-  speculative_sender_.PublishAll();
-  return Serve(problem, options, posterior_version, t0, /*speculative=*/true);
+  Baseline baseline = TakeBaseline();
+  {
+    const CpuAccount::Scope other(&cpu_, CpuActivity::kOther);
+    bus_->HandleFor(0);
+  }
+  {
+    const CpuAccount::Scope sample_sets(&cpu_, CpuActivity::kSampleSets);
+    speculative_samples_ = ThinSamples(problem.objective->samples(), options.search_samples);
+    speculative_sender_.SetSamples(next_speculative_set_++, speculative_samples_);
+    ++stats_.speculative_sample_sets_published;
+    speculative_sender_.PublishAll();
+  }
+  return Serve(problem, options, posterior_version, t0, /*speculative=*/true, std::move(baseline));
 }
 
 void DistributedQueryGenerator::AbandonRequest() {
@@ -491,6 +528,7 @@ void DistributedQueryGenerator::AbandonRequest() {
   scheduler_.Close();
   r.report.cancelled = true;
   r.report.seconds = clock_() - r.t0;
+  CloseFigures(r);
   ++stats_.requests_cancelled;
   spdlog::info("coordinator: request {} cancelled", r.request_id);
   reports_.push_back(r.report);
@@ -500,8 +538,11 @@ void DistributedQueryGenerator::AbandonRequest() {
 QueryOptimizerSummary DistributedQueryGenerator::Serve(const QueryProblem& problem,
                                                        const QueryOptimizerOptions& options,
                                                        int posterior_version, double t0,
-                                                       bool speculative) {
-  BeginRequest(problem, options, posterior_version, t0, speculative);
+                                                       bool speculative, Baseline baseline) {
+  {
+    const CpuAccount::Scope other(&cpu_, CpuActivity::kOther);
+    BeginRequest(problem, options, posterior_version, t0, speculative, std::move(baseline));
+  }
   active_->t0 = t0;
 
   if (!registry_.HeardAvailableWithin(options_.no_worker_seconds, t0)) {
@@ -515,19 +556,26 @@ QueryOptimizerSummary DistributedQueryGenerator::Serve(const QueryProblem& probl
   WaitForCandidates();
   // What came in is scored now: nothing else is left to do.
   scheduler_.Close();
-  ScoreCandidates(/*wait_for_idle_core=*/false);
+  {
+    const CpuAccount::Scope scoring(&cpu_, CpuActivity::kScoring);
+    ScoreCandidates(/*wait_for_idle_core=*/false);
+  }
   RunOneStartIfNothingCame();
   return Finish(t0);
 }
 
 void DistributedQueryGenerator::WaitForCandidates() {
   Request& r = *active_;
+  // Every step of this loop is "other" but for the handlers and scoring inside it.
+  std::optional<CpuAccount::Scope> step(std::in_place, &cpu_, CpuActivity::kOther);
   bus_->Publish(r.msg);
   r.last_publish = clock_();
   spdlog::info("coordinator: request {} (posterior version {}, {} starts) to {} worker(s)",
                r.request_id, r.posterior_version, scheduler_.total_starts(),
                r.report.workers_at_start);
   while (!scheduler_.AllDone()) {
+    step.reset();  // closed each step, so that the figures are whole whenever the loop ends
+    step.emplace(&cpu_, CpuActivity::kOther);
     const double now = clock_();
     if (now >= r.deadline) {
       r.report.deadline_hit = true;
@@ -561,6 +609,7 @@ void DistributedQueryGenerator::WaitForCandidates() {
     }
     const double wait = std::min({r.deadline - now, options_.republish_seconds, 0.01});
     PumpOnce(static_cast<int>(std::ceil(std::max(0.0, wait) * 1000.0)));
+    const CpuAccount::Scope scoring(&cpu_, CpuActivity::kScoring);
     ScoreCandidates(/*wait_for_idle_core=*/true);
   }
 }
@@ -588,6 +637,7 @@ QueryOptimizerSummary DistributedQueryGenerator::Finish(double t0) {
     if (result.start_index < 0) continue;
     ++summary.starts_done;
     summary.evaluations += result.evaluations;
+    r.report.start_seconds += result.seconds;
     summary.deadline_hit |= result.status == StartStatus::kDeadline;
     if (result.x.size() > 0 && (summary.best.x.size() == 0 || result.value > summary.best.value)) {
       summary.best = result;
@@ -603,6 +653,7 @@ QueryOptimizerSummary DistributedQueryGenerator::Finish(double t0) {
   r.report.deadline_hit = summary.deadline_hit;
   if (r.report.starts_in_process == summary.starts_requested && !r.speculative)
     ++stats_.queries_all_in_process;
+  CloseFigures(r);
   spdlog::info(
       "coordinator: request {} done in {:.3f} s: {} of {} starts ({} in-process), best start {} "
       "objective {:.6g}{}",
@@ -634,9 +685,13 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
                     {"best_start", q.best_start},
                     {"best_value", q.best_value},
                     {"seconds", q.seconds},
+                    {"start_seconds", q.start_seconds},
                     {"deadline_hit", q.deadline_hit},
                     {"speculative", q.speculative},
-                    {"cancelled", q.cancelled}});
+                    {"cancelled", q.cancelled},
+                    {"cpu_seconds", q.cpu.Json()},
+                    {"process_cpu_seconds", q.process_cpu_seconds},
+                    {"traffic", TrafficJson(q.traffic)}});
   }
   nlohmann::json workers = nlohmann::json::object();
   const double now = clock_();
@@ -671,6 +726,8 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
           {"workers_seen", stats_.workers_seen},
           {"starts_by_worker", stats_.starts_by_worker},
           {"drops", stats_.drops},
+          {"cpu_seconds", cpu_.Snapshot().Json()},
+          {"process_cpu_seconds", ProcessCpuSeconds() - process_cpu_at_construction_},
           {"per_query", queries},
           {"speculative_per_query", speculative},
           {"workers", workers}};

@@ -36,6 +36,7 @@
 #include "bus/bus.hpp"
 #include "bus/sample_set.hpp"
 #include "coordinator/candidate_scorer.hpp"
+#include "coordinator/cpu_accounting.hpp"
 #include "coordinator/start_scheduler.hpp"
 #include "coordinator/worker_registry.hpp"
 #include "session/session.hpp"
@@ -102,9 +103,17 @@ struct QueryReport {
   int best_start = -1;
   double best_value = 0.0;
   double seconds = 0.0;
+  // The starts' own times as their candidates report them, summed (what W workers would share
+  // ideally).
+  double start_seconds = 0.0;
   bool deadline_hit = false;
   bool speculative = false;  // a query for an answer not given yet (GenerateSpeculative)
   bool cancelled = false;    // abandoned before it finished (AbandonRequest)
+  // From the call's start to its end: the coordinator's CPU time by activity (thread CPU clocks,
+  // scoring threads included), the whole process's CPU time, and the bus traffic per channel.
+  CpuTimes cpu;
+  double process_cpu_seconds = 0.0;
+  BusTraffic traffic;
 };
 
 struct DistributedQueryGeneratorStats {
@@ -206,7 +215,20 @@ class DistributedQueryGenerator : public QueryGenerator {
     QueryReport report;
     bool speculative = false;
     double t0 = 0.0;  // on clock_
+    // What the CPU account, the process clock and the bus counters said when the call began.
+    CpuTimes cpu_at_start;
+    double process_cpu_at_start = 0.0;
+    BusTraffic traffic_at_start;
   };
+  // The figures a call starts its report from (taken before its sample set goes out).
+  struct Baseline {
+    CpuTimes cpu;
+    double process_cpu = 0.0;
+    BusTraffic traffic;
+  };
+  Baseline TakeBaseline() const;
+  // Fills the report's CPU and traffic figures from the request's baseline to now.
+  void CloseFigures(Request& r) const;
 
   void OnHeartbeat(const dempref_lcm::worker_heartbeat_t& msg);
   void OnWorkRequest(const dempref_lcm::work_request_t& msg);
@@ -221,10 +243,11 @@ class DistributedQueryGenerator : public QueryGenerator {
   // set: the search set sent for it (sent_samples_ or speculative_samples_), named on the wire by
   // wire_version and checksum.
   void BeginRequest(const QueryProblem& problem, const QueryOptimizerOptions& options,
-                    int posterior_version, double t0, bool speculative);
+                    int posterior_version, double t0, bool speculative, Baseline baseline);
   // Generate() and GenerateSpeculative() after the samples are sent.
   QueryOptimizerSummary Serve(const QueryProblem& problem, const QueryOptimizerOptions& options,
-                              int posterior_version, double t0, bool speculative);
+                              int posterior_version, double t0, bool speculative,
+                              Baseline baseline);
   // Pumps the bus, grants, recovers and scores until every start is done, the deadline passes or
   // the rest ran in-process (no worker, or a stall).
   void WaitForCandidates();
@@ -247,6 +270,11 @@ class DistributedQueryGenerator : public QueryGenerator {
   bus::Bus* bus_;
   const int64_t session_id_;
   const DistributedQueryGeneratorOptions options_;
+  // The CPU account (every Generate*() and every message this bus dispatches) and its figures at
+  // construction, for the totals.
+  CpuAccount cpu_;
+  std::unique_ptr<ChannelCpuObserver> cpu_observer_;
+  double process_cpu_at_construction_ = 0.0;
   const std::function<double()> clock_;  // options_.clock, or SteadyNow
   bus::SampleSetSender sender_;
   const Eigen::MatrixXd* samples_ = nullptr;

@@ -30,8 +30,10 @@ nlohmann::json BusCountersJson(const bus::Bus& bus) {
     nlohmann::json drops = nlohmann::json::object();
     for (const auto& [reason, n] : c.drops) drops[reason] = n;
     out[channel] = {{"published", c.published},
+                    {"published_bytes", c.published_bytes},
                     {"publish_failures", c.publish_failures},
                     {"received", c.received},
+                    {"received_bytes", c.received_bytes},
                     {"handled", c.handled},
                     {"decode_failures", c.decode_failures},
                     {"invalid", c.invalid},

@@ -11,9 +11,9 @@
 
 namespace dempref {
 
-// {"<full channel>": {"received", "handled", "decode_failures", "invalid", "unauthenticated",
-// "authenticated_senders", "handler_exceptions", "published", "publish_failures",
-// "drops": {reason: n}, "last_problem"}}.
+// {"<full channel>": {"received", "received_bytes", "handled", "decode_failures", "invalid",
+// "unauthenticated", "authenticated_senders", "handler_exceptions", "published", "published_bytes",
+// "publish_failures", "drops": {reason: n}, "last_problem"}}.
 nlohmann::json BusCountersJson(const bus::Bus& bus);
 
 // Sum over channels of every drop the bus counted: decode failures, invalid messages, handler

@@ -10,6 +10,8 @@ target_compile_definitions(dempref PRIVATE
 if(DEMPREF_BUILD_BENCHMARKS)
   add_executable(bench_query bench_query.cpp)
   target_link_libraries(bench_query PRIVATE dempref::session CLI11::CLI11)
+  add_executable(bench_start_times bench_start_times.cpp)
+  target_link_libraries(bench_start_times PRIVATE dempref::session CLI11::CLI11)
   add_executable(bench_local_search bench_local_search.cpp)
   target_link_libraries(bench_local_search PRIVATE dempref::session CLI11::CLI11)
 endif()

@@ -98,6 +98,19 @@ Worker::Worker(bus::Bus* bus, WorkerOptions options, Executor* executor)
       [this](const dempref_lcm::sample_chunk_t& m) { OnChunk(m, &speculative_receiver_); }));
   spdlog::info("worker {} on {}: {} thread(s), domains {}", id_, host_, num_threads_,
                nlohmann::json(DomainNames()).dump());
+  if (options_.simulate) {
+    spdlog::warn(
+        "worker {}: SIMULATION: starts are not computed: each waits a time drawn from {} (mean "
+        "{:.4g} s, seed {}) and returns one real candidate replayed; figures made with this "
+        "worker are SIMULATED",
+        id_, options_.simulate->name(), options_.simulate->mean(), options_.seed);
+  }
+}
+
+void Worker::WakeSimulatedWaits() {
+  // The stop flag is set before this; taking the mutex orders it before a waiter's check.
+  { std::lock_guard<std::mutex> lock(wait_mutex_); }
+  wait_cv_.notify_all();
 }
 
 Worker::~Worker() {
@@ -105,6 +118,7 @@ Worker::~Worker() {
     std::unique_lock<std::mutex> lock(mutex_);
     shutting_down_ = true;
     if (active_) active_->stop->store(true);
+    WakeSimulatedWaits();
     queue_.clear();
     drainers_ -= executor_.Withdraw(&drain_);
     drained_.wait(lock, [this] { return drainers_ == 0; });
@@ -137,6 +151,14 @@ nlohmann::json Worker::StatsJson() const {
           {"sample_sets_completed", s.sample_sets_completed},
           {"chunks_dropped_on_purpose", s.chunks_dropped_on_purpose},
           {"resend_requests_sent", s.resend_requests_sent},
+          {"simulation", options_.simulate
+                             ? nlohmann::json{{"SIMULATION", true},
+                                              {"start_times", options_.simulate->name()},
+                                              {"mean_start_seconds", options_.simulate->mean()},
+                                              {"simulated_starts", s.simulated_starts},
+                                              {"real_starts", s.real_starts_for_simulation},
+                                              {"simulated_seconds", s.simulated_seconds}}
+                             : nlohmann::json(nullptr)},
           {"bus", BusCountersJson(*bus_)}};
 }
 
@@ -225,6 +247,7 @@ void Worker::AdoptSession(int64_t session_id) {
 void Worker::CancelActive(const char* why) {
   if (!active_) return;
   active_->stop->store(true);
+  WakeSimulatedWaits();
   int dropped = 0;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -472,7 +495,13 @@ int64_t Worker::WallNow() const {
 }
 
 std::string Worker::StatusText() const {
-  if (!active_) return follower_.current() == 0 ? "idle: no session" : "idle";
+  const std::string simulation = options_.simulate ? "SIMULATION: " : "";
+  if (!active_) return simulation + (follower_.current() == 0 ? "idle: no session" : "idle");
+  if (options_.simulate) {
+    if (!active_->spec) return simulation + "cannot run request";
+    if (!active_->task) return simulation + "waiting for samples";
+    return simulation + (held_.load() > 0 ? "simulating starts" : "waiting for work");
+  }
   if (!active_->spec)
     return "cannot run request " + std::to_string(active_->msg.request_id) + ": " +
            active_->rejected_why;
@@ -537,8 +566,9 @@ void Worker::RunJob(const Job& job) {
     }
     StartResult result;
     try {
-      result = RunStart(job.task->problem(), job.task->options(), job.start, job.deadline,
-                        job.stop.get());
+      result = options_.simulate ? RunSimulatedJob(job)
+                                 : RunStart(job.task->problem(), job.task->options(), job.start,
+                                            job.deadline, job.stop.get());
     } catch (const std::exception& e) {
       result = StartResult{};
       result.start_index = job.start;
@@ -562,9 +592,9 @@ void Worker::RunJob(const Job& job) {
         spdlog::error("worker {}: candidate of start {} not sent: {}", id_, job.start, e.what());
       }
       spdlog::info(
-          "worker {}: request {} start {} done: {} objective {:.6g} ({} evaluations, {:.3f} s)",
-          id_, job.request_id, job.start, ToString(result.status), result.value, result.evaluations,
-          result.seconds);
+          "worker {}: request {} start {} done{}: {} objective {:.6g} ({} evaluations, {:.3f} s)",
+          id_, job.request_id, job.start, options_.simulate ? " (SIMULATED)" : "",
+          ToString(result.status), result.value, result.evaluations, result.seconds);
     }
   }
   if (!queued) {
@@ -576,6 +606,58 @@ void Worker::RunJob(const Job& job) {
   if (write(event_fd_, &one, sizeof one) < 0) {
     // The pump still wakes at its next timer.
   }
+}
+
+StartResult Worker::RunSimulatedJob(const Job& job) {
+  const QueryProblem& problem = job.task->problem();
+  StartResult replayed;
+  {
+    std::lock_guard<std::mutex> lock(replay_mutex_);
+    Eigen::VectorXd lower, upper;
+    problem.Bounds(&lower, &upper);
+    const bool fits =
+        replay_ && replay_->session_id == job.session_id && replay_->domain == problem.domain &&
+        replay_->x_dim == problem.NumVariables() && replay_->num_new == problem.NumNew() &&
+        (replay_->result.x.array() >= lower.array()).all() &&
+        (replay_->result.x.array() <= upper.array()).all();
+    if (!fits) {
+      // The one real start: its candidate is this start's own, and what later starts replay.
+      StartResult real =
+          RunStart(problem, job.task->options(), job.start, job.deadline, job.stop.get());
+      {
+        std::lock_guard<std::mutex> stats(stats_mutex_);
+        ++stats_.real_starts_for_simulation;
+      }
+      if (real.x.size() == 0 || real.status == StartStatus::kFailed) return real;
+      replay_ =
+          Replay{job.session_id, problem.domain, problem.NumVariables(), problem.NumNew(), real};
+      return real;
+    }
+    replayed = replay_->result;
+  }
+  // Wait the drawn time (a newer request, a new session or the deadline end it early).
+  const double seconds = options_.simulate->Draw(options_.seed, job.request_id, job.start);
+  const double begin = SteadyNow();
+  const double until = std::min(begin + seconds, job.deadline);
+  {
+    std::unique_lock<std::mutex> lock(wait_mutex_);
+    while (!job.stop->load()) {
+      const double left = until - SteadyNow();
+      if (left <= 0.0) break;
+      wait_cv_.wait_for(lock, std::chrono::duration<double>(left));
+    }
+  }
+  replayed.start_index = job.start;
+  replayed.seconds = SteadyNow() - begin;
+  if (job.deadline < begin + seconds) replayed.status = StartStatus::kDeadline;
+  // Its objective on this request's search set, as a real start would report it (one evaluation;
+  // the coordinator checks it against its own).
+  QueryEvaluator evaluator(problem);
+  replayed.value = evaluator.Score(replayed.new_features);
+  std::lock_guard<std::mutex> stats(stats_mutex_);
+  ++stats_.simulated_starts;
+  stats_.simulated_seconds += replayed.seconds;
+  return replayed;
 }
 
 }  // namespace dempref

@@ -30,6 +30,7 @@
 #include "common/executor.hpp"
 #include "service/query_task.hpp"
 #include "service/session_follower.hpp"
+#include "workers/start_time_distribution.hpp"
 
 namespace dempref {
 
@@ -53,7 +54,13 @@ struct WorkerOptions {
   // worker's wall clock only stamps what it sends; deadlines are read relative to the request's
   // own stamp (SteadyDeadlineOf), so an offset must change nothing.
   double clock_offset_seconds = 0.0;
-  std::uint64_t seed = 0;  // for chunk_loss
+  // SIMULATION (scaling measurements, docs/scaling.md): when set, the worker computes one real
+  // candidate per session (the first start it is granted, for real) and answers every other
+  // granted start by waiting the time drawn from this distribution (stopped like a real start)
+  // and returning that candidate under the granted start's index, its objective re-evaluated on
+  // the request's search set. Its heartbeats, logs and stats say SIMULATION.
+  std::optional<StartTimeDistribution> simulate;
+  std::uint64_t seed = 0;  // for chunk_loss and the simulated start times
   std::string host;        // shown in heartbeats; empty = gethostname()
 
   bool IsValid(std::string* why) const;
@@ -79,6 +86,9 @@ struct WorkerStats {
   int64_t sample_sets_completed = 0;
   int64_t chunks_dropped_on_purpose = 0;  // chunk_loss
   int64_t resend_requests_sent = 0;
+  int64_t simulated_starts = 0;  // SIMULATION: starts answered with the replayed candidate
+  int64_t real_starts_for_simulation = 0;  // SIMULATION: starts computed for real to replay
+  double simulated_seconds = 0.0;          // SIMULATION: the drawn times waited, summed
 };
 
 class Worker {
@@ -149,6 +159,9 @@ class Worker {
   // One drain run (on an executor thread): runs queued starts until the queue is empty.
   void DrainQueue();
   void RunJob(const Job& job);
+  // SIMULATION: the job's result: the replayed candidate after the drawn wait, or the real start
+  // when none fits the job's problem yet.
+  StartResult RunSimulatedJob(const Job& job);
   std::string StatusText() const;
   // This machine's wall clock (microseconds since the epoch), clock_offset_seconds included.
   int64_t WallNow() const;
@@ -192,6 +205,20 @@ class Worker {
   std::mutex outbox_mutex_;
   std::deque<Outgoing> outbox_;
   int event_fd_ = -1;
+
+  // SIMULATION: the real candidate replayed, the problem it fits, and the wait's wake-up (a
+  // cancelled request notifies it).
+  struct Replay {
+    int64_t session_id = 0;
+    const void* domain = nullptr;
+    int x_dim = 0, num_new = 0;
+    StartResult result;
+  };
+  std::mutex replay_mutex_;  // held while the real start runs: one per worker, not one per thread
+  std::optional<Replay> replay_;
+  std::mutex wait_mutex_;
+  std::condition_variable wait_cv_;
+  void WakeSimulatedWaits();
 
   mutable std::mutex stats_mutex_;
   WorkerStats stats_;

@@ -27,7 +27,15 @@ int Main(int argc, char** argv) {
                  "seconds of silence after which another session may be served");
   app.add_option("--chunk-loss", options.chunk_loss,
                  "test knob: drop this fraction of sample chunks");
-  app.add_option("--seed", options.seed, "seed of --chunk-loss");
+  app.add_option("--seed", options.seed, "seed of --chunk-loss and of the simulated start times");
+  std::string simulate, start_times = DefaultStartTimesPath();
+  app.add_option("--simulate-start-seconds", simulate,
+                 "SIMULATION for scaling measurements (docs/scaling.md): compute nothing; each "
+                 "start waits this long and returns one real candidate replayed. A number "
+                 "(seconds), a domain (its measured start times in --start-times) or FILE:DOMAIN");
+  app.add_option("--start-times", start_times,
+                 "measured start times for --simulate-start-seconds DOMAIN")
+      ->capture_default_str();
   app.add_option("--start-delay", options.start_delay_seconds,
                  "test knob: seconds to wait before each start, like a slow machine");
   app.add_option("--slowdown", options.slowdown,
@@ -38,6 +46,7 @@ int Main(int argc, char** argv) {
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
   CLI11_PARSE(app, argc, argv);
   const bus::BusOptions bus_options = service.Apply("worker");
+  if (!simulate.empty()) options.simulate = StartTimeDistribution::Parse(simulate, start_times);
   std::atomic<bool>& stop = InstallStopSignals();
   bus::Bus bus(bus_options);
   Worker worker(&bus, options);

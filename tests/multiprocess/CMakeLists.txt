@@ -34,6 +34,7 @@ dempref_add_service_test(service_three_hosts_test)
 dempref_add_service_test(coordinator_resume_test)
 dempref_add_service_test(service_weak_answers_test)
 dempref_add_service_test(service_speculation_test)
+dempref_add_service_test(service_simulated_workers_test)
 
 # Faults (docs/robustness.md): a whole session on three simulated hosts under each fault condition
 # of scripts/netns/faults.sh, which prints the condition's figures and fails unless every query

@@ -8,6 +8,7 @@
 
 #include <functional>
 #include <limits>
+#include <set>
 
 #include "../service/service_fixtures.hpp"
 #include "bus/ids.hpp"
@@ -419,6 +420,117 @@ TEST(Worker, ASlowerWorkerFindsTheSameCandidates) {
   GrantFirstPull(worker, coordinator, p, {0, 1});
   ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 2; }));
   ExpectInProcessCandidates(coordinator, p);
+}
+
+// SIMULATION (docs/scaling.md): one real start, then every granted index gets that candidate
+// back after the drawn wait, its objective evaluated on the request's own set.
+TEST(Worker, SimulatedReplaysItsOneRealCandidateUnderEveryGrantedIndex) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  WorkerOptions options = Options(1);
+  options.simulate = StartTimeDistribution::Fixed(0.0);
+  Worker worker(&bus, options);
+  DriverProblem p;
+  GrantFirstPull(worker, coordinator, p, {2});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
+  const candidate_t real = coordinator.candidates.front();
+  EXPECT_EQ(real.start_index, 2);
+  ExpectInProcessCandidates(coordinator, p);  // the first start is computed for real
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {0, 5, 7});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 4; }));
+  std::set<int> indices;
+  for (std::size_t i = 1; i < coordinator.candidates.size(); ++i) {
+    const candidate_t& c = coordinator.candidates[i];
+    indices.insert(c.start_index);
+    EXPECT_EQ(c.request_id, 0);
+    EXPECT_EQ(c.x, real.x) << "start " << c.start_index;
+    EXPECT_EQ(c.features, real.features) << "start " << c.start_index;
+    EXPECT_EQ(c.objective, real.objective) << "start " << c.start_index;
+  }
+  EXPECT_EQ(indices, (std::set<int>{0, 5, 7}));
+
+  // The next request, on another set: the same point, its objective on the new set, and no
+  // second real start.
+  DriverProblem q;
+  q.samples = testing::UnitSamples(2000, 4, 99);
+  q.objective = std::make_unique<QueryObjective>(ObjectiveKind::kInformationGain,
+                                                 AnswerModel::kRanking, 5.0, 3, &q.samples);
+  q.problem.objective = q.objective.get();
+  coordinator.sender.SetSamples(1, q.samples);
+  coordinator.sender.PublishAll();
+  bus.Publish(coordinator.Request(q, 1, 1));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.back().request_id == 1; }));
+  coordinator.Grant("w-test", 1, coordinator.requests.back().request_seq, {3});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 5; }));
+  const candidate_t& next = coordinator.candidates.back();
+  EXPECT_EQ(next.request_id, 1);
+  EXPECT_EQ(next.start_index, 3);
+  EXPECT_EQ(next.x, real.x);
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  const Eigen::MatrixXd features =
+      Eigen::Map<const RowMajor>(real.features.data(), real.num_new_options, real.feature_dim);
+  QueryEvaluator evaluator(q.problem);
+  EXPECT_EQ(next.objective, evaluator.Score(features));
+  EXPECT_NE(next.objective, real.objective);
+
+  const WorkerStats stats = worker.stats();
+  EXPECT_EQ(stats.real_starts_for_simulation, 1);
+  EXPECT_EQ(stats.simulated_starts, 4);
+  const nlohmann::json json = worker.StatsJson();
+  EXPECT_TRUE(json.at("simulation").at("SIMULATION").get<bool>());
+  EXPECT_EQ(json.at("simulation").at("simulated_starts").get<int>(), 4);
+  // Its heartbeats say so too.
+  ASSERT_TRUE(PumpUntil(worker, [&] {
+    return !coordinator.beats.empty() &&
+           coordinator.beats.back().status.rfind("SIMULATION: ", 0) == 0;
+  }));
+}
+
+TEST(Worker, ASimulatedStartIsCancelledByANewerRequest) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  WorkerOptions options = Options(1);
+  options.simulate = StartTimeDistribution::Fixed(3600.0);  // ends only when stopped
+  Worker worker(&bus, options);
+  DriverProblem p;
+  GrantFirstPull(worker, coordinator, p, {0});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {1});
+  ASSERT_TRUE(PumpUntil(worker, [&] {
+    return !coordinator.beats.empty() && coordinator.beats.back().starts_in_progress == 1 &&
+           coordinator.beats.back().status == "SIMULATION: simulating starts";
+  }));
+  coordinator.sender.SetSamples(1, p.samples);
+  coordinator.sender.PublishAll();
+  bus.Publish(coordinator.Request(p, 1, 1));
+  // The hour-long wait ends as soon as the newer request comes (the pump would wait an hour
+  // otherwise and PumpUntil would fail).
+  ASSERT_TRUE(PumpUntil(worker, [&] { return worker.stats().starts_cancelled == 1; }));
+  for (const candidate_t& c : coordinator.candidates) EXPECT_NE(c.start_index, 1);
+  EXPECT_EQ(worker.stats().simulated_starts, 0);
+}
+
+TEST(Worker, SimulatedTimesAreDrawnPerSeedAndReported) {
+  const auto d = StartTimeDistribution::Measured("test", {0.001, 0.002, 0.003, 0.004});
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  WorkerOptions options = Options(1);
+  options.simulate = d;
+  options.seed = 5;
+  Worker worker(&bus, options);
+  DriverProblem p;
+  GrantFirstPull(worker, coordinator, p, {0});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {1, 2, 3});
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 4; }));
+  // Each replayed candidate reports at least the time drawn for its index under this seed.
+  for (std::size_t i = 1; i < 4; ++i) {
+    const candidate_t& c = coordinator.candidates[i];
+    EXPECT_GE(c.seconds, d.Draw(5, 0, c.start_index)) << "start " << c.start_index;
+  }
 }
 
 }  // namespace
