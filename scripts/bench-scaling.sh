@@ -20,6 +20,7 @@
 #   --transports "udpm tcpq"       transports           --queries N (default 10, after the warm-up)
 #   --max-hosts N (default 17: 16 worker hosts)         --starts-per-worker K (default 4)
 #   --warmup N (default 1)         --timeout S per session (default 1800)
+#   --samples N (default the config's posterior samples)
 #   --build DIR (default build/)   --out DIR (default a new folder under /tmp, printed)
 #   --quick                        1, 2 and 8 workers, 2 queries, driver, at most 4 hosts (smoke run)
 set -euo pipefail
@@ -36,6 +37,7 @@ max_hosts=17
 per_worker=4
 warmup=1
 timeout=1800
+samples=""
 build="$repo/build"
 out=""
 one=""  # inner mode: DOMAIN TRANSPORT WORKERS, run on the hosts of three-hosts.sh
@@ -49,6 +51,7 @@ while [[ $# -gt 0 ]]; do
     --starts-per-worker) per_worker="$2"; shift 2 ;;
     --warmup) warmup="$2"; shift 2 ;;
     --timeout) timeout="$2"; shift 2 ;;
+    --samples) samples="$2"; shift 2 ;;
     --build) build="$(readlink -f "$2")"; shift 2 ;;
     --out) mkdir -p "$2"; out="$(readlink -f "$2")"; shift 2 ;;
     --quick) workers_list="1 2 8"; queries=2; domains=driver; max_hosts=4; shift ;;
@@ -61,6 +64,9 @@ for n in $queries $max_hosts $per_worker $timeout; do
   [[ "$n" =~ ^[0-9]+$ && "$n" -ge 1 ]] || dempref_die "'$n': need a positive number"
 done
 [[ "$warmup" =~ ^[0-9]+$ ]] || dempref_die "--warmup $warmup: need a number"
+[[ -z "$samples" || "$samples" =~ ^[0-9]+$ ]] || dempref_die "--samples $samples: need a number"
+sample_flags=()
+[[ -z "$samples" ]] || sample_flags=(--samples "$samples")
 [[ "$max_hosts" -ge 2 && "$max_hosts" -le 200 ]] || dempref_die "--max-hosts $max_hosts: need 2..200"
 for w in $workers_list; do
   [[ "$w" =~ ^[0-9]+$ && "$w" -ge 1 && "$w" -le 256 ]] || dempref_die "--workers: '$w' is not in 1..256"
@@ -91,6 +97,7 @@ if [[ -z "$one" ]]; then
         if ! "$here/netns/three-hosts.sh" -n "$hosts" -- "$here/bench-scaling.sh" \
             --queries "$queries" --warmup "$warmup" --starts-per-worker "$per_worker" \
             --max-hosts "$max_hosts" --timeout "$timeout" --build "$build" --out "$dir" \
+            ${sample_flags[@]+"${sample_flags[@]}"} \
             --one "$d" "$t" "$w"; then
           echo "    FAILED (logs: $dir)" >&2
           failed=1
@@ -135,6 +142,7 @@ done
 on_host 1 "$build/coordinator/dempref-coordinator" -c "$repo/configs/$domain.json" \
   --queries "$((queries + warmup))" --starts "$((per_worker * workers))" --seed 0 --url "$url" \
   --wait-workers "$workers" --wait-seconds 300 --interface simulated \
+  ${sample_flags[@]+"${sample_flags[@]}"} \
   --result "$out/coordinator.json" >"$out/coordinator.log" 2>&1 &
 coordinator=$!
 # Not a verdict by time: a session that never ends is stopped (its result then says so).

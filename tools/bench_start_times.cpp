@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 #include <numeric>
 
+#include "domains/trajectory_io.hpp"
 #include "session/session.hpp"
 
 namespace dempref {
@@ -63,7 +64,7 @@ nlohmann::json Measure(const std::string& config, int starts) {
     const StartResult r = RunStart(problem, options, k, std::numeric_limits<double>::infinity());
     seconds.push_back(ThreadCpu() - begin);
     std::printf("  %s start %d: %.4f s thread CPU (%s)\n", so.domain.c_str(), k, seconds.back(),
-                ToString(r.status));
+                ToString(r.status).c_str());
     std::fflush(stdout);
   }
   return {{"config", config},

@@ -647,6 +647,7 @@ StartResult Worker::RunSimulatedJob(const Job& job) {
       wait_cv_.wait_for(lock, std::chrono::duration<double>(left));
     }
   }
+  if (job.stop->load()) return replayed;  // cancelled: RunJob drops it
   replayed.start_index = job.start;
   replayed.seconds = SteadyNow() - begin;
   if (job.deadline < begin + seconds) replayed.status = StartStatus::kDeadline;

@@ -150,7 +150,7 @@ TEST(BusTraffic, CountsMessagesAndBytesPerChannelBetweenTwoSnapshots) {
   bus.HandleFor(0);
   const BusTraffic between = TrafficBetween(before, TrafficOf(bus));
   ASSERT_EQ(between.size(), 1U);
-  const ChannelTraffic& t = between.at(bus::kAnswerAckChannel);
+  const ChannelTraffic& t = between.at(bus.Channel(bus::kAnswerAckChannel));
   const int64_t size = ack.getEncodedSize();
   EXPECT_EQ(t.sent, 2);
   EXPECT_EQ(t.received, 2);
@@ -158,7 +158,7 @@ TEST(BusTraffic, CountsMessagesAndBytesPerChannelBetweenTwoSnapshots) {
   EXPECT_EQ(t.received_bytes, 2 * size);
   const nlohmann::json json = TrafficJson(between);
   EXPECT_EQ(json.at("total").at("sent_bytes").get<int64_t>(), 2 * size);
-  EXPECT_EQ(json.at("channels").at(bus::kAnswerAckChannel).at("received").get<int64_t>(), 2);
+  EXPECT_EQ(json.at("channels").at(bus.Channel(bus::kAnswerAckChannel)).at("received").get<int64_t>(), 2);
 }
 
 }  // namespace

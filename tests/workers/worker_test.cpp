@@ -437,7 +437,7 @@ TEST(Worker, SimulatedReplaysItsOneRealCandidateUnderEveryGrantedIndex) {
   EXPECT_EQ(real.start_index, 2);
   ExpectInProcessCandidates(coordinator, p);  // the first start is computed for real
   ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
-  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {0, 5, 7});
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {0, 1, 3});
   ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 4; }));
   std::set<int> indices;
   for (std::size_t i = 1; i < coordinator.candidates.size(); ++i) {
@@ -448,7 +448,7 @@ TEST(Worker, SimulatedReplaysItsOneRealCandidateUnderEveryGrantedIndex) {
     EXPECT_EQ(c.features, real.features) << "start " << c.start_index;
     EXPECT_EQ(c.objective, real.objective) << "start " << c.start_index;
   }
-  EXPECT_EQ(indices, (std::set<int>{0, 5, 7}));
+  EXPECT_EQ(indices, (std::set<int>{0, 1, 3}));
 
   // The next request, on another set: the same point, its objective on the new set, and no
   // second real start.
