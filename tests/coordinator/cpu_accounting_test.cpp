@@ -158,7 +158,8 @@ TEST(BusTraffic, CountsMessagesAndBytesPerChannelBetweenTwoSnapshots) {
   EXPECT_EQ(t.received_bytes, 2 * size);
   const nlohmann::json json = TrafficJson(between);
   EXPECT_EQ(json.at("total").at("sent_bytes").get<int64_t>(), 2 * size);
-  EXPECT_EQ(json.at("channels").at(bus.Channel(bus::kAnswerAckChannel)).at("received").get<int64_t>(), 2);
+  EXPECT_EQ(
+      json.at("channels").at(bus.Channel(bus::kAnswerAckChannel)).at("received").get<int64_t>(), 2);
 }
 
 }  // namespace
