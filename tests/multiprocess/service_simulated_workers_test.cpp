@@ -31,7 +31,9 @@ TEST(SimulatedWorkers, ASessionOnThreeSimulatedWorkersCompletesEveryQuery) {
   const auto result = ReadJson(dir + "/coordinator.json");
   ExpectCompleted(result, queries);
   const auto& generator = result.at("generator");
-  const std::string candidates = bus::kCandidateChannel;
+  // Full channel names: the services' default prefix.
+  auto channel = [](const char* name) { return std::string("DEMPREF_") + name; };
+  const std::string candidates = channel(bus::kCandidateChannel);
   for (const auto& q : generator.at("per_query")) {
     EXPECT_EQ(q.at("starts_done").get<int>(), starts) << q.dump();
     EXPECT_EQ(q.at("starts_in_process").get<int>(), 0) << q.dump();
@@ -46,8 +48,9 @@ TEST(SimulatedWorkers, ASessionOnThreeSimulatedWorkersCompletesEveryQuery) {
     const auto& channels = q.at("traffic").at("channels");
     EXPECT_GE(channels.at(candidates).at("received").get<int>(), starts) << channels.dump();
     EXPECT_GT(channels.at(candidates).at("received_bytes").get<int>(), 0);
-    EXPECT_GE(channels.at(bus::kWorkGrantChannel).at("sent").get<int>(), 3) << channels.dump();
-    EXPECT_GE(channels.at(bus::kQueryRequestChannel).at("sent").get<int>(), 1);
+    EXPECT_GE(channels.at(channel(bus::kWorkGrantChannel)).at("sent").get<int>(), 3)
+        << channels.dump();
+    EXPECT_GE(channels.at(channel(bus::kQueryRequestChannel)).at("sent").get<int>(), 1);
     EXPECT_GT(q.at("start_seconds").get<double>(), 0.0);
   }
   EXPECT_GT(generator.at("cpu_seconds").at("total").get<double>(), 0.0);
