@@ -89,10 +89,23 @@ CandidateScore CandidateScorer::ScoreOne(const UnscoredCandidate& c, StartResult
     }
     if (could_win) {
       out.simulated = true;
+      const std::string key(reinterpret_cast<const char*>(result.x.data()),
+                            sizeof(double) * static_cast<std::size_t>(result.x.size()));
       Eigen::MatrixXd simulated;
       {
-        const CpuAccount::Scope rollout(cpu_, CpuActivity::kRollouts);
-        simulated = lane.full->NewFeatures(result.x);
+        std::lock_guard<std::mutex> lock(best_mutex_);
+        if (const auto it = rolled_out_.find(key); it != rolled_out_.end()) {
+          simulated = it->second;
+          out.rollout_reused = true;
+        }
+      }
+      if (!out.rollout_reused) {
+        {
+          const CpuAccount::Scope rollout(cpu_, CpuActivity::kRollouts);
+          simulated = lane.full->NewFeatures(result.x);
+        }
+        std::lock_guard<std::mutex> lock(best_mutex_);
+        rolled_out_.emplace(key, simulated);
       }
       if (simulated != features) {
         const double scale = std::max(1.0, simulated.cwiseAbs().maxCoeff());

@@ -12,6 +12,7 @@
 #include <cstddef>
 #include <deque>
 #include <limits>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -37,6 +38,9 @@ struct CandidateScore {
   double value = 0.0;         // full-set score (of the simulated features when simulated)
   double search_value = 0.0;  // score of the reported features on the search set
   bool simulated = false;
+  // Simulated, but its x was bit for bit one already simulated for this request: that rollout's
+  // features were used (the same x rolls out the same, by the determinism contract).
+  bool rollout_reused = false;
   bool objective_mismatch = false;  // search_value beyond the tolerance from the reported one
   bool features_mismatch = false;   // simulated features beyond the tolerance from the reported
   std::string error;                // not empty: unscorable (the start now counts as failed)
@@ -86,6 +90,9 @@ class CandidateScorer {
   QueryProblem search_problem_;
   std::vector<Lane> lanes_;  // lanes_[0] always exists
   std::deque<UnscoredCandidate> unscored_;
+  // The features simulated here per x (its bytes): identical candidates (SIMULATED workers
+  // replay one; a real session has none) are rolled out once. Under best_mutex_.
+  std::map<std::string, Eigen::MatrixXd> rolled_out_;
   mutable std::mutex best_mutex_;
   double best_simulated_ = -std::numeric_limits<double>::infinity();
 };

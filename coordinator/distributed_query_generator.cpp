@@ -356,6 +356,7 @@ void DistributedQueryGenerator::CountScore(const CandidateScore& s) {
         c.worker, c.reported_objective, c.start, s.search_value);
   }
   stats_.candidates_simulated += s.simulated ? 1 : 0;
+  stats_.rollouts_reused += s.rollout_reused ? 1 : 0;
   if (s.features_mismatch) {
     ++stats_.feature_mismatches;
     spdlog::warn("coordinator: {} reported features for start {} that its controls do not give",
@@ -722,6 +723,7 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
           {"objective_mismatches", stats_.objective_mismatches},
           {"feature_mismatches", stats_.feature_mismatches},
           {"candidates_simulated", stats_.candidates_simulated},
+          {"rollouts_reused", stats_.rollouts_reused},
           {"largest_scoring_round", stats_.largest_scoring_round},
           {"workers_seen", stats_.workers_seen},
           {"starts_by_worker", stats_.starts_by_worker},

@@ -128,8 +128,10 @@ struct DistributedQueryGeneratorStats {
   int64_t candidates_accepted = 0;
   int64_t candidates_dropped = 0;
   int64_t objective_mismatches = 0;
-  int64_t feature_mismatches = 0;     // a simulated candidate's features differed from the worker's
-  int64_t candidates_simulated = 0;   // candidates the coordinator simulated to check them
+  int64_t feature_mismatches = 0;    // a simulated candidate's features differed from the worker's
+  int64_t candidates_simulated = 0;  // candidates the coordinator simulated to check them
+  int64_t rollouts_reused =
+      0;  // of those, an x already simulated in the request (SIMULATED workers)
   int64_t largest_scoring_round = 0;  // most candidates scored at once (one per thread)
   int64_t workers_seen = 0;
   std::map<std::string, int64_t> starts_by_worker;

@@ -10,7 +10,8 @@
 # reach 127.0.0.1 here. Every query has --starts-per-worker x workers starts (default 4: each
 # worker pulls about four, so the pull round trips and the tail of the last start both show).
 # The first --warmup queries (default 1) are left out: each simulated worker computes its one real
-# start there. Writes OUT/scaling.csv (one row per session: query latency p50/p95, the ideal
+# start there (the coordinator takes a start back as overdue only after 600 s, so that those real
+# starts, all at once on few cores, are not run again in-process). Writes OUT/scaling.csv (one row per session: query latency p50/p95, the ideal
 # = total start time / workers + the measured fixed costs, efficiency = ideal / actual, the
 # coordinator's CPU per query by activity, its bus messages and bytes per query), OUT/scaling.png
 # (latency and efficiency against workers, "SIMULATED workers" in the title) and every session's
@@ -139,7 +140,11 @@ for ((i = 1; i <= workers; i++)); do
     --stats "$out/w$i.json" >"$out/w$i.log" 2>&1 &
   pids+=($!)
 done
+# --grant-timeout: in the warm-up every worker runs its one real start at once on the machine's few
+# cores (64 Fetch starts on 2 cores: about 32 s each); the automatic 5 s would take them back as
+# overdue and run the query in-process. After the warm-up no start is held that long.
 on_host 1 "$build/coordinator/dempref-coordinator" -c "$repo/configs/$domain.json" \
+  --grant-timeout 600 \
   --queries "$((queries + warmup))" --starts "$((per_worker * workers))" --seed 0 --url "$url" \
   --wait-workers "$workers" --wait-seconds 300 --interface simulated \
   ${sample_flags[@]+"${sample_flags[@]}"} \

@@ -133,5 +133,35 @@ TEST(CandidateScorer, WithoutASearchSetTheFullSetIsTheWorkersOne) {
   EXPECT_TRUE(scorer.ScoreRound(1, &results).empty());  // nothing left
 }
 
+// What SIMULATED workers send (docs/scaling.md): one candidate under several start indices. Each is
+// scored; the tie makes every one a possible winner, and the rollout of an x already simulated is
+// reused, with the same features and the same value.
+TEST(CandidateScorer, AnIdenticalCandidateIsScoredAgainButRolledOutOnce) {
+  DriverProblem p;
+  const Eigen::MatrixXd search = ThinSamples(p.samples, p.options.search_samples);
+  const Reported reported = RunAll(p, search);
+  CandidateScorer scorer(p.problem, search, kTolerance);
+  std::vector<StartResult> results(3, reported.results[0]);
+  for (int k = 0; k < 3; ++k) {
+    results[static_cast<std::size_t>(k)].start_index = k;
+    scorer.Add({k, reported.objectives[0], "w"});
+  }
+  int reused = 0, simulated = 0;
+  while (!scorer.empty()) {
+    for (const CandidateScore& s : scorer.ScoreRound(1, &results)) {
+      EXPECT_TRUE(s.error.empty()) << s.error;
+      EXPECT_FALSE(s.features_mismatch);
+      simulated += s.simulated ? 1 : 0;
+      reused += s.rollout_reused ? 1 : 0;
+    }
+  }
+  EXPECT_EQ(simulated, 3);
+  EXPECT_EQ(reused, 2);
+  for (const StartResult& r : results) {
+    EXPECT_EQ(r.value, results[0].value);
+    EXPECT_EQ(r.new_features, reported.results[0].new_features);
+  }
+}
+
 }  // namespace
 }  // namespace dempref
