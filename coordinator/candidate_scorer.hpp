@@ -12,11 +12,13 @@
 #include <cstddef>
 #include <deque>
 #include <limits>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
 #include <vector>
 
+#include "coordinator/cpu_accounting.hpp"
 #include "learning/query_objective.hpp"
 #include "optimisation/query_optimizer.hpp"
 
@@ -36,6 +38,9 @@ struct CandidateScore {
   double value = 0.0;         // full-set score (of the simulated features when simulated)
   double search_value = 0.0;  // score of the reported features on the search set
   bool simulated = false;
+  // Simulated, but its x was bit for bit one already simulated for this request: that rollout's
+  // features were used (the same x rolls out the same, by the determinism contract).
+  bool rollout_reused = false;
   bool objective_mismatch = false;  // search_value beyond the tolerance from the reported one
   bool features_mismatch = false;   // simulated features beyond the tolerance from the reported
   std::string error;                // not empty: unscorable (the start now counts as failed)
@@ -45,9 +50,10 @@ class CandidateScorer {
  public:
   // problem (and what it points to) and search_samples (the set the workers search on; with as
   // many rows as the problem's samples it is the full set) must outlive the scorer.
-  // objective_tolerance: relative, see DistributedQueryGeneratorOptions.
+  // objective_tolerance: relative, see DistributedQueryGeneratorOptions. cpu (may be null, else
+  // outlives the scorer): scoring and rollouts are accounted there, on the threads that do them.
   CandidateScorer(const QueryProblem& problem, const Eigen::MatrixXd& search_samples,
-                  double objective_tolerance);
+                  double objective_tolerance, CpuAccount* cpu = nullptr);
   CandidateScorer(const CandidateScorer&) = delete;
   CandidateScorer& operator=(const CandidateScorer&) = delete;
 
@@ -79,10 +85,14 @@ class CandidateScorer {
 
   const QueryProblem& problem_;
   const double objective_tolerance_;
+  CpuAccount* const cpu_;
   std::unique_ptr<QueryObjective> search_objective_;  // null when the search set is the full set
   QueryProblem search_problem_;
   std::vector<Lane> lanes_;  // lanes_[0] always exists
   std::deque<UnscoredCandidate> unscored_;
+  // The features simulated here per x (its bytes): identical candidates (SIMULATED workers
+  // replay one; a real session has none) are rolled out once. Under best_mutex_.
+  std::map<std::string, Eigen::MatrixXd> rolled_out_;
   mutable std::mutex best_mutex_;
   double best_simulated_ = -std::numeric_limits<double>::infinity();
 };
