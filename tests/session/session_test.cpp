@@ -274,6 +274,8 @@ TEST(Session, TheShippedConfigsLoad) {
       EXPECT_NO_THROW(LoadDemonstrations(entry.path().string())) << entry.path();
       continue;
     }
+    // The simulated workers' start times (configs/start_times.json): start_time_distribution_test.
+    if (json.contains("domains")) continue;
     SCOPED_TRACE(entry.path().string());
     const SessionOptions o = SessionOptions::FromJson(json);
     EXPECT_EQ(o.domain, entry.path().stem().string());
