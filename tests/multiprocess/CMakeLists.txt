@@ -11,8 +11,14 @@ if(NOT LCM_LOGPLAYER)
   set(LCM_LOGPLAYER "")
 endif()
 
+# MAIN OWN: the test has its own main(); otherwise private_net_main.cpp (one private namespace).
 function(dempref_add_service_test name)
-  add_executable(${name} ${name}.cpp)
+  cmake_parse_arguments(arg "" "MAIN" "" ${ARGN})
+  if(arg_MAIN STREQUAL "OWN")
+    add_executable(${name} ${name}.cpp)
+  else()
+    add_executable(${name} ${name}.cpp private_net_main.cpp)
+  endif()
   target_link_libraries(${name} PRIVATE dempref::session dempref::bus PkgConfig::LCM GTest::gtest)
   target_compile_definitions(${name} PRIVATE
     DEMPREF_SOURCE_DIR="${DEMPREF_SOURCE_DIR}"
@@ -29,7 +35,7 @@ function(dempref_add_service_test name)
 endfunction()
 
 dempref_add_service_test(service_session_test)
-dempref_add_service_test(service_three_hosts_test)
+dempref_add_service_test(service_three_hosts_test MAIN OWN)  # on three hosts
 
 dempref_add_service_test(coordinator_resume_test)
 dempref_add_service_test(service_weak_answers_test)

@@ -222,11 +222,3 @@ TEST_F(CoordinatorResume, StoppedWithSigtermItResumesUnderANewSessionIdToTheSame
 
 }  // namespace
 }  // namespace dempref::testing
-
-int main(int argc, char** argv) {
-  dempref::testing::ReexecInNamespace(argc, argv,
-                                      dempref::testing::kSource + "/scripts/netns/private-net.sh",
-                                      "DEMPREF_SERVICE_TEST_REEXECED");
-  ::testing::InitGoogleTest(&argc, argv);
-  return RUN_ALL_TESTS();
-}
