@@ -48,6 +48,12 @@ struct FakeCoordinator {
     m.posterior_version = 0;
     bus->Publish(m);
   }
+  // The session is generating, and version 0's samples are out.
+  void Generate(const Eigen::MatrixXd& samples) {
+    Status("generating");
+    sender.SetSamples(0, samples);
+    sender.PublishAll();
+  }
   query_request_t Request(const DriverProblem& p, int64_t request_id, int64_t version,
                           int64_t session = kSession) {
     return MakeQueryRequest(p.problem, p.options, session, request_id, version, sender.checksum(),
@@ -95,9 +101,7 @@ TEST(Worker, RunsGrantedStartsAndReturnsTheInProcessCandidates) {
   FakeCoordinator coordinator(&bus);
   Worker worker(&bus, Options(2));
   DriverProblem p;
-  coordinator.Status("generating");
-  coordinator.sender.SetSamples(0, p.samples);
-  coordinator.sender.PublishAll();
+  coordinator.Generate(p.samples);
   bus.Publish(coordinator.Request(p, 0, 0));
   ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }));
   const work_request_t first = coordinator.requests.front();
@@ -155,9 +159,7 @@ TEST(Worker, ANewerRequestCancelsTheStartsOfTheOlderOne) {
   p.options.max_evaluations_per_start = 400;
   p.options.relative_tolerance = 0.0;
   p.options.search_samples = 0;  // long starts: all 2,000 samples
-  coordinator.Status("generating");
-  coordinator.sender.SetSamples(0, p.samples);
-  coordinator.sender.PublishAll();
+  coordinator.Generate(p.samples);
   bus.Publish(coordinator.Request(p, 0, 0));
   ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }));
   coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {0, 1, 2, 3});
@@ -212,9 +214,7 @@ TEST(Worker, ARequestItCannotRunIsRefusedAndNotPulled) {
   FakeCoordinator coordinator(&bus);
   Worker worker(&bus, Options(1));
   DriverProblem p;
-  coordinator.Status("generating");
-  coordinator.sender.SetSamples(0, p.samples);
-  coordinator.sender.PublishAll();
+  coordinator.Generate(p.samples);
   auto request = coordinator.Request(p, 0, 0);
   request.objective_kind = "mystery_objective";
   bus.Publish(request);
@@ -254,9 +254,7 @@ TEST(Worker, AsksForTheSampleSetItMissed) {
 // Grants `starts` for the worker's first work request, once the request and the sample set are out.
 void GrantFirstPull(Worker& worker, FakeCoordinator& coordinator, const DriverProblem& p,
                     std::vector<int32_t> starts) {
-  coordinator.Status("generating");
-  coordinator.sender.SetSamples(0, p.samples);
-  coordinator.sender.PublishAll();
+  coordinator.Generate(p.samples);
   coordinator.bus->Publish(coordinator.Request(p, 0, 0));
   ASSERT_TRUE(PumpUntil(worker, [&] { return !coordinator.requests.empty(); }));
   coordinator.Grant("w-test", 0, coordinator.requests.front().request_seq, std::move(starts));
@@ -349,9 +347,7 @@ TEST(Worker, AWorkRequestWithoutItsGrantGoesAgainUnderItsOwnSeq) {
   options.work_retry_seconds = 0.05;
   Worker worker(&bus, options);
   DriverProblem p;
-  coordinator.Status("generating");
-  coordinator.sender.SetSamples(0, p.samples);
-  coordinator.sender.PublishAll();
+  coordinator.Generate(p.samples);
   bus.Publish(coordinator.Request(p, 0, 0));
   // No grant comes (lost): the request goes again with the same seq, so a coordinator that did
   // answer it sends the same grant again rather than granting more starts.
@@ -382,9 +378,7 @@ TEST(Worker, ReadsARequestsDeadlineOnTheCoordinatorsClock) {
   options.clock_offset_seconds = 3600.0;
   Worker worker(&bus, options);
   DriverProblem p;
-  coordinator.Status("generating");
-  coordinator.sender.SetSamples(0, p.samples);
-  coordinator.sender.PublishAll();
+  coordinator.Generate(p.samples);
   query_request_t request = coordinator.Request(p, 0, 0);
   request.utime = bus::NowUtime();
   request.deadline_utime = request.utime + 30'000'000;
