@@ -1,10 +1,14 @@
 #include "bus/bus.hpp"
 
+#include <netinet/in.h>
+#include <netinet/tcp.h>
 #include <spdlog/spdlog.h>
+#include <sys/socket.h>
 
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
+#include <cstring>
 
 #include "bus/net_policy.hpp"
 
@@ -121,6 +125,11 @@ Bus::Bus(BusOptions options) : options_(std::move(options)), sender_id_(NewSende
   if (!lcm_->good()) {
     throw std::runtime_error("Bus: LCM could not start with URL '" + url_ + "'");
   }
+  tcpq_ = url_.rfind("tcpq://", 0) == 0;
+  {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    KeepNoDelayLocked();
+  }
   spdlog::debug("bus: LCM on {} with channel prefix '{}', {}", url_, options_.channel_prefix,
                 authenticator_ ? "messages signed and verified" : "no key: unauthenticated");
 }
@@ -166,12 +175,25 @@ void Bus::SignLocked(const std::string& channel, uint8_t* data, int size) {
   }
 }
 
+void Bus::KeepNoDelayLocked() {
+  if (!tcpq_) return;
+  const int fd = lcm_->getFileno();
+  if (fd < 0 || fd == nodelay_fd_) return;
+  const int one = 1;
+  if (setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one) != 0) {
+    spdlog::warn("bus: cannot set TCP_NODELAY on the tcpq connection to {}: {}", url_,
+                 std::strerror(errno));
+  }
+  nodelay_fd_ = fd;
+}
+
 void Bus::PublishEncoded(const std::string& channel, uint8_t* data, int size, bool sign) {
   int status;
   {
     std::lock_guard<std::mutex> lock(write_mutex_);
     if (sign) SignLocked(channel, data, size);
     status = lcm_->publish(channel, data, static_cast<unsigned int>(size));
+    KeepNoDelayLocked();  // a publish may have reconnected
   }
   if (status != 0) {
     Warn(channel, "publish", &ChannelCounters::publish_failures,
@@ -241,6 +263,10 @@ int Bus::HandleOnce(int timeout_ms) {
   in_handle_ = true;
   errno = 0;
   int status = lcm_->handleTimeout(timeout_ms);
+  if (tcpq_) {
+    std::lock_guard<std::mutex> lock(write_mutex_);
+    KeepNoDelayLocked();  // handling may have reconnected
+  }
   // A signal (e.g. the SIGTERM a service stops on) interrupts LCM's select(): nothing was handled.
   if (status < 0 && errno == EINTR) status = 0;
   FinishHandle(status);

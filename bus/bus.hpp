@@ -283,6 +283,10 @@ class Bus {
                      int64_t ChannelCounters::*bytes_counter, int64_t bytes);
   void RecordHandlerException(const std::string& channel, std::exception_ptr error);
   void FinishHandle(int status);
+  // tcpq: turns Nagle's algorithm off on the hub connection (again after LCM reconnects), so a
+  // message LCM writes in several pieces is not held for the hub's delayed acknowledgement.
+  // Under write_mutex_.
+  void KeepNoDelayLocked();
 
   BusOptions options_;
   std::string url_;
@@ -304,6 +308,8 @@ class Bus {
   DispatchObserver* dispatch_observer_ = nullptr;
   const int64_t sender_id_;
   int64_t counter_ = 0;  // the last auth_counter sent; under write_mutex_
+  bool tcpq_ = false;
+  int nodelay_fd_ = -1;  // the tcpq socket TCP_NODELAY was set on; under write_mutex_
   std::unique_ptr<lcm::LCM> lcm_;
 };
 

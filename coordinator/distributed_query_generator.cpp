@@ -527,6 +527,16 @@ void DistributedQueryGenerator::AbandonRequest() {
   if (!active_) return;
   Request& r = *active_;
   scheduler_.Close();
+  // Withdrawn (its deadline now): the workers stop its starts at once instead of running them
+  // on the cores the live work needs (a lost withdrawal ends at the next request, as before).
+  dempref_lcm::query_request_t withdrawn = r.msg;
+  withdrawn.utime = bus::NowUtime();
+  withdrawn.deadline_utime = withdrawn.utime;
+  try {
+    bus_->Publish(withdrawn);
+  } catch (const std::exception& e) {
+    spdlog::warn("coordinator: request {}: withdrawal not sent: {}", r.request_id, e.what());
+  }
   r.report.cancelled = true;
   r.report.seconds = clock_() - r.t0;
   CloseFigures(r);

@@ -6,9 +6,10 @@
 # the coordinator (and its in-process simulated person, no speculation) on host 1, the workers
 # (dempref-worker --simulate-start-seconds DOMAIN, 1 thread each) spread round-robin over hosts
 # 2..H, H = 1 + min(workers, --max-hosts - 1). udpm runs over the bridge (ttl=1); tcpq runs every
-# process on host 1 through LCM's TCPService hub (scripts/netns/tcp-hub.sh), because tcpq may only
-# reach 127.0.0.1 here. Every query has --starts-per-worker x workers starts (default 4: each
-# worker pulls about four, so the pull round trips and the tail of the last start both show).
+# process on host 1 through a hub (scripts/netns/tcp-hub.sh: tcpq = dempref-hub, tcpq-java = LCM's
+# TCPService), because tcpq may only reach 127.0.0.1 here. Every query has --starts-per-worker x
+# workers starts (default 4: each worker pulls about four, so the pull round trips and the tail
+# of the last start both show).
 # The first --warmup queries (default 1) are left out: each simulated worker computes its one real
 # start there (the coordinator takes a start back as overdue only after 600 s, so that those real
 # starts, all at once on few cores, are not run again in-process). Writes OUT/scaling.csv (one row per session: query latency p50/p95, the ideal
@@ -18,7 +19,7 @@
 # logs and coordinator.json under OUT/DOMAIN-TRANSPORT-W/.
 # Options:
 #   --workers "1 2 4 8 16 32 64"   worker counts        --domains "driver fetch"   domains
-#   --transports "udpm tcpq"       transports           --queries N (default 10, after the warm-up)
+#   --transports "udpm tcpq"       transports (tcpq-java: LCM's TCPService as the hub)
 #   --max-hosts N (default 17: 16 worker hosts)         --starts-per-worker K (default 4)
 #   --warmup N (default 1)         --timeout S per session (default 1800)
 #   --samples N (default the config's posterior samples)
@@ -73,7 +74,8 @@ for w in $workers_list; do
   [[ "$w" =~ ^[0-9]+$ && "$w" -ge 1 && "$w" -le 256 ]] || dempref_die "--workers: '$w' is not in 1..256"
 done
 for t in $transports; do
-  [[ "$t" == udpm || "$t" == tcpq ]] || dempref_die "--transports: '$t' is not udpm or tcpq"
+  [[ "$t" == udpm || "$t" == tcpq || "$t" == tcpq-java ]] ||
+    dempref_die "--transports: '$t' is not udpm, tcpq or tcpq-java"
 done
 for d in $domains; do
   [[ -f "$repo/configs/$d.json" ]] || dempref_die "--domains: no configs/$d.json"
@@ -125,8 +127,10 @@ on_host() {
 "$build/tools/dempref" keygen "$out/session.key" >/dev/null
 export DEMPREF_KEY_FILE="$out/session.key"
 hub=""
-if [[ "$transport" == tcpq ]]; then
-  hub="$( (on_host 1 "$here/netns/tcp-hub.sh" --log "$out/hub.log" 7700) )"
+if [[ "$transport" == tcpq* ]]; then
+  hub_kind=(--hub "$build/hub/dempref-hub")
+  [[ "$transport" == tcpq ]] || hub_kind=(--java)
+  hub="$( (on_host 1 "$here/netns/tcp-hub.sh" "${hub_kind[@]}" --log "$out/hub.log" 7700) )"
   url="tcpq://127.0.0.1:7700"
 else
   url='udpm://239.255.76.67:7667?ttl=1&recv_buf_size=4194304'
@@ -134,7 +138,7 @@ fi
 pids=()
 for ((i = 1; i <= workers; i++)); do
   k=1
-  [[ "$transport" == tcpq || ${#hosts[@]} -lt 2 ]] || k=$((2 + (i - 1) % (${#hosts[@]} - 1)))
+  [[ "$transport" == tcpq* || ${#hosts[@]} -lt 2 ]] || k=$((2 + (i - 1) % (${#hosts[@]} - 1)))
   on_host "$k" "$build/workers/dempref-worker" --id "w$i" --host "host$k" --threads 1 \
     --url "$url" --simulate-start-seconds "$domain" --seed "$i" --log-level warn \
     --stats "$out/w$i.json" >"$out/w$i.log" 2>&1 &

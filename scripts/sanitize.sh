@@ -40,7 +40,8 @@ if [ "$kind" = asan ]; then
 else
   # Only what the threaded tests need: their executables and the service's processes.
   targets=(executor_test parallel_for_test json_option_test bus_checksum_test bus_validation_test
-           bus_bus_test bus_sample_set_test bus_auth_test bus_udpm_test bus_probe workers_worker_test
+           bus_bus_test bus_sample_set_test bus_auth_test bus_udpm_test bus_probe dempref-hub
+           hub_tcpq_stream_test hub_tcpq_hub_test workers_worker_test
            distributed_query_generator_test lcm_answer_source_test coordinator_start_scheduler_test
            coordinator_worker_registry_test coordinator_candidate_scorer_test
            coordinator_speculation_plan_test coordinator_speculator_test service_query_task_test

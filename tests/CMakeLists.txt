@@ -34,7 +34,7 @@ function(dempref_add_test name)
 endfunction()
 
 foreach(dir common domains/driver domains/lander domains/fetch domains learning optimisation session
-            lcmtypes bus service coordinator workers interface tools multiprocess)
+            lcmtypes bus hub service coordinator workers interface tools multiprocess)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/CMakeLists.txt)
     add_subdirectory(${dir})
   endif()

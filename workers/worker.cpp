@@ -140,6 +140,7 @@ nlohmann::json Worker::StatsJson() const {
           {"session_id", follower_.current()},
           {"requests_seen", s.requests_seen},
           {"requests_rejected", s.requests_rejected},
+          {"requests_withdrawn", s.requests_withdrawn},
           {"work_requests_sent", s.work_requests_sent},
           {"grants_received", s.grants_received},
           {"starts_received", s.starts_received},
@@ -235,6 +236,7 @@ void Worker::PublishCandidates() {
 
 void Worker::AdoptSession(int64_t session_id) {
   CancelActive("new session");
+  withdrawn_through_ = -1;
   receiver_.SetSession(session_id);
   speculative_receiver_.SetSession(session_id);
   {
@@ -271,10 +273,28 @@ void Worker::CancelActive(const char* why) {
 void Worker::OnQueryRequest(const dempref_lcm::query_request_t& msg) {
   const double now = SteadyNow();
   if (!follower_.Offer(msg.session_id, now, bus::kQueryRequestChannel, "request")) return;
-  if (active_ && msg.request_id < active_->msg.request_id) {
+  // A request whose deadline is its send time is withdrawn: the coordinator gave it up (a moot
+  // speculative request), and its starts would only take the cores the live work needs.
+  const bool withdrawal = msg.deadline_utime > 0 && msg.deadline_utime <= msg.utime;
+  if (withdrawal && msg.request_id == withdrawn_through_) return;  // said again
+  if ((active_ && msg.request_id < active_->msg.request_id) ||
+      msg.request_id <= withdrawn_through_) {
     bus_->CountDrop(bus::kQueryRequestChannel, "stale_request",
                     "request " + std::to_string(msg.request_id) + " after " +
-                        std::to_string(active_->msg.request_id));
+                        std::to_string(std::max(active_ ? active_->msg.request_id : int64_t{-1},
+                                                withdrawn_through_)));
+    return;
+  }
+  if (withdrawal) {
+    if (active_) {
+      {
+        std::lock_guard<std::mutex> lock(stats_mutex_);
+        ++stats_.requests_withdrawn;
+      }
+      CancelActive(active_->msg.request_id == msg.request_id ? "withdrawn by the coordinator"
+                                                             : "newer request");
+    }
+    withdrawn_through_ = msg.request_id;
     return;
   }
   if (active_ && msg.request_id == active_->msg.request_id) return;  // a re-publication

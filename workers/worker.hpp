@@ -73,8 +73,9 @@ struct WorkerOptions {
 double SteadyDeadlineOf(const dempref_lcm::query_request_t& msg, double steady_now);
 
 struct WorkerStats {
-  int64_t requests_seen = 0;      // distinct query requests followed
-  int64_t requests_rejected = 0;  // requests this worker could not run (unknown domain, ...)
+  int64_t requests_seen = 0;       // distinct query requests followed
+  int64_t requests_rejected = 0;   // requests this worker could not run (unknown domain, ...)
+  int64_t requests_withdrawn = 0;  // running requests the coordinator withdrew (moot speculation)
   int64_t work_requests_sent = 0;
   int64_t grants_received = 0;  // grants with at least one start
   int64_t starts_received = 0;
@@ -176,6 +177,7 @@ class Worker {
   bus::SampleSetReceiver speculative_receiver_;  // SPECULATIVE_SAMPLE_CHUNK (speculative requests)
   DomainCache domains_;
   std::optional<Active> active_;
+  int64_t withdrawn_through_ = -1;  // the newest request withdrawn (older ones are stale too)
   int64_t next_seq_ = 0;
   double next_heartbeat_ = 0.0;
   double next_resend_ = 0.0;

@@ -285,9 +285,17 @@ TEST(DistributedQueryGenerator,
         generator.GenerateSpeculative(p.problem, p.options, 1);
       },
       std::runtime_error);
+  const std::size_t before = requests.size();
   generator.AbandonRequest();
   EXPECT_TRUE(generator.reports().back().cancelled);
   EXPECT_EQ(generator.stats().requests_cancelled, 1);
+  // Withdrawn on the bus: the same request once more, its deadline its send time; the worker stops
+  // what it runs of it (memq: the message is queued already; the pump hands it out).
+  for (int i = 0; i < 500 && worker.stats().requests_withdrawn == 0; ++i) worker.Poll(10);
+  ASSERT_EQ(requests.size(), before + 1);
+  EXPECT_EQ(requests.back().request_id, requests[before - 1].request_id);
+  EXPECT_EQ(requests.back().deadline_utime, requests.back().utime);
+  EXPECT_EQ(worker.stats().requests_withdrawn, 1);
   generator.set_poll_hook([&] { worker.Poll(0); });
   // The live set of version 1 (say, the branch's samples once its answer came).
   generator.PublishLiveSamples(p.samples, 1, p.options.search_samples);

@@ -24,6 +24,8 @@ foreach(type worker_heartbeat_t sample_chunk_t sample_resend_t query_request_t w
 endforeach()
 dempref_add_fuzzer(sample_set_fuzz SOURCES sample_set_fuzz.cpp LIBS dempref::bus)
 dempref_add_fuzzer(query_request_fuzz SOURCES query_request_fuzz.cpp LIBS dempref::service)
+# What a client sends the tcpq hub.
+dempref_add_fuzzer(tcpq_stream_fuzz SOURCES tcpq_stream_fuzz.cpp LIBS dempref::hub)
 # The JSON inputs and what a person sends.
 dempref_add_fuzzer(session_config_fuzz SOURCES session_config_fuzz.cpp LIBS dempref::session)
 dempref_add_fuzzer(trajectory_fuzz SOURCES trajectory_fuzz.cpp LIBS dempref::domains)

@@ -3,7 +3,8 @@
 # scripts/netns/ (private-net.sh, or three-hosts.sh for the three-host test), and ctest runs every
 # test case as its own process, so each test has a namespace of its own. RUN_SERIAL: they time
 # processes against each other and must not share the 2 cores with other tests.
-set(service_executables dempref-coordinator dempref-worker dempref-human dempref-terminal dempref-inject)
+set(service_executables dempref-coordinator dempref-worker dempref-human dempref-terminal dempref-inject
+                        dempref-hub)
 # lcm-logger (used by scripts/launch.sh --log) and lcm-logplayer come with liblcm-bin; without
 # lcm-logplayer the recording test skips its replay half.
 find_program(LCM_LOGPLAYER lcm-logplayer)

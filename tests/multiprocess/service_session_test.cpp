@@ -142,13 +142,14 @@ TEST(ServiceSession, AWorkerTenTimesSlowerChangesNothingOfTheResult) {
   EXPECT_EQ(human.WaitFor(10.0), 0);
 }
 
-TEST(ServiceSession, ASessionOverTcpqThroughTheTcpServiceHub) {
-  DEMPREF_REQUIRE_NETNS();
+// hub_args: tcp-hub.sh's choice of hub ("--java": LCM's TCPService; "--hub PATH": dempref-hub).
+void RunSessionOverTcpq(const std::string& hub_args, const std::string& port) {
   const std::string dir = TempDir("tcpq");
   const DirCleanup cleanup(dir);
-  const std::string port = "7741";
-  FILE* hub_out =
-      popen((kSource + "/scripts/netns/tcp-hub.sh --log " + dir + "/hub.log " + port).c_str(), "r");
+  FILE* hub_out = popen(
+      (kSource + "/scripts/netns/tcp-hub.sh " + hub_args + " --log " + dir + "/hub.log " + port)
+          .c_str(),
+      "r");
   ASSERT_NE(hub_out, nullptr);
   char buffer[64] = {0};
   const bool got_pid = std::fgets(buffer, sizeof buffer, hub_out) != nullptr;
@@ -183,6 +184,16 @@ TEST(ServiceSession, ASessionOverTcpqThroughTheTcpServiceHub) {
   ExpectSameAsReference(result, config);
   EXPECT_GT(WorkerStarts(result, "w1"), 0);
   EXPECT_GT(WorkerStarts(result, "w2"), 0);
+}
+
+TEST(ServiceSession, ASessionOverTcpqThroughTheTcpServiceHub) {
+  DEMPREF_REQUIRE_NETNS();
+  RunSessionOverTcpq("--java", "7741");
+}
+
+TEST(ServiceSession, ASessionOverTcpqThroughDemprefHub) {
+  DEMPREF_REQUIRE_NETNS();
+  RunSessionOverTcpq("--hub " + kBuild + "/hub/dempref-hub", "7742");
 }
 
 TEST(ServiceSession, GarbageOnEveryChannelIsDroppedCountedAndNothingCrashes) {

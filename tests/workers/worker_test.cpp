@@ -506,6 +506,45 @@ TEST(Worker, ASimulatedStartIsCancelledByANewerRequest) {
   EXPECT_EQ(worker.stats().simulated_starts, 0);
 }
 
+TEST(Worker, AWithdrawnRequestStopsItsStartsAtOnceAndItsOlderOnesStayStale) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  WorkerOptions options = Options(1);
+  options.simulate = StartTimeDistribution::Fixed(3600.0);  // ends only when stopped
+  Worker worker(&bus, options);
+  DriverProblem p;
+  GrantFirstPull(worker, coordinator, p, {0});  // the one real start
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
+  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {1});
+  ASSERT_TRUE(PumpUntil(worker, [&] {
+    return !coordinator.beats.empty() && coordinator.beats.back().starts_in_progress == 1;
+  }));
+  // The same request again, its deadline its send time: withdrawn.
+  query_request_t withdrawn = coordinator.Request(p, 0, 0);
+  withdrawn.deadline_utime = withdrawn.utime;
+  bus.Publish(withdrawn);
+  // The hour-long start ends as soon as the withdrawal comes.
+  ASSERT_TRUE(PumpUntil(worker, [&] { return worker.stats().starts_cancelled == 1; }));
+  EXPECT_EQ(worker.stats().requests_withdrawn, 1);
+  const std::size_t pulls = coordinator.requests.size();
+  // Re-published as it was (a copy that was on its way): stale, not run again.
+  bus.Publish(coordinator.Request(p, 0, 0));
+  ASSERT_TRUE(PumpUntil(
+      worker, [&] { return Drops(bus, bus::kQueryRequestChannel, "stale_request") == 1; }));
+  // Nothing pulls for it: the next heartbeat says the worker runs nothing.
+  const std::size_t beats = coordinator.beats.size();
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.beats.size() > beats + 1; }));
+  EXPECT_EQ(coordinator.beats.back().starts_in_progress, 0);
+  EXPECT_EQ(coordinator.requests.size(), pulls);
+  // A newer request runs as usual.
+  coordinator.sender.SetSamples(1, p.samples);
+  coordinator.sender.PublishAll();
+  bus.Publish(coordinator.Request(p, 1, 1));
+  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() > pulls; }));
+  EXPECT_EQ(coordinator.requests.back().request_id, 1);
+}
+
 TEST(Worker, SimulatedTimesAreDrawnPerSeedAndReported) {
   const auto d = StartTimeDistribution::Measured("test", {0.001, 0.002, 0.003, 0.004});
   bus::Bus bus(Memq());
