@@ -11,13 +11,20 @@ first N (the warm-up, where each simulated worker computes its one real start):
   fixed        the coordinator's per-query CPU that cannot overlap the starts: the sample set sent
                before any start, and scoring (with rollout) of one candidate after the last start
   ideal        start time / workers + fixed;  efficiency = ideal / latency (median over queries)
+  bound        the efficiency that handing out the starts alone allows, with nothing else costing
+               anything: one-thread workers each pulling the next start when idle, start times drawn
+               from configs/start_times.json (median of 400 draws, seed 0). Whole starts cannot be
+               split, so the last ones end at different times: with 4 starts per worker the bound
+               is about 0.89 for Fetch and 0.80 for Driver at 64 workers.
   cpu_*        the coordinator's CPU seconds per query by activity (thread CPU clocks), mean
   bus_*        the coordinator's bus messages and bytes per query, sent and received, mean
 """
 import csv
+import heapq
 import json
 import math
 import os
+import random
 import statistics
 import sys
 
@@ -25,6 +32,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 
 ACTIVITIES = ["grants", "candidates", "scoring", "rollouts", "sample_sets", "heartbeats",
               "in_process", "other", "total"]
@@ -36,6 +44,24 @@ def percentile(values, p):
     lo = int(pos)
     hi = min(lo + 1, len(v) - 1)
     return v[lo] + (pos - lo) * (v[hi] - v[lo])
+
+
+START_TIMES = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "configs",
+                           "start_times.json")
+
+
+def scheduling_bound(domain, workers, starts, draws=400):
+    """Median over draws of (total start time / workers) / makespan of greedy pulling."""
+    seconds = json.load(open(START_TIMES))["domains"][domain]["seconds"]
+    rng = random.Random(0)
+    bounds = []
+    for _ in range(draws):
+        times = [rng.choice(seconds) for _ in range(starts)]
+        free_at = [0.0] * workers
+        for t in times:
+            heapq.heappush(free_at, heapq.heappop(free_at) + t)
+        bounds.append(sum(times) / workers / max(free_at))
+    return statistics.median(bounds)
 
 
 def summarise(path, warmup):
@@ -61,6 +87,7 @@ def summarise(path, warmup):
         "latency_p50": percentile(latency, 0.5), "latency_p95": percentile(latency, 0.95),
         "start_seconds": statistics.mean(q["start_seconds"] for q in per_query),
         "ideal": statistics.median(ideal), "efficiency": statistics.median(efficiency),
+        "bound": scheduling_bound(domain, workers, starts),
         "starts_in_process": sum(q["starts_in_process"] for q in per_query),
         "starts_regranted": sum(q["starts_regranted"] for q in per_query),
         "deadline_hits": sum(1 for q in per_query if q["deadline_hit"]),
@@ -109,6 +136,11 @@ def main():
                     label=f"{domain} {transport} ideal")
         ax_eff.plot(x, [r["efficiency"] for r in rs], "o-", ms=4, color=line.get_color(),
                     label=f"{domain} {transport}")
+    for domain in sorted({r["domain"] for r in rows}):
+        rs = sorted({(r["workers"], r["bound"]) for r in rows if r["domain"] == domain})
+        ax_eff.plot([w for w, _ in rs], [b for _, b in rs], "--", lw=1, color="black",
+                    alpha=0.5 if domain == "driver" else 0.9,
+                    label=f"{domain}: bound of whole starts")
     for ax in (ax_lat, ax_eff):
         ax.set_xscale("log", base=2)
         ax.set_xlabel("SIMULATED workers (1 thread each)")
@@ -117,6 +149,10 @@ def main():
         ax.set_xticks(xs)
         ax.set_xticklabels([str(v) for v in xs])
     ax_lat.set_yscale("log")
+    ax_lat.set_yticks([t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20)
+                       if min(r["ideal"] for r in rows) / 2 <= t <= 2 * max(r["latency_p95"] for r in rows)])
+    ax_lat.get_yaxis().set_major_formatter(matplotlib.ticker.ScalarFormatter())
+    ax_lat.minorticks_off()
     ax_lat.set_ylabel("query latency, s")
     ax_lat.legend(fontsize=7)
     ax_eff.axhline(0.9, color="grey", ls="--", lw=1)
