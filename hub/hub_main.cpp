@@ -44,8 +44,9 @@ int Main(int argc, char** argv) {
   std::string port_file;
   std::string log_level = "info";
   hub::HubOptions options;
-  app.add_option("--listen", listen,
-                 "IPv4 address and port to listen on (port 0: any free one; default 127.0.0.1:7700)");
+  app.add_option(
+      "--listen", listen,
+      "IPv4 address and port to listen on (port 0: any free one; default 127.0.0.1:7700)");
   app.add_flag("--allow-network", allow_network,
                "allow an address other than 127.0.0.1 outside this project's private namespaces "
                "(real multi-machine deployments; firewall the port to your hosts)");

@@ -1,5 +1,6 @@
-// TcpqHub against LCM's own tcpq client (lcm_tcpq.c, through the C API) and against raw sockets that
-// break the protocol. Every wait is for an event (a message, a counter) with a generous deadline.
+// TcpqHub against LCM's own tcpq client (lcm_tcpq.c, through the C API) and against raw sockets
+// that break the protocol. Every wait is for an event (a message, a counter) with a generous
+// deadline.
 
 #include "hub/tcpq_hub.hpp"
 
@@ -28,11 +29,12 @@ constexpr auto kDeadline = std::chrono::seconds(30);
 // The hub serving on its own thread, on a free port of 127.0.0.1.
 class RunningHub {
  public:
-  explicit RunningHub(HubOptions options = {}) : hub_([&] {
-      options.port = 0;
-      return options;
-    }()),
-    thread_([this] { hub_.Serve(); }) {}
+  explicit RunningHub(HubOptions options = {})
+      : hub_([&] {
+          options.port = 0;
+          return options;
+        }()),
+        thread_([this] { hub_.Serve(); }) {}
   ~RunningHub() {
     hub_.RequestStop();
     thread_.join();
@@ -46,7 +48,8 @@ class RunningHub {
   std::thread thread_;
 };
 
-// Waits until pred() holds, pumping `pump` in between (nothing: 1 ms pauses); false at the deadline.
+// Waits until pred() holds, pumping `pump` in between (nothing: 1 ms pauses); false at the
+// deadline.
 bool WaitFor(const std::function<bool()>& pred, const std::function<void()>& pump = {}) {
   const auto end = Clock::now() + kDeadline;
   while (!pred()) {
@@ -158,13 +161,15 @@ TEST(TcpqHub, RelaysEachMessageToTheMatchingSubscriptionsOnlyThePublisherInclude
   publisher.Publish("XBAR", "z");
   publisher.Publish("END", "end");
   ASSERT_TRUE(WaitFor([&] { return a.Has("END", "end") && b.Has("END", "end"); },
-                      [&] { PumpAll({&a, &b, &publisher}); }));
+                      [&] {
+                        PumpAll({&a, &b, &publisher});
+                      }));
   ASSERT_TRUE(WaitFor([&] { return publisher.Has("FOO", "x"); }, [&] { publisher.Pump(); }));
   // One publisher's messages leave in order, so END arriving means nothing else is on its way.
   const std::vector<std::pair<std::string, std::string>> a_expected = {{"FOO", "x"},
-                                                                        {"END", "end"}};
+                                                                       {"END", "end"}};
   const std::vector<std::pair<std::string, std::string>> b_expected = {{"BARX", "y"},
-                                                                        {"END", "end"}};
+                                                                       {"END", "end"}};
   EXPECT_EQ(a.got, a_expected);
   EXPECT_EQ(b.got, b_expected);
   const HubStats s = hub.Stats();
@@ -292,8 +297,7 @@ TEST(TcpqHub, BadOptionsAndABusyPortAreRefusedByName) {
     TcpqHub hub(options);
     FAIL() << "a host name was accepted";
   } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("'example.org' is not an IPv4 address"),
-              std::string::npos)
+    EXPECT_NE(std::string(e.what()).find("'example.org' is not an IPv4 address"), std::string::npos)
         << e.what();
   }
   options = {};
@@ -307,8 +311,9 @@ TEST(TcpqHub, BadOptionsAndABusyPortAreRefusedByName) {
     TcpqHub second(options);
     FAIL() << "a busy port was accepted";
   } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("cannot listen on 127.0.0.1:" + std::to_string(first.port())),
-              std::string::npos)
+    EXPECT_NE(
+        std::string(e.what()).find("cannot listen on 127.0.0.1:" + std::to_string(first.port())),
+        std::string::npos)
         << e.what();
   }
 }

@@ -48,24 +48,27 @@ TEST(TcpqStream, ReadsTheSameItemsWhicheverWayTheBytesArrive) {
   const std::string bytes = Handshake() + Subscribe(kMessageSubscribe, "FOO.*") +
                             Publish("FOOBAR", std::string(3000, 'x')) + Publish("E", "") +
                             Subscribe(kMessageUnsubscribe, "FOO.*");
-  const std::vector<std::string> expected = {"1  ", "3 FOO.* ", "2 FOOBAR " + std::string(3000, 'x'),
-                                             "2 E ", "4 FOO.* "};
+  const std::vector<std::string> expected = {
+      "1  ", "3 FOO.* ", "2 FOOBAR " + std::string(3000, 'x'), "2 E ", "4 FOO.* "};
   for (std::size_t piece : {std::size_t{1}, std::size_t{3}, std::size_t{7}, bytes.size()}) {
     EXPECT_EQ(Items(bytes, piece), expected) << "pieces of " << piece;
   }
 }
 
 TEST(TcpqStream, NamesWhatBreaksTheProtocolAndStaysBroken) {
-  EXPECT_EQ(Items(U32(0xdeadbeef) + U32(1), 2),
-            std::vector<std::string>{"error bad_magic: first word 0xdeadbeef, expected 0x287617fb"});
-  EXPECT_EQ(Items(Handshake() + U32(7) + U32(0), 1),
-            (std::vector<std::string>{"1  ", "error bad_type: message type 7 (1, 2 or 3 expected)"}));
+  EXPECT_EQ(
+      Items(U32(0xdeadbeef) + U32(1), 2),
+      std::vector<std::string>{"error bad_magic: first word 0xdeadbeef, expected 0x287617fb"});
+  EXPECT_EQ(
+      Items(Handshake() + U32(7) + U32(0), 1),
+      (std::vector<std::string>{"1  ", "error bad_type: message type 7 (1, 2 or 3 expected)"}));
   TcpqStream::Limits small{4, 10};
-  EXPECT_EQ(Items(Handshake() + Publish("LONGER", "x"), 5, small),
-            (std::vector<std::string>{"1  ", "error channel_too_long: channel of 6 bytes (at most 4)"}));
+  EXPECT_EQ(
+      Items(Handshake() + Publish("LONGER", "x"), 5, small),
+      (std::vector<std::string>{"1  ", "error channel_too_long: channel of 6 bytes (at most 4)"}));
   EXPECT_EQ(Items(Handshake() + Publish("C", std::string(11, 'x')), 5, small),
-            (std::vector<std::string>{"1  ",
-                                      "error message_too_long: message of 11 bytes on C (at most 10)"}));
+            (std::vector<std::string>{
+                "1  ", "error message_too_long: message of 11 bytes on C (at most 10)"}));
   // Refused as soon as the length is read, before the payload would be buffered.
   TcpqStream stream(small);
   const std::string head = Handshake() + U32(kMessagePublish) + U32(1) + "C" + U32(1u << 31);
