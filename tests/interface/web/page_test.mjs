@@ -133,7 +133,7 @@ async function saved(page, q) {
 // itself (the PNG decoded by the browser onto a canvas).
 async function screenshot(page, name, selector = '#views') {
   const file = path.join(artefacts, `${name}.png`);
-  const png = await page.locator(selector).screenshot({ path: file });
+  const png = await page.locator(selector).screenshot({ path: file, timeout: kStepMs });
   const stats = await page.evaluate(async (b64) => {
     const img = new Image();
     img.src = `data:image/png;base64,${b64}`;
@@ -169,10 +169,24 @@ async function dragToRanking(page, i) {
   const y0 = chip.y + chip.height / 2;
   const x1 = list.x + list.width - 30;
   const y1 = list.y + list.height / 2;
+  // Up out of the lists, across, then down into the ranking's free end: a straight line would pass
+  // over the chips ranked already, and SortableJS may insert where the pointer crossed them.
+  const yAbove = Math.min(chip.y, list.y) - 40;
+  const path = [[x0, yAbove], [x1, yAbove], [x1, y1]];
   await page.mouse.move(x0, y0);
   await page.mouse.down();
-  for (let k = 1; k <= 15; ++k) await page.mouse.move(x0 + ((x1 - x0) * k) / 15, y0 + ((y1 - y0) * k) / 15);
+  let [x, y] = [x0, y0];
+  for (const [xt, yt] of path) {
+    for (let k = 1; k <= 8; ++k) await page.mouse.move(x + ((xt - x) * k) / 8, y + ((yt - y) * k) / 8);
+    [x, y] = [xt, yt];
+  }
   await page.mouse.up();
+  // SortableJS animates the drop (120 ms: an inline transform on the chips it moved, its `animated`
+  // timer on each). A next drag that starts before it ends is placed against chips still moving, so
+  // wait for the event, not a time: every chip where the layout puts it.
+  await page.waitForFunction(() => document.getAnimations().length === 0 &&
+    [...document.querySelectorAll('.chips .chip')].every((c) => !c.animated && c.style.transform === ''),
+    null, { timeout: kStepMs });
 }
 
 const ranking = (page) => page.$$eval('#ranking .chip', (chips) => chips.map((c) => Number(c.dataset.option)));
@@ -280,7 +294,7 @@ async function driverCase() {
   check(download.disposition.includes('attachment') && same(download.body.queries.map((q) => q.answer), [[2, 0, 1], ...typed]) &&
     download.body.queries.every((q) => q.features.length === 3 && q.status === 'saved') && download.body.feature_names.length === 4,
   'the download holds every answer with its options\' features');
-  await tabB.locator('#learning').screenshot({ path: path.join(artefacts, 'driver-learning.png') });
+  await tabB.locator('#learning').screenshot({ path: path.join(artefacts, 'driver-learning.png'), timeout: kStepMs });
   await tabB.waitForSelector('body[data-done="true"]', { timeout: kStepMs });
   const code = await s.launch.exited;
   check(code === 0, `the launcher exits 0 (${code})`);
