@@ -18,11 +18,45 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
 namespace dempref {
+
+// The deepest nesting of arrays and objects in JSON text (strings and their escapes skipped), read
+// before a request body is parsed: input nested past any use is refused before something recursive
+// walks it (nlohmann's dump() recurses; under AddressSanitizer 60,000 levels overflow the stack).
+inline int JsonNestingDepth(std::string_view text);
+
+// How deep a request body may nest (an answer or a demonstration edit nests 3 levels at most).
+inline constexpr int kMaxBodyNesting = 32;
+
+inline int JsonNestingDepth(std::string_view text) {
+  int depth = 0;
+  int deepest = 0;
+  bool in_string = false;
+  bool escaped = false;
+  for (const char c : text) {
+    if (in_string) {
+      if (escaped) {
+        escaped = false;
+      } else if (c == '\\') {
+        escaped = true;
+      } else if (c == '"') {
+        in_string = false;
+      }
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '[' || c == '{') {
+      deepest = std::max(deepest, ++depth);
+    } else if (c == ']' || c == '}') {
+      --depth;
+    }
+  }
+  return deepest;
+}
 
 // `parent.key` and `parent[index]`: where a value sits in a document, for messages.
 inline std::string JsonPath(const std::string& parent, const std::string& key) {

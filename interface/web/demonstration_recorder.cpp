@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <stdexcept>
 
+#include "common/json_option.hpp"
 #include "domains/trajectory_io.hpp"
 
 namespace dempref {
@@ -21,6 +22,11 @@ DemoReply Error(int http_status, const std::string& message) {
 std::optional<nlohmann::json> ParseObject(const std::string& body,
                                           const std::vector<std::string>& allowed,
                                           DemoReply* error) {
+  if (const int depth = JsonNestingDepth(body); depth > kMaxBodyNesting) {
+    *error = Error(400, "the body nests " + std::to_string(depth) + " levels deep (at most " +
+                            std::to_string(kMaxBodyNesting) + ")");
+    return std::nullopt;
+  }
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(body);

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "bus/ids.hpp"
+#include "common/json_option.hpp"
 
 namespace dempref {
 
@@ -111,6 +112,10 @@ void WebState::SetDone() {
 }
 
 WebPostVerdict WebState::PostAnswer(const std::string& body) {
+  if (const int depth = JsonNestingDepth(body); depth > kMaxBodyNesting) {
+    return Reply(400, "the body nests " + std::to_string(depth) + " levels deep (at most " +
+                          std::to_string(kMaxBodyNesting) + ")");
+  }
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(body);

@@ -249,5 +249,12 @@ TEST(JsonOption, NumbersAreWrittenTheWayPeopleWriteThem) {
   EXPECT_EQ(Interval::Any().Text(), "a finite number");
 }
 
+TEST(JsonOption, NestingDepthSkipsStringsAndTheirEscapes) {
+  EXPECT_EQ(JsonNestingDepth("42"), 0);
+  EXPECT_EQ(JsonNestingDepth(R"({"answer": [2, 0, 1]})"), 2);
+  EXPECT_EQ(JsonNestingDepth(R"({"a": "[[[{{{", "b": "\"[[", "c": [[{}]]})"), 4);
+  EXPECT_EQ(JsonNestingDepth(std::string(60000, '[')), 60000);  // unclosed: still counted
+}
+
 }  // namespace
 }  // namespace dempref

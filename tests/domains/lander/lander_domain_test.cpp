@@ -176,10 +176,11 @@ TEST(LanderDomainTest, FeaturesOfAHandMadeTrajectory) {
   Eigen::MatrixXd two = Eigen::MatrixXd::Zero(2, 8);
   two.row(0) << 3, 4, 6, 8, -0.5, 0.1, 0, 1;
   const Eigen::Vector4d phi = LanderFeatures(two, false);
-  EXPECT_NEAR(phi[0], (-15 * std::exp(-5.0) - 15) / 2, 1e-15);
-  EXPECT_NEAR(phi[1], (15 * std::exp(-0.5) + 15) / 2, 1e-15);
-  EXPECT_NEAR(phi[2], (0.0 - 10.0) / 2, 1e-15);  // 2/5 = 0: only s0 masked, s1 is still at rest
-  EXPECT_NEAR(phi[3], -30.0, 1e-15);
+  // A few ulps: clang and GCC round exp() and the sums apart in the last bit.
+  EXPECT_DOUBLE_EQ(phi[0], (-15 * std::exp(-5.0) - 15) / 2);
+  EXPECT_DOUBLE_EQ(phi[1], (15 * std::exp(-0.5) + 15) / 2);
+  EXPECT_DOUBLE_EQ(phi[2], (0.0 - 10.0) / 2);  // 2/5 = 0: only s0 masked, s1 is still at rest
+  EXPECT_DOUBLE_EQ(phi[3], -30.0);
   EXPECT_THROW(LanderFeatures(Eigen::MatrixXd(0, 8), false), std::invalid_argument);
   EXPECT_THROW(LanderFeatures(Eigen::MatrixXd(3, 7), false), std::invalid_argument);
 }
