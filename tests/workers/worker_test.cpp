@@ -481,13 +481,16 @@ TEST(Worker, SimulatedReplaysItsOneRealCandidateUnderEveryGrantedIndex) {
   }));
 }
 
-TEST(Worker, ASimulatedStartIsCancelledByANewerRequest) {
-  bus::Bus bus(Memq());
-  FakeCoordinator coordinator(&bus);
+// A SIMULATED worker whose starts take an hour: they end only when something stops them.
+WorkerOptions HourLongSimulated() {
   WorkerOptions options = Options(1);
-  options.simulate = StartTimeDistribution::Fixed(3600.0);  // ends only when stopped
-  Worker worker(&bus, options);
-  DriverProblem p;
+  options.simulate = StartTimeDistribution::Fixed(3600.0);
+  return options;
+}
+
+// Request 0: its one real start (0) done, then start 1 granted and running (the hour-long wait).
+void RunAnHourLongSimulatedStart(Worker& worker, FakeCoordinator& coordinator,
+                                 const DriverProblem& p) {
   GrantFirstPull(worker, coordinator, p, {0});
   ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
   ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
@@ -496,6 +499,14 @@ TEST(Worker, ASimulatedStartIsCancelledByANewerRequest) {
     return !coordinator.beats.empty() && coordinator.beats.back().starts_in_progress == 1 &&
            coordinator.beats.back().status == "SIMULATION: simulating starts";
   }));
+}
+
+TEST(Worker, ASimulatedStartIsCancelledByANewerRequest) {
+  bus::Bus bus(Memq());
+  FakeCoordinator coordinator(&bus);
+  Worker worker(&bus, HourLongSimulated());
+  DriverProblem p;
+  ASSERT_NO_FATAL_FAILURE(RunAnHourLongSimulatedStart(worker, coordinator, p));
   coordinator.sender.SetSamples(1, p.samples);
   coordinator.sender.PublishAll();
   bus.Publish(coordinator.Request(p, 1, 1));
@@ -509,17 +520,9 @@ TEST(Worker, ASimulatedStartIsCancelledByANewerRequest) {
 TEST(Worker, AWithdrawnRequestStopsItsStartsAtOnceAndItsOlderOnesStayStale) {
   bus::Bus bus(Memq());
   FakeCoordinator coordinator(&bus);
-  WorkerOptions options = Options(1);
-  options.simulate = StartTimeDistribution::Fixed(3600.0);  // ends only when stopped
-  Worker worker(&bus, options);
+  Worker worker(&bus, HourLongSimulated());
   DriverProblem p;
-  GrantFirstPull(worker, coordinator, p, {0});  // the one real start
-  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
-  ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.requests.size() >= 2; }));
-  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {1});
-  ASSERT_TRUE(PumpUntil(worker, [&] {
-    return !coordinator.beats.empty() && coordinator.beats.back().starts_in_progress == 1;
-  }));
+  ASSERT_NO_FATAL_FAILURE(RunAnHourLongSimulatedStart(worker, coordinator, p));
   // The same request again, its deadline its send time: withdrawn.
   query_request_t withdrawn = coordinator.Request(p, 0, 0);
   withdrawn.deadline_utime = withdrawn.utime;
