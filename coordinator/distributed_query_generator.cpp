@@ -238,6 +238,7 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
   bus_->Publish(grant);
   const int n = grant.num_starts;
   if (n > 0) {
+    if (r.report.first_grant_seconds < 0.0) r.report.first_grant_seconds = now - r.t0;
     r.report.starts_granted += n;
     stats_.starts_granted += n;
     spdlog::debug("coordinator: request {}: {} start(s) to {}", r.request_id, n, msg.worker_id);
@@ -301,6 +302,7 @@ void DistributedQueryGenerator::OnCandidate(const dempref_lcm::candidate_t& msg)
   result.new_features = Eigen::Map<const RowMajor>(msg.features.data(), problem.NumNew(),
                                                    problem.domain->FeatureDim());
   scheduler_.NoteStartSeconds(msg.seconds);
+  r.report.last_candidate_seconds = clock_() - r.t0;
   // Scored by Generate()'s loop (ScoreCandidates), not in this handler: scoring pumps the bus.
   r.scorer->Add({msg.start_index, msg.objective, msg.worker_id});
   Record(std::move(result), msg.worker_id);
@@ -339,6 +341,7 @@ void DistributedQueryGenerator::ScoreCandidates(bool wait_for_idle_core) {
     if (idle <= 0) return;
     const std::vector<CandidateScore> round = r.scorer->ScoreRound(idle, &r.results);
     for (const CandidateScore& score : round) CountScore(score);
+    r.report.scored_seconds = clock_() - r.t0;
     stats_.largest_scoring_round =
         std::max(stats_.largest_scoring_round, static_cast<int64_t>(round.size()));
     // What came meanwhile: grants go out without waiting for the rest, and a core that a worker
@@ -581,6 +584,7 @@ void DistributedQueryGenerator::WaitForCandidates() {
   std::optional<CpuAccount::Scope> step(std::in_place, &cpu_, CpuActivity::kOther);
   bus_->Publish(r.msg);
   r.last_publish = clock_();
+  r.report.request_seconds = r.last_publish - r.t0;
   spdlog::info("coordinator: request {} (posterior version {}, {} starts) to {} worker(s)",
                r.request_id, r.posterior_version, scheduler_.total_starts(),
                r.report.workers_at_start);
@@ -697,6 +701,10 @@ nlohmann::json DistributedQueryGenerator::StatsJson() const {
                     {"best_value", q.best_value},
                     {"seconds", q.seconds},
                     {"start_seconds", q.start_seconds},
+                    {"request_seconds", q.request_seconds},
+                    {"first_grant_seconds", q.first_grant_seconds},
+                    {"last_candidate_seconds", q.last_candidate_seconds},
+                    {"scored_seconds", q.scored_seconds},
                     {"deadline_hit", q.deadline_hit},
                     {"speculative", q.speculative},
                     {"cancelled", q.cancelled},

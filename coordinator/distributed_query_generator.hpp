@@ -107,6 +107,13 @@ struct QueryReport {
   // ideally).
   double start_seconds = 0.0;
   bool deadline_hit = false;
+  // When things happened, seconds from the call's start on its clock (−1: never): the request
+  // first published (after the sample set), the first start granted, the last candidate
+  // received, and the scoring of the last candidate done. seconds − scored_seconds is the finish.
+  double request_seconds = -1.0;
+  double first_grant_seconds = -1.0;
+  double last_candidate_seconds = -1.0;
+  double scored_seconds = -1.0;
   bool speculative = false;  // a query for an answer not given yet (GenerateSpeculative)
   bool cancelled = false;    // abandoned before it finished (AbandonRequest)
   // From the call's start to its end: the coordinator's CPU time by activity (thread CPU clocks,

@@ -91,6 +91,8 @@ const JsonFields<QueryOptimizerOptions>& QueryOptimizerOptionsFields() {
           .Integer("max_evaluations_per_start", &O::max_evaluations_per_start, 1, 100000000)
           .Integer("start_candidates", &O::start_candidates, 1, 1000000)
           .Integer("search_samples", &O::search_samples, 0, 100000000)
+          .Integer("coarse_samples", &O::coarse_samples, 0, 100000000)
+          .Integer("refine_evaluations", &O::refine_evaluations, 1, 100000000)
           .Number("relative_tolerance", &O::relative_tolerance, Interval::AtLeast(0.0))
           .Number("initial_step", &O::initial_step, Interval::Closed(0.0, 1.0))
           .Number("deadline_seconds", &O::deadline_seconds, Interval::Above(0.0).OrInfinite())
@@ -443,12 +445,14 @@ Eigen::MatrixXd ThinSamples(const Eigen::MatrixXd& samples, int count) {
 
 namespace {
 
-StartResult RunStartOn(const QueryProblem& problem, const QueryOptimizerOptions& options,
-                       int start_index, double deadline, const std::atomic<bool>* stop) {
+// One local search: from `from` when given, else from the best of the start's screened points.
+StartResult RunLocalSearch(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                           int start_index, double deadline, const std::atomic<bool>* stop,
+                           const Eigen::VectorXd* from = nullptr) {
   const double t0 = SteadyNow();
   StartContext ctx(problem, options, deadline, stop);
   const Eigen::VectorXd x0 =
-      ctx.Screen(problem, options.seed, start_index, options.start_candidates);
+      from ? *from : ctx.Screen(problem, options.seed, start_index, options.start_candidates);
   std::string message;
   StartStatus status;
   if (options.optimizer == LocalOptimizer::kIpopt) {
@@ -470,6 +474,39 @@ StartResult RunStartOn(const QueryProblem& problem, const QueryOptimizerOptions&
     ctx.ValueAndGradient(x0, nullptr);
     result = ctx.Result(start_index, StartStatus::kDeadline, SteadyNow() - t0, message);
   }
+  return result;
+}
+
+// A start on `problem`'s samples, coarse to fine when options.coarse_samples asks for it.
+StartResult RunStartOn(const QueryProblem& problem, const QueryOptimizerOptions& options,
+                       int start_index, double deadline, const std::atomic<bool>* stop) {
+  const Eigen::MatrixXd& set = problem.objective->samples();
+  if (options.coarse_samples <= 0 || options.coarse_samples >= set.rows())
+    return RunLocalSearch(problem, options, start_index, deadline, stop);
+  const double t0 = SteadyNow();
+  // Thinned from the set this start searches, so that a worker (which is sent the search set)
+  // and the coordinator (which thins it from the whole posterior) search on the same rows.
+  const Eigen::MatrixXd thinned = ThinSamples(set, options.coarse_samples);
+  const QueryObjective& fine = *problem.objective;
+  const QueryObjective coarse(fine.kind(), fine.model(), fine.beta(), fine.num_options(), &thinned);
+  QueryProblem coarse_problem = problem;
+  coarse_problem.objective = &coarse;
+  StartResult first = RunLocalSearch(coarse_problem, options, start_index, deadline, stop);
+  const bool cut_short = first.status == StartStatus::kDeadline || (stop && stop->load());
+  StartResult result;
+  if (first.x.size() > 0 && !cut_short) {
+    QueryOptimizerOptions refine = options;
+    refine.max_evaluations_per_start = options.refine_evaluations;
+    result = RunLocalSearch(problem, refine, start_index, deadline, stop, &first.x);
+    result.evaluations += first.evaluations;
+  }
+  if (result.x.size() == 0) {
+    // Not refined: its value was taken on the coarse set, and every candidate is compared on the
+    // search set's scale.
+    result = std::move(first);
+    if (result.x.size() > 0) result.value = QueryEvaluator(problem).Score(result.new_features);
+  }
+  result.seconds = SteadyNow() - t0;
   return result;
 }
 

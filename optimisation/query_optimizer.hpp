@@ -57,6 +57,12 @@ struct QueryOptimizerOptions {
   // is always re-scored on the full set. The chain is autocorrelated (its effective sample size is
   // a few thousand of 50,000), so a thinned set is nearly as informative and many times cheaper.
   int search_samples = 5000;
+  // Coarse to fine: when > 0 (and fewer than the search set's samples), a start first runs its
+  // screening and local search on this many samples, evenly thinned from the search set, then
+  // goes on from the best coarse point on the search set itself for at most refine_evaluations.
+  // Most evaluations are then cheap, and the start still ends at an optimum of the search set.
+  int coarse_samples = 0;
+  int refine_evaluations = 30;
   double relative_tolerance = 1e-5;  // on x and on the objective, per start
   // The derivative-free solvers' first step per variable, as a fraction of its bound width (their
   // initial trust radius or simplex size); 0 = NLopt's own choice. Ignored by the others.

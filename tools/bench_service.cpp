@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cstdio>
+#include <map>
 #include <memory>
 
 #include "bus/bus.hpp"
@@ -56,6 +57,42 @@ struct Series {
     std::fflush(stdout);
   }
 };
+
+// Where a distributed query's wall time goes (medians over the queries, docs/benchmarks.md): until
+// the request is out (sample set), until the first grant (the workers build the task), the starts
+// until the last candidate, its scoring, the finish; beside the ideal (start seconds / workers)
+// and the coordinator's CPU by activity.
+nlohmann::json PrintBreakdown(const std::vector<QueryReport>& reports, int workers) {
+  std::map<std::string, std::vector<double>> v;
+  for (const QueryReport& q : reports) {
+    v["request"].push_back(q.request_seconds);
+    v["first_grant"].push_back(q.first_grant_seconds - q.request_seconds);
+    v["starts"].push_back(q.last_candidate_seconds - q.first_grant_seconds);
+    v["last_scoring"].push_back(q.scored_seconds - q.last_candidate_seconds);
+    v["finish"].push_back(q.seconds - q.scored_seconds);
+    v["total"].push_back(q.seconds);
+    v["ideal_starts"].push_back(q.start_seconds / workers);
+    for (int a = 0; a < kNumCpuActivities; ++a) {
+      v[std::string("cpu_") + ToString(static_cast<CpuActivity>(a))].push_back(q.cpu.seconds[a]);
+    }
+    v["cpu_total"].push_back(q.cpu.total());
+  }
+  nlohmann::json out;
+  std::printf("    breakdown, median ms a query:");
+  for (const char* key :
+       {"request", "first_grant", "starts", "last_scoring", "finish", "total", "ideal_starts"}) {
+    out[key] = Percentile(v[key], 0.5);
+    std::printf(" %s %.1f", key, 1e3 * Percentile(v[key], 0.5));
+  }
+  std::printf("\n    coordinator CPU, median ms a query:");
+  for (auto& [key, values] : v) {
+    if (key.rfind("cpu_", 0) != 0) continue;
+    out[key] = Percentile(values, 0.5);
+    std::printf(" %s %.1f", key.c_str() + 4, 1e3 * Percentile(values, 0.5));
+  }
+  std::printf("\n");
+  return out;
+}
 
 int Main(int argc, char** argv) {
   CLI::App app{
@@ -181,6 +218,7 @@ int Main(int argc, char** argv) {
     Series one{"distributed, 1 of " + std::to_string(workers) + " worker(s)", {}, {}, {}};
     const bool both = interleave && workers >= 2;
     std::vector<double> ratios;
+    std::vector<QueryReport> reports;
     for (int r = 0; r < repeats; ++r) {
       QueryOptimizerOptions o = base;
       o.seed = static_cast<std::uint64_t>(r + 1);
@@ -196,8 +234,10 @@ int Main(int argc, char** argv) {
       s.seconds.push_back(sum.seconds);
       s.objectives.push_back(sum.best.value);
       s.best_x.push_back(sum.best.x);
+      reports.push_back(generator->reports().back());
       if (both) ratios.push_back(one.seconds.back() / sum.seconds);
     }
+    out["breakdown"] = PrintBreakdown(reports, workers);
     if (both) {
       one.Print();
       out["distributed_one_worker"] = one.Json();

@@ -140,6 +140,45 @@ TEST(QueryOptimizer, ThinnedSearchIsScoredOnTheFullSampleSet) {
   EXPECT_EQ(ThinSamples(f.samples, 0).rows(), 2000);
 }
 
+// Coarse to fine: the start searches on a thinned set, then refines on the search set; its value
+// is the search set's, refining never ends below the coarse optimum, and a worker (sent the
+// search set) computes the same start bit for bit.
+TEST(QueryOptimizer, CoarseToFineStartsEndOnTheSearchSetWhereverTheyRun) {
+  Fixture f;
+  QueryOptimizerOptions options;
+  options.seed = 5;
+  options.search_samples = 1000;  // of 2000
+  options.coarse_samples = 200;
+  options.refine_evaluations = 15;
+  const double forever = std::numeric_limits<double>::infinity();
+  const StartResult r = RunStart(f.problem, options, 0, forever);
+  ASSERT_EQ(r.x.size(), f.problem.NumVariables());
+
+  const Eigen::MatrixXd search_set = ThinSamples(f.samples, 1000);
+  const QueryObjective search(f.objective.kind(), f.objective.model(), f.objective.beta(),
+                              f.objective.num_options(), &search_set);
+  QueryProblem on_worker = f.problem;
+  on_worker.objective = &search;
+  QueryEvaluator on_search_set(on_worker);
+  EXPECT_EQ(r.value, QueryEvaluator(f.problem).Evaluate(r.x, nullptr));  // scored on all samples
+  EXPECT_LE(r.evaluations, options.max_evaluations_per_start + options.refine_evaluations);
+
+  QueryOptimizerOptions sent = options;
+  sent.search_samples = 0;  // what the request tells a worker: search on all of the set sent
+  const StartResult there = RunStart(on_worker, sent, 0, forever);
+  EXPECT_EQ(there.x, r.x);
+  EXPECT_EQ(there.value, on_search_set.Evaluate(r.x, nullptr));  // the worker's own scale
+
+  QueryOptimizerOptions barely = options;
+  barely.refine_evaluations = 1;  // the coarse optimum itself, as the refinement's first point
+  const StartResult coarse = RunStart(f.problem, barely, 0, forever);
+  EXPECT_NE(coarse.x, r.x);
+  EXPECT_GE(on_search_set.Evaluate(r.x, nullptr), on_search_set.Evaluate(coarse.x, nullptr));
+  QueryOptimizerOptions plain = options;
+  plain.coarse_samples = 0;
+  EXPECT_NE(RunStart(f.problem, plain, 0, forever).evaluations, r.evaluations);
+}
+
 TEST(QueryOptimizer, ScreeningStartsFromTheBestOfTheirCandidates) {
   Fixture f;
   QueryOptimizerOptions options;
@@ -357,10 +396,17 @@ TEST(QueryOptimizer, AnExpiredDeadlineStillReturnsACandidateOrNone) {
   Fixture f;
   QueryOptimizerOptions options;
   options.num_starts = 50;
-  options.deadline_seconds = 0.05;
+  // Past before a start's first evaluation ends (at 50 ms, 50 quick starts could all finish on a
+  // fast machine): the verdict does not depend on the machine's speed.
+  options.deadline_seconds = 1e-6;
   const QueryOptimizerSummary s = OptimizeQuery(f.problem, options);
   EXPECT_TRUE(s.deadline_hit);
   EXPECT_LT(s.starts_done, 50);
+  for (const StartResult& r : s.starts) {
+    EXPECT_EQ(r.status, StartStatus::kDeadline);
+    EXPECT_EQ(r.x.size(), f.problem.NumVariables());  // its initial point, evaluated
+    EXPECT_TRUE(std::isfinite(r.value));
+  }
 }
 
 TEST(QueryOptimizer, InvalidProblemsAndOptionsAreErrors) {
@@ -386,7 +432,7 @@ TEST(QueryOptimizer, OptionErrorsNameThePathAndTheValueAsWritten) {
             "request.json.optimizer: unknown key \"num_startz\", did you mean \"num_starts\"? "
             "(valid keys: optimizer, "
             "gradient, num_starts, max_evaluations_per_start, start_candidates, search_samples, "
-            "relative_tolerance, initial_step, "
+            "coarse_samples, refine_evaluations, relative_tolerance, initial_step, "
             "deadline_seconds, threads, seed)");
   EXPECT_EQ(OptionsError({{"optimizer", "newton"}}),
             "request.json.optimizer.optimizer must be one of \"lbfgs\", \"slsqp\", \"mma\", "
@@ -403,6 +449,9 @@ TEST(QueryOptimizer, OptionErrorsNameThePathAndTheValueAsWritten) {
   EXPECT_EQ(OptionsError({{"max_evaluations_per_start", true}}),
             "request.json.optimizer.max_evaluations_per_start must be an integer in [1, "
             "100000000], got true");
+  EXPECT_EQ(OptionsError({{"refine_evaluations", 0}}),
+            "request.json.optimizer.refine_evaluations must be an integer in [1, 100000000], got "
+            "0");
   EXPECT_EQ(OptionsError({{"deadline_seconds", 0}}),
             "request.json.optimizer.deadline_seconds must be a number > 0, got 0");
   EXPECT_EQ(OptionsError({{"gradient", "numeric"}}),
@@ -424,6 +473,8 @@ TEST(QueryOptimizer, OptionsRoundTripThroughJson) {
   o.search_samples = 0;
   o.relative_tolerance = 1e-7;
   o.initial_step = 0.25;
+  o.coarse_samples = 800;
+  o.refine_evaluations = 12;
   o.deadline_seconds = 3.0;
   o.threads = 2;
   o.seed = 12345678901234ULL;
@@ -431,6 +482,8 @@ TEST(QueryOptimizer, OptionsRoundTripThroughJson) {
   EXPECT_EQ(json.at("optimizer"), "ipopt");
   EXPECT_EQ(json.at("gradient"), "finite_difference");
   EXPECT_EQ(json.at("initial_step"), 0.25);
+  EXPECT_EQ(json.at("coarse_samples"), 800);
+  EXPECT_EQ(json.at("refine_evaluations"), 12);
   EXPECT_EQ(QueryOptimizerOptions::FromJson(json).ToJson(), json);
   o.optimizer = LocalOptimizer::kNloptSbplx;
   EXPECT_EQ(o.ToJson().at("optimizer"), "sbplx");
