@@ -18,10 +18,19 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+def is_old_default(label):
+    return "(today)" in label or "(before)" in label
+
+
 def family(label):
     # "screen 2x8 + sbplx 100" -> "screen 2x8 + sbplx"; "screen 6x8" -> "screening only";
-    # "lbfgs 2x20" -> "lbfgs from random points"
-    label = label.replace(" (today)", "")
+    # "lbfgs 2x20" -> "lbfgs from random points"; Driver's "lbfgs 8x200 @1000" -> "lbfgs on 1000
+    # samples", "lbfgs 12x200 @1000 +10 @5000" -> "lbfgs on 1000, refined on 5000"
+    label = re.sub(r" \((today|before|shipped)\)", "", label)
+    driver = re.match(r"(\w+) \d+x\d+ @(\d+)(?: \+\d+ @(\d+))?", label)
+    if driver:
+        name, coarse, fine = driver.groups()
+        return f"{name} on {coarse}, refined on {fine}" if fine else f"{name} on {coarse} samples"
     if "+" in label:
         return re.sub(r" \d+( step [0-9.]+)?$", lambda m: m.group(1) or "", label)
     return "screening only" if label.startswith("screen") else label.split()[0] + " from random points"
@@ -57,7 +66,7 @@ def main():
             style = "o-" if "+" in fam or fam.startswith("lbfgs") else "s--"
             ax.plot([p[0] for p in pts], [p[1] for p in pts], style, label=fam, ms=4)
             for p in pts:
-                if "today" in p[2]:
+                if is_old_default(p[2]):
                     ax.plot(p[0], p[1], "k*", ms=13, zorder=5)
                 if p[2] == shipped:
                     ax.plot(p[0], p[1], "r*", ms=13, zorder=5)

@@ -192,11 +192,23 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   EXPECT_EQ(report.starts_in_process, 0);
   EXPECT_EQ(report.starts_by_worker.at("real"), 4);
   EXPECT_EQ(generator.stats().objective_mismatches, 0);
+  // When things happened, in order: the request out, the first grant, the last candidate, its
+  // score, the end.
+  EXPECT_GE(report.request_seconds, 0.0);
+  EXPECT_LE(report.request_seconds, report.first_grant_seconds);
+  EXPECT_LE(report.first_grant_seconds, report.last_candidate_seconds);
+  EXPECT_LE(report.last_candidate_seconds, report.scored_seconds);
+  EXPECT_LE(report.scored_seconds, report.seconds);
   // A second query on a new posterior version sends the new set and works the same way.
   p.options.seed = 12;
   const QueryOptimizerSummary again = generator.Generate(p.problem, p.options, 1);
   ExpectSameAsInProcess(p, again);
   EXPECT_EQ(generator.stats().sample_sets_published, 2);
+  // Coarse to fine: the worker thins the set it was sent as the coordinator thins its search set.
+  p.options.coarse_samples = 100;
+  p.options.refine_evaluations = 8;
+  ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 2));
+  EXPECT_EQ(generator.stats().objective_mismatches, 0);
 
   // Late messages of a finished request are stale: a work request for the first request (from a
   // worker the coordinator hears) and a replay of one of its candidates are dropped and counted,
