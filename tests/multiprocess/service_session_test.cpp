@@ -291,9 +291,9 @@ TEST(ServiceSession, ForgeriesAndReplaysOnEveryChannelAreRefusedAndTheResultIsUn
   ASSERT_EQ(coordinator.WaitFor(150.0), 0) << ReadText(dir + "/coordinator.log");
   EXPECT_EQ(wrong.Stop(), 0) << ReadText(dir + "/wrong.log");
   EXPECT_EQ(unkeyed.Stop(), 0) << ReadText(dir + "/unkeyed.log");
-  EXPECT_EQ(w1.Stop(), 0);
-  EXPECT_EQ(w2.Stop(), 0);
-  EXPECT_EQ(intruder.Stop(), 0);
+  EXPECT_EQ(w1.Stop(), 0) << ReadText(dir + "/w1.log");
+  EXPECT_EQ(w2.Stop(), 0) << ReadText(dir + "/w2.log");
+  EXPECT_EQ(intruder.Stop(), 0) << ReadText(dir + "/intruder.log");
   EXPECT_EQ(human.WaitFor(20.0), 0) << ReadText(dir + "/human.log");
   const auto result = ReadJson(dir + "/coordinator.json");
   ExpectCompleted(result, 5);
