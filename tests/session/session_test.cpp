@@ -278,11 +278,13 @@ TEST(Session, TheShippedConfigsLoad) {
     if (json.contains("domains")) continue;
     SCOPED_TRACE(entry.path().string());
     const SessionOptions o = SessionOptions::FromJson(json);
-    EXPECT_EQ(o.domain, entry.path().stem().string());
+    // DOMAIN.json, or DOMAIN_VARIANT.json (configs/driver_ranking5.json).
+    const std::string stem = entry.path().stem().string();
+    EXPECT_EQ(o.domain, stem.substr(0, stem.find('_')));
     EXPECT_EQ(SessionOptions::FromJson(o.ToJson()).ToJson(), o.ToJson());
     ++sessions;
   }
-  EXPECT_EQ(sessions, 3);
+  EXPECT_EQ(sessions, 4);
 }
 
 }  // namespace
