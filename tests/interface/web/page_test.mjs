@@ -180,6 +180,15 @@ async function dragToRanking(page, i) {
     for (let k = 1; k <= 8; ++k) await page.mouse.move(x + ((xt - x) * k) / 8, y + ((yt - y) * k) / 8);
     [x, y] = [xt, yt];
   }
+  // Hold the button until SortableJS has moved the chip into the ranking: it places it on the
+  // pointer moves it handles, which a loaded machine may handle after a quick mouseup (the chip was
+  // then dropped nowhere). Small moves inside the free end until that event, bounded by the step.
+  const placed = `#ranking [data-option="${i}"]`;
+  for (let k = 0, t0 = Date.now(); (await page.locator(placed).count()) === 0; ++k) {
+    if (Date.now() - t0 > kStepMs) throw new Error(`drag of option ${i}: never reached the ranking`);
+    await page.mouse.move(x1 + (k % 2 ? 2 : -2), y1);
+    await page.waitForSelector(placed, { timeout: 100 }).catch(() => {});
+  }
   await page.mouse.up();
   // SortableJS animates the drop (120 ms: an inline transform on the chips it moved, its `animated`
   // timer on each). A next drag that starts before it ends is placed against chips still moving, so
