@@ -445,6 +445,26 @@ Eigen::MatrixXd ThinSamples(const Eigen::MatrixXd& samples, int count) {
 
 namespace {
 
+// `problem` with its objective on `count` rows evenly thinned from its samples.
+class ThinnedProblem {
+ public:
+  ThinnedProblem(const QueryProblem& problem, int count)
+      : samples_(ThinSamples(problem.objective->samples(), count)),
+        objective_(problem.objective->kind(), problem.objective->model(), problem.objective->beta(),
+                   problem.objective->num_options(), &samples_),
+        problem_(problem) {
+    problem_.objective = &objective_;
+  }
+  ThinnedProblem(const ThinnedProblem&) = delete;
+  ThinnedProblem& operator=(const ThinnedProblem&) = delete;
+  const QueryProblem& problem() const { return problem_; }
+
+ private:
+  const Eigen::MatrixXd samples_;
+  const QueryObjective objective_;
+  QueryProblem problem_;
+};
+
 // One local search: from `from` when given, else from the best of the start's screened points.
 StartResult RunLocalSearch(const QueryProblem& problem, const QueryOptimizerOptions& options,
                            int start_index, double deadline, const std::atomic<bool>* stop,
@@ -486,12 +506,8 @@ StartResult RunStartOn(const QueryProblem& problem, const QueryOptimizerOptions&
   const double t0 = SteadyNow();
   // Thinned from the set this start searches, so that a worker (which is sent the search set)
   // and the coordinator (which thins it from the whole posterior) search on the same rows.
-  const Eigen::MatrixXd thinned = ThinSamples(set, options.coarse_samples);
-  const QueryObjective& fine = *problem.objective;
-  const QueryObjective coarse(fine.kind(), fine.model(), fine.beta(), fine.num_options(), &thinned);
-  QueryProblem coarse_problem = problem;
-  coarse_problem.objective = &coarse;
-  StartResult first = RunLocalSearch(coarse_problem, options, start_index, deadline, stop);
+  const ThinnedProblem coarse(problem, options.coarse_samples);
+  StartResult first = RunLocalSearch(coarse.problem(), options, start_index, deadline, stop);
   const bool cut_short = first.status == StartStatus::kDeadline || (stop && stop->load());
   StartResult result;
   if (first.x.size() > 0 && !cut_short) {
@@ -519,12 +535,8 @@ StartResult RunStart(const QueryProblem& problem, const QueryOptimizerOptions& o
     return RunStartOn(problem, options, start_index, deadline, stop);
   }
   const double t0 = SteadyNow();
-  const Eigen::MatrixXd thinned = ThinSamples(samples, options.search_samples);
-  const QueryObjective& full = *problem.objective;
-  const QueryObjective search(full.kind(), full.model(), full.beta(), full.num_options(), &thinned);
-  QueryProblem search_problem = problem;
-  search_problem.objective = &search;
-  StartResult result = RunStartOn(search_problem, options, start_index, deadline, stop);
+  const ThinnedProblem search(problem, options.search_samples);
+  StartResult result = RunStartOn(search.problem(), options, start_index, deadline, stop);
   if (result.x.size() > 0) {
     // One consistent score: the full sample set, on the features the search already simulated.
     QueryEvaluator evaluator(problem);
