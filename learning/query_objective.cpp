@@ -41,6 +41,7 @@ Eigen::Index BufferRows(Eigen::Index rows) {
 // What the answer-tree kernels read and write for one chunk. Column c of an input buffer starts at
 // input + c * stride; the block buffers hold kLanes doubles per column.
 struct TreeChunk {
+  QueryObjective::TreeKernel kernel;
   const Node* nodes;
   int num_nodes;
   int first_leaf;  // the leaves (answers) are the last nodes
@@ -74,6 +75,10 @@ struct TreeChunk {
 // file, so it stays off from here on).
 #pragma GCC diagnostic ignored "-Wpsabi"
 
+// The kernels' loop bodies are lambdas (one body for run-time and compile-time trees); inlined,
+// they compile for the target of the kernel that calls them (AVX2 or baseline).
+#define DEMPREF_INLINE_LAMBDA __attribute__((always_inline))
+
 struct TwoWide {
   using Vector = double __attribute__((vector_size(16)));
   static constexpr int kWidth = 2;
@@ -100,153 +105,313 @@ struct FourWide {
 };
 static_assert(kLanes % FourWide::kWidth == 0, "a block is whole vectors");
 
-// 1 for the lanes before the last valid row, 0 after: those lanes start from probability 0 and
-// add nothing.
-[[gnu::always_inline]] inline void StoreLaneMask(Eigen::Index valid, double* mask) {
-  for (int l = 0; l < kLanes; ++l) mask[l] = l < valid ? 1.0 : 0.0;
+// A block's per-node (or per-item, per-subset) values: one column of kLanes samples each.
+// BufferColumns keeps them in workspace memory (any tree); LocalColumns in a local array of
+// vectors, which the compiler keeps in registers once every index is a constant.
+template <class S>
+struct BufferColumns {
+  using V = typename S::Vector;
+  double* data;
+  [[gnu::always_inline]] V Load(int column, int h) const {
+    return S::Load(data + column * kLanes + h * S::kWidth);
+  }
+  [[gnu::always_inline]] void Store(int column, int h, V value) const {
+    S::Store(data + column * kLanes + h * S::kWidth, value);
+  }
+};
+template <class S, int kColumns>
+struct LocalColumns {
+  using V = typename S::Vector;
+  V values[kColumns][kLanes / S::kWidth];
+  explicit LocalColumns(const double* /*no memory: locals*/) {}
+  [[gnu::always_inline]] V Load(int column, int h) const { return values[column][h]; }
+  [[gnu::always_inline]] void Store(int column, int h, V value) { values[column][h] = value; }
+};
+
+// f(0), f(1), ..., f(N − 1), each index a compile-time constant.
+template <class F, int... kIndex>
+[[gnu::always_inline]] inline void Unrolled(F&& f, std::integer_sequence<int, kIndex...>) {
+  (f(std::integral_constant<int, kIndex>{}), ...);
 }
 
-// The block buffers hold node v in column v + 1; column 0 is what the first choices' parent
+// The answer tree as the kernels walk it. RuntimeTree reads any shape from the objective's
+// tables. CompiledTree<Shape> is one small shape known at compile time: its loops unroll with
+// constant indices and a block's per-node values stay in registers. Both run the same operations
+// in the same order, so their results are bit for bit the same.
+struct RuntimeTree {
+  // Copies, so that the kernels' stores (memcpy, which may alias anything) cannot be taken to
+  // change them.
+  const Node* const nodes;
+  const int num_nodes, first_leaf, num_columns, num_subsets;
+  const std::vector<std::vector<int>>* const subsets_of_item;
+  explicit RuntimeTree(const TreeChunk& c)
+      : nodes(c.nodes),
+        num_nodes(c.num_nodes),
+        first_leaf(c.first_leaf),
+        num_columns(c.num_columns),
+        num_subsets(c.num_subsets),
+        subsets_of_item(c.subsets_of_item) {}
+  template <class S>
+  struct Storage {
+    BufferColumns<S> probability, log_probability, weight, items, subsets;
+    explicit Storage(const TreeChunk& c)
+        : probability{c.node_probability},
+          log_probability{c.node_log_probability},
+          weight{c.node_weight},
+          items{c.item_weights},
+          subsets{c.subset_weights} {}
+  };
+  [[gnu::always_inline]] Node node(int v) const { return nodes[v]; }
+  template <class F>
+  [[gnu::always_inline]] void ForNodes(F&& f) const {
+    for (int v = 0; v < num_nodes; ++v) f(v);
+  }
+  template <class F>
+  [[gnu::always_inline]] void ForNodesBackward(F&& f) const {
+    for (int v = num_nodes - 1; v >= 0; --v) f(v);
+  }
+  template <class F>
+  [[gnu::always_inline]] void ForInnerNodes(F&& f) const {
+    for (int v = 0; v < first_leaf; ++v) f(v);
+  }
+  template <class F>
+  [[gnu::always_inline]] void ForLeaves(F&& f) const {
+    for (int v = first_leaf; v < num_nodes; ++v) f(v);
+  }
+  template <class F>
+  [[gnu::always_inline]] void ForColumns(F&& f) const {
+    for (int i = 0; i < num_columns; ++i) f(i);
+  }
+  template <class F>
+  [[gnu::always_inline]] void ForSubsets(F&& f) const {
+    for (int m = 0; m < num_subsets; ++m) f(m);
+  }
+  template <class F>
+  [[gnu::always_inline]] void ForSubsetsOf(int item, F&& f) const {
+    for (int m : (*subsets_of_item)[item]) f(m);
+  }
+};
+
+// Shapes with compile-time kernels, as the constructor builds their tables (it checks they are
+// equal before it picks one). Two choices: rankings and pick-best of 2.
+struct TwoChoices {
+  static constexpr int kNodes = 2, kFirstLeaf = 0, kColumns = 2, kSubsets = 1;
+  static constexpr int kSubsetsPerItem = 1;
+  static constexpr Node kTree[kNodes] = {{-1, 0, 0, 0}, {-1, 1, 0, 1}};
+  static constexpr unsigned kSubsetMasks[kSubsets] = {0b11};
+  static constexpr int kSubsetsOfItem[kColumns][kSubsetsPerItem] = {{0}, {0}};
+};
+// One pick of three: pick-best of 3, or of 2 with "about the same".
+struct ThreeChoices {
+  static constexpr int kNodes = 3, kFirstLeaf = 0, kColumns = 3, kSubsets = 1;
+  static constexpr int kSubsetsPerItem = 1;
+  static constexpr Node kTree[kNodes] = {{-1, 0, 0, 0}, {-1, 1, 0, 1}, {-1, 2, 0, 2}};
+  static constexpr unsigned kSubsetMasks[kSubsets] = {0b111};
+  static constexpr int kSubsetsOfItem[kColumns][kSubsetsPerItem] = {{0}, {0}, {0}};
+};
+// Rankings of 3: the first pick out of all three, the second out of the two left (answers in
+// lexicographic order, 012 021 102 120 201 210).
+struct RankingOfThree {
+  static constexpr int kNodes = 9, kFirstLeaf = 3, kColumns = 3, kSubsets = 4;
+  static constexpr int kSubsetsPerItem = 3;
+  static constexpr Node kTree[kNodes] = {{-1, 0, 0, -1}, {-1, 1, 0, -1}, {-1, 2, 0, -1},
+                                         {0, 1, 1, 0},   {0, 2, 1, 1},   {1, 0, 2, 2},
+                                         {1, 2, 2, 3},   {2, 0, 3, 4},   {2, 1, 3, 5}};
+  static constexpr unsigned kSubsetMasks[kSubsets] = {0b111, 0b110, 0b101, 0b011};
+  static constexpr int kSubsetsOfItem[kColumns][kSubsetsPerItem] = {
+      {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
+};
+
+template <class Shape>
+struct CompiledTree {
+  template <class S>
+  struct Storage {
+    LocalColumns<S, Shape::kNodes + 1> probability{nullptr}, log_probability{nullptr},
+        weight{nullptr};
+    LocalColumns<S, Shape::kColumns> items{nullptr};
+    LocalColumns<S, Shape::kSubsets> subsets{nullptr};
+    explicit Storage(const TreeChunk& /*locals*/) {}
+  };
+  template <class I>
+  [[gnu::always_inline]] static constexpr Node node(I) {
+    return Shape::kTree[I::value];
+  }
+  template <class F>
+  [[gnu::always_inline]] static void ForNodes(F&& f) {
+    Unrolled(f, std::make_integer_sequence<int, Shape::kNodes>{});
+  }
+  template <class F>
+  [[gnu::always_inline]] static void ForNodesBackward(F&& f) {
+    Unrolled(
+        [&](auto v) DEMPREF_INLINE_LAMBDA {
+          f(std::integral_constant<int, Shape::kNodes - 1 - decltype(v)::value>{});
+        },
+        std::make_integer_sequence<int, Shape::kNodes>{});
+  }
+  template <class F>
+  [[gnu::always_inline]] static void ForInnerNodes(F&& f) {
+    Unrolled(f, std::make_integer_sequence<int, Shape::kFirstLeaf>{});
+  }
+  template <class F>
+  [[gnu::always_inline]] static void ForLeaves(F&& f) {
+    Unrolled(
+        [&](auto v) DEMPREF_INLINE_LAMBDA {
+          f(std::integral_constant<int, Shape::kFirstLeaf + decltype(v)::value>{});
+        },
+        std::make_integer_sequence<int, Shape::kNodes - Shape::kFirstLeaf>{});
+  }
+  template <class F>
+  [[gnu::always_inline]] static void ForColumns(F&& f) {
+    Unrolled(f, std::make_integer_sequence<int, Shape::kColumns>{});
+  }
+  template <class F>
+  [[gnu::always_inline]] static void ForSubsets(F&& f) {
+    Unrolled(f, std::make_integer_sequence<int, Shape::kSubsets>{});
+  }
+  template <class I, class F>
+  [[gnu::always_inline]] static void ForSubsetsOf(I, F&& f) {
+    Unrolled(
+        [&](auto k) DEMPREF_INLINE_LAMBDA {
+          f(std::integral_constant<int, Shape::kSubsetsOfItem[I::value][decltype(k)::value]>{});
+        },
+        std::make_integer_sequence<int, Shape::kSubsetsPerItem>{});
+  }
+};
+
+// 1 for the lanes before the last valid row, 0 after: those lanes start from probability 0 and
+// add nothing. Stored as the root's column (column 0) of `probability`.
+template <class S, class Columns>
+[[gnu::always_inline]] inline void StoreLaneMask(Eigen::Index valid, Columns& probability) {
+  double mask[kLanes];
+  for (int l = 0; l < kLanes; ++l) mask[l] = l < valid ? 1.0 : 0.0;
+  for (int h = 0; h < kLanes / S::kWidth; ++h)
+    probability.Store(0, h, S::Load(mask + h * S::kWidth));
+}
+
+// The block columns hold node v in column v + 1; column 0 is what the first choices' parent
 // holds (probability 1, or 0 in the masked lanes; log probability 0; a weight nobody reads).
 //
 // P(node) = P(parent) e_item / Σ_subset e, node by node down the tree; each answer's P (a leaf)
 // and Σ_nodes P(node) log(e_item / Σ_subset e) = Σ_a P(a) log P(a) go to per-lane sums.
-template <class S, bool kEntropy>
-[[gnu::always_inline]] inline void TreeAccumulate(const TreeChunk& c) {
+template <class S, bool kEntropy, class Tree>
+[[gnu::always_inline]] inline void TreeAccumulate(const TreeChunk& c, const Tree& tree) {
   using V = typename S::Vector;
+  constexpr int kVectors = kLanes / S::kWidth;
   // Locals, so that the stores below cannot be taken to change them.
-  const Node* const nodes = c.nodes;
-  const int num_nodes = c.num_nodes;
-  const int first_leaf = c.first_leaf;
   const Eigen::Index stride = c.stride;
   const double* const relative = c.relative_rewards;
   const double* const exp_rewards = c.exp_rewards;
   const double* const inverse_sums = c.inverse_sums;
   const double* const log_sums = c.log_sums;
-  double* const probability = c.node_probability;
   double* const answer_sums = c.answer_sums;
-  V entropy[(kLanes / S::kWidth)];
-  for (int h = 0; h < (kLanes / S::kWidth); ++h)
-    entropy[h] = S::Load(c.entropy_sums + h * S::kWidth);
+  typename Tree::template Storage<S> block(c);
+  V entropy[kVectors];
+  for (int h = 0; h < kVectors; ++h) entropy[h] = S::Load(c.entropy_sums + h * S::kWidth);
   const Eigen::Index end = c.offset + c.rows;
   for (Eigen::Index row = c.offset; row < end; row += kLanes) {
-    StoreLaneMask(end - row, probability);
-    for (int v = 0; v < num_nodes; ++v) {
-      const Node node = nodes[v];
-      const double* parent = probability + (node.parent + 1) * kLanes;
+    StoreLaneMask<S>(end - row, block.probability);
+    tree.ForNodes([&](auto v) DEMPREF_INLINE_LAMBDA {
+      const Node node = tree.node(v);
       const double* e = exp_rewards + node.item * stride + row;
       const double* inverse = inverse_sums + node.subset * stride + row;
-      double* p = probability + (v + 1) * kLanes;
-      for (int h = 0; h < (kLanes / S::kWidth); ++h) {
+      for (int h = 0; h < kVectors; ++h) {
         const int l = h * S::kWidth;
-        const V value = S::Load(parent + l) * (S::Load(e + l) * S::Load(inverse + l));
-        S::Store(p + l, value);
+        const V value =
+            block.probability.Load(node.parent + 1, h) * (S::Load(e + l) * S::Load(inverse + l));
+        block.probability.Store(v + 1, h, value);
         if (kEntropy) {
           entropy[h] += value * (S::Load(relative + node.item * stride + row + l) -
                                  S::Load(log_sums + node.subset * stride + row + l));
         }
       }
-    }
-    for (int v = first_leaf; v < num_nodes; ++v) {
-      double* sum = answer_sums + nodes[v].answer * kLanes;
-      const double* p = probability + (v + 1) * kLanes;
-      for (int l = 0; l < kLanes; l += S::kWidth)
-        S::Store(sum + l, S::Load(sum + l) + S::Load(p + l));
-    }
+    });
+    tree.ForLeaves([&](auto v) DEMPREF_INLINE_LAMBDA {
+      double* sum = answer_sums + tree.node(v).answer * kLanes;
+      for (int h = 0; h < kVectors; ++h) {
+        const int l = h * S::kWidth;
+        S::Store(sum + l, S::Load(sum + l) + block.probability.Load(v + 1, h));
+      }
+    });
   }
-  for (int h = 0; h < (kLanes / S::kWidth); ++h)
-    S::Store(c.entropy_sums + h * S::kWidth, entropy[h]);
+  for (int h = 0; h < kVectors; ++h) S::Store(c.entropy_sums + h * S::kWidth, entropy[h]);
 }
 
 // Information gain's d_rewards(s, i) = Σ_a c_a ∂P(a|s)/∂r_i, c_a = log P(a|s) − log P̄(a). With
 // W(node) = Σ over the answers below it of c_a P(a), ∂/∂r_i collects W(node) ([i = item] −
 // [i ∈ subset] e_i / Σ_subset e) over the nodes: per item and per subset, then one pass per option
 // over the subsets that hold it.
-template <class S>
-[[gnu::always_inline]] inline void TreeGradient(const TreeChunk& c) {
+template <class S, class Tree>
+[[gnu::always_inline]] inline void TreeGradient(const TreeChunk& c, const Tree& tree) {
   using V = typename S::Vector;
-  const Node* const nodes = c.nodes;
-  const int num_nodes = c.num_nodes;
-  const int first_leaf = c.first_leaf;
-  const int num_columns = c.num_columns;
-  const int num_subsets = c.num_subsets;
+  constexpr int kVectors = kLanes / S::kWidth;
   const Eigen::Index stride = c.stride;
   const double* const relative = c.relative_rewards;
   const double* const exp_rewards = c.exp_rewards;
   const double* const inverse_sums = c.inverse_sums;
   const double* const log_sums = c.log_sums;
   const double* const log_mean = c.log_mean;
-  double* const probability = c.node_probability;
-  double* const log_probability = c.node_log_probability;
-  double* const weight = c.node_weight;
-  double* const item_weights = c.item_weights;
-  double* const subset_weights = c.subset_weights;
+  typename Tree::template Storage<S> block(c);
   const V zero = {};
   const Eigen::Index end = c.offset + c.rows;
-  for (int l = 0; l < kLanes; l += S::kWidth) S::Store(log_probability + l, zero);
+  for (int h = 0; h < kVectors; ++h) block.log_probability.Store(0, h, zero);
   for (Eigen::Index row = c.offset; row < end; row += kLanes) {
-    StoreLaneMask(end - row, probability);
-    for (int v = 0; v < num_nodes; ++v) {
-      const Node node = nodes[v];
-      const Eigen::Index parent = (node.parent + 1) * kLanes;
-      const Eigen::Index at = (v + 1) * kLanes;
+    StoreLaneMask<S>(end - row, block.probability);
+    tree.ForNodes([&](auto v) DEMPREF_INLINE_LAMBDA {
+      const Node node = tree.node(v);
       const double* e = exp_rewards + node.item * stride + row;
       const double* inverse = inverse_sums + node.subset * stride + row;
       const double* r = relative + node.item * stride + row;
       const double* log_sum = log_sums + node.subset * stride + row;
-      for (int l = 0; l < kLanes; l += S::kWidth) {
-        S::Store(probability + at + l,
-                 S::Load(probability + parent + l) * (S::Load(e + l) * S::Load(inverse + l)));
-        S::Store(log_probability + at + l,
-                 S::Load(log_probability + parent + l) + (S::Load(r + l) - S::Load(log_sum + l)));
+      for (int h = 0; h < kVectors; ++h) {
+        const int l = h * S::kWidth;
+        block.probability.Store(
+            v + 1, h,
+            block.probability.Load(node.parent + 1, h) * (S::Load(e + l) * S::Load(inverse + l)));
+        block.log_probability.Store(v + 1, h,
+                                    block.log_probability.Load(node.parent + 1, h) +
+                                        (S::Load(r + l) - S::Load(log_sum + l)));
       }
-    }
+    });
     // Leaves: W = P (log P − log P̄); inner nodes: the sum of their children, filled below.
-    for (int v = 0; v < first_leaf; ++v) {
-      for (int l = 0; l < kLanes; l += S::kWidth) S::Store(weight + (v + 1) * kLanes + l, zero);
-    }
-    for (int v = first_leaf; v < num_nodes; ++v) {
-      const Eigen::Index at = (v + 1) * kLanes;
-      const double log_mean_a = log_mean[nodes[v].answer];
-      for (int l = 0; l < kLanes; l += S::kWidth) {
-        S::Store(weight + at + l,
-                 S::Load(probability + at + l) * (S::Load(log_probability + at + l) - log_mean_a));
+    tree.ForInnerNodes([&](auto v) DEMPREF_INLINE_LAMBDA {
+      for (int h = 0; h < kVectors; ++h) block.weight.Store(v + 1, h, zero);
+    });
+    tree.ForLeaves([&](auto v) DEMPREF_INLINE_LAMBDA {
+      const double log_mean_a = log_mean[tree.node(v).answer];
+      for (int h = 0; h < kVectors; ++h) {
+        block.weight.Store(
+            v + 1, h,
+            block.probability.Load(v + 1, h) * (block.log_probability.Load(v + 1, h) - log_mean_a));
       }
-    }
-    for (int i = 0; i < num_columns; ++i) {
-      for (int l = 0; l < kLanes; l += S::kWidth) S::Store(item_weights + i * kLanes + l, zero);
-    }
-    for (int m = 0; m < num_subsets; ++m) {
-      for (int l = 0; l < kLanes; l += S::kWidth) S::Store(subset_weights + m * kLanes + l, zero);
-    }
+    });
+    tree.ForColumns([&](auto i) DEMPREF_INLINE_LAMBDA {
+      for (int h = 0; h < kVectors; ++h) block.items.Store(i, h, zero);
+    });
+    tree.ForSubsets([&](auto m) DEMPREF_INLINE_LAMBDA {
+      for (int h = 0; h < kVectors; ++h) block.subsets.Store(m, h, zero);
+    });
     // Children after parents: walking backwards, a node's W is complete when it is reached.
-    for (int v = num_nodes - 1; v >= 0; --v) {
-      const Node node = nodes[v];
-      const double* w = weight + (v + 1) * kLanes;
-      double* item = item_weights + node.item * kLanes;
-      double* subset = subset_weights + node.subset * kLanes;
-      double* parent = weight + (node.parent + 1) * kLanes;
-      for (int l = 0; l < kLanes; l += S::kWidth) {
-        const V value = S::Load(w + l);
-        S::Store(item + l, S::Load(item + l) + value);
-        S::Store(subset + l, S::Load(subset + l) + value);
-        S::Store(parent + l, S::Load(parent + l) + value);
+    tree.ForNodesBackward([&](auto v) DEMPREF_INLINE_LAMBDA {
+      const Node node = tree.node(v);
+      for (int h = 0; h < kVectors; ++h) {
+        const V value = block.weight.Load(v + 1, h);
+        block.items.Store(node.item, h, block.items.Load(node.item, h) + value);
+        block.subsets.Store(node.subset, h, block.subsets.Load(node.subset, h) + value);
+        block.weight.Store(node.parent + 1, h, block.weight.Load(node.parent + 1, h) + value);
       }
-    }
-    for (int i = 0; i < num_columns; ++i) {
-      const std::vector<int>& subsets = (*c.subsets_of_item)[i];
+    });
+    tree.ForColumns([&](auto i) DEMPREF_INLINE_LAMBDA {
       const double* e = exp_rewards + i * stride + row;
-      const double* item = item_weights + i * kLanes;
       double* d = c.d_rewards + i * c.d_stride + (row - c.offset);
-      for (int l = 0; l < kLanes; l += S::kWidth) {
+      for (int h = 0; h < kVectors; ++h) {
+        const int l = h * S::kWidth;
         V through = zero;
-        for (int m : subsets) {
-          through += S::Load(subset_weights + m * kLanes + l) *
-                     S::Load(inverse_sums + m * stride + row + l);
-        }
-        S::Store(d + l, S::Load(item + l) - S::Load(e + l) * through);
+        tree.ForSubsetsOf(i, [&](auto m) DEMPREF_INLINE_LAMBDA {
+          through += block.subsets.Load(m, h) * S::Load(inverse_sums + m * stride + row + l);
+        });
+        S::Store(d + l, block.items.Load(i, h) - S::Load(e + l) * through);
       }
-    }
+    });
   }
 }
 
@@ -349,16 +514,48 @@ struct PrepareBlock {
   }
 }
 
+// One kernel per tree shape: the compiled shapes, else the run-time tree.
+template <class S, bool kEntropy>
+[[gnu::always_inline]] inline void TreeAccumulateAnyShape(const TreeChunk& c) {
+  using Kernel = QueryObjective::TreeKernel;
+  switch (c.kernel) {
+    case Kernel::kTwoChoices:
+      return TreeAccumulate<S, kEntropy>(c, CompiledTree<TwoChoices>{});
+    case Kernel::kThreeChoices:
+      return TreeAccumulate<S, kEntropy>(c, CompiledTree<ThreeChoices>{});
+    case Kernel::kRankingOfThree:
+      return TreeAccumulate<S, kEntropy>(c, CompiledTree<RankingOfThree>{});
+    case Kernel::kGeneral:
+      break;
+  }
+  TreeAccumulate<S, kEntropy>(c, RuntimeTree(c));
+}
+template <class S>
+[[gnu::always_inline]] inline void TreeGradientAnyShape(const TreeChunk& c) {
+  using Kernel = QueryObjective::TreeKernel;
+  switch (c.kernel) {
+    case Kernel::kTwoChoices:
+      return TreeGradient<S>(c, CompiledTree<TwoChoices>{});
+    case Kernel::kThreeChoices:
+      return TreeGradient<S>(c, CompiledTree<ThreeChoices>{});
+    case Kernel::kRankingOfThree:
+      return TreeGradient<S>(c, CompiledTree<RankingOfThree>{});
+    case Kernel::kGeneral:
+      break;
+  }
+  TreeGradient<S>(c, RuntimeTree(c));
+}
+
 void RewardsBaseline(const RewardsBlock& b) { Rewards(b); }
 void PrepareBaseline(const PrepareBlock& b) { Prepare(b); }
 void TreeAccumulateBaseline(const TreeChunk& c, bool entropy) {
   if (entropy) {
-    TreeAccumulate<TwoWide, true>(c);
+    TreeAccumulateAnyShape<TwoWide, true>(c);
   } else {
-    TreeAccumulate<TwoWide, false>(c);
+    TreeAccumulateAnyShape<TwoWide, false>(c);
   }
 }
-void TreeGradientBaseline(const TreeChunk& c) { TreeGradient<TwoWide>(c); }
+void TreeGradientBaseline(const TreeChunk& c) { TreeGradientAnyShape<TwoWide>(c); }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define DEMPREF_HAVE_AVX2_KERNELS 1
@@ -366,15 +563,58 @@ void TreeGradientBaseline(const TreeChunk& c) { TreeGradient<TwoWide>(c); }
 // lane computes exactly what the baseline computes.
 [[gnu::target("avx2")]] void TreeAccumulateAvx2(const TreeChunk& c, bool entropy) {
   if (entropy) {
-    TreeAccumulate<FourWide, true>(c);
+    TreeAccumulateAnyShape<FourWide, true>(c);
   } else {
-    TreeAccumulate<FourWide, false>(c);
+    TreeAccumulateAnyShape<FourWide, false>(c);
   }
 }
-[[gnu::target("avx2")]] void TreeGradientAvx2(const TreeChunk& c) { TreeGradient<FourWide>(c); }
+[[gnu::target("avx2")]] void TreeGradientAvx2(const TreeChunk& c) {
+  TreeGradientAnyShape<FourWide>(c);
+}
 [[gnu::target("avx2")]] void RewardsAvx2(const RewardsBlock& b) { Rewards(b); }
 [[gnu::target("avx2")]] void PrepareAvx2(const PrepareBlock& b) { Prepare(b); }
 #endif
+
+// The compiled shape whose tables are exactly the objective's, if any.
+template <class Shape>
+bool IsShape(const std::vector<Node>& nodes, const std::vector<unsigned>& subsets,
+             const std::vector<std::vector<int>>& subsets_of_item) {
+  if (nodes.size() != Shape::kNodes || subsets.size() != Shape::kSubsets ||
+      subsets_of_item.size() != Shape::kColumns) {
+    return false;
+  }
+  for (int v = 0; v < Shape::kNodes; ++v) {
+    const Node& a = nodes[v];
+    const Node& b = Shape::kTree[v];
+    if (a.parent != b.parent || a.item != b.item || a.subset != b.subset || a.answer != b.answer)
+      return false;
+  }
+  for (int m = 0; m < Shape::kSubsets; ++m) {
+    if (subsets[m] != Shape::kSubsetMasks[m]) return false;
+  }
+  for (int i = 0; i < Shape::kColumns; ++i) {
+    const std::vector<int>& expected = subsets_of_item[i];
+    if (!std::equal(expected.begin(), expected.end(), Shape::kSubsetsOfItem[i],
+                    Shape::kSubsetsOfItem[i] + Shape::kSubsetsPerItem) ||
+        expected.size() != Shape::kSubsetsPerItem) {
+      return false;
+    }
+  }
+  for (int v = Shape::kFirstLeaf; v < Shape::kNodes; ++v) {
+    if (Shape::kTree[v].answer < 0) return false;
+  }
+  return true;
+}
+
+QueryObjective::TreeKernel CompiledKernelFor(const std::vector<Node>& nodes,
+                                             const std::vector<unsigned>& subsets,
+                                             const std::vector<std::vector<int>>& subsets_of_item) {
+  using Kernel = QueryObjective::TreeKernel;
+  if (IsShape<TwoChoices>(nodes, subsets, subsets_of_item)) return Kernel::kTwoChoices;
+  if (IsShape<ThreeChoices>(nodes, subsets, subsets_of_item)) return Kernel::kThreeChoices;
+  if (IsShape<RankingOfThree>(nodes, subsets, subsets_of_item)) return Kernel::kRankingOfThree;
+  return Kernel::kGeneral;
+}
 
 }  // namespace
 
@@ -477,6 +717,7 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
   for (size_t a = 0; a < answers_.size(); ++a) nodes_[answer_node[a]].answer = static_cast<int>(a);
   const Eigen::Index widest = std::max<Eigen::Index>(num_columns_, subsets_.size());
   chunk_rows_ = std::clamp(kChunkBudget / widest, kMinChunkRows, kMaxChunkRows) / kLanes * kLanes;
+  tree_kernel_ = CompiledKernelFor(nodes_, subsets_, subsets_of_item_);
 }
 
 bool QueryObjective::Avx2Available() {
@@ -486,6 +727,8 @@ bool QueryObjective::Avx2Available() {
   return false;
 #endif
 }
+
+void QueryObjective::set_general_tree_kernel() { tree_kernel_ = TreeKernel::kGeneral; }
 
 void QueryObjective::set_kernels(Kernels kernels) {
   if (kernels == Kernels::kAvx2 && !Avx2Available())
@@ -537,6 +780,7 @@ void QueryObjective::PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Ei
 void QueryObjective::TreeAccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index offset,
                                          Eigen::Index rows, bool entropy) const {
   TreeChunk c{};
+  c.kernel = tree_kernel_;
   c.nodes = nodes_.data();
   c.num_nodes = static_cast<int>(nodes_.size());
   c.first_leaf = static_cast<int>(nodes_.size() - answers_.size());
@@ -562,6 +806,7 @@ void QueryObjective::TreeAccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index of
 void QueryObjective::TreeGradientChunk(ObjectiveWorkspace& ws, Eigen::Index offset,
                                        Eigen::Index rows) const {
   TreeChunk c{};
+  c.kernel = tree_kernel_;
   c.nodes = nodes_.data();
   c.num_nodes = static_cast<int>(nodes_.size());
   c.first_leaf = static_cast<int>(nodes_.size() - answers_.size());

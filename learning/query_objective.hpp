@@ -105,6 +105,18 @@ class QueryObjective {
     int answer;  // index into answers() at a leaf, else −1
   };
   const std::vector<Node>& answer_tree() const { return nodes_; }
+  // Which kernel walks the tree: small shapes have one compiled for them (every index a
+  // constant, a block's nodes in registers; the same operations in the same order as the general
+  // kernel, so bit for bit the same results), the rest the general one.
+  enum class TreeKernel {
+    kGeneral,
+    kTwoChoices,      // rankings and pick-best of 2
+    kThreeChoices,    // pick-best of 3, or of 2 with "about the same"
+    kRankingOfThree,  // the shipped configs' queries
+  };
+  TreeKernel tree_kernel() const { return tree_kernel_; }
+  // For tests and benchmarks: the general kernel whatever the shape.
+  void set_general_tree_kernel();
 
   // For tests: send every sample through the slow log-space path.
   void set_force_exact(bool force_exact) { force_exact_ = force_exact; }
@@ -168,6 +180,7 @@ class QueryObjective {
   Eigen::Index max_stored_doubles_ = Eigen::Index{1} << 23;
   bool force_exact_ = false;
   Kernels kernels_ = Kernels::kBaseline;
+  TreeKernel tree_kernel_ = TreeKernel::kGeneral;
 };
 
 }  // namespace dempref

@@ -45,7 +45,8 @@ Eigen::MatrixXd RandomOptions(int n, int dim, unsigned seed) {
 
 // Args: kind (0 volume removal, 1 information gain), model (0 pick best, 1 ranking, 2 approx pair),
 // number of options, with gradient (0/1), kernels (0 baseline SSE2, 1 AVX2 where the CPU has it:
-// what Evaluate picks by default).
+// what Evaluate picks by default), tree kernel (0 the general one, 1 the one compiled for the
+// shape where there is one: what Evaluate picks by default).
 void BM_QueryObjective(benchmark::State& state) {
   const auto kind =
       state.range(0) == 0 ? ObjectiveKind::kVolumeRemoval : ObjectiveKind::kInformationGain;
@@ -57,6 +58,9 @@ void BM_QueryObjective(benchmark::State& state) {
   static const Eigen::MatrixXd samples = RandomSamples(kSamples, kFeatures, 7);
   dempref::QueryObjective objective(kind, model, 5.0, n, &samples);
   if (state.range(4) == 0) objective.set_kernels(dempref::QueryObjective::Kernels::kBaseline);
+  if (state.range(5) == 0) objective.set_general_tree_kernel();
+  const bool compiled_tree =
+      objective.tree_kernel() != dempref::QueryObjective::TreeKernel::kGeneral;
   const Eigen::MatrixXd options = RandomOptions(n, kFeatures, 11);
   dempref::ObjectiveWorkspace workspace;
   Eigen::MatrixXd gradient;
@@ -69,27 +73,33 @@ void BM_QueryObjective(benchmark::State& state) {
   state.SetLabel(
       dempref::ToString(kind) + "/" + dempref::ToString(model) + "/n=" + std::to_string(n) +
       (with_gradient ? "/grad" : "/value") +
-      (objective.kernels() == dempref::QueryObjective::Kernels::kAvx2 ? "/avx2" : "/sse2"));
+      (objective.kernels() == dempref::QueryObjective::Kernels::kAvx2 ? "/avx2" : "/sse2") +
+      (compiled_tree ? "/compiled-tree" : ""));
 }
 BENCHMARK(BM_QueryObjective)
-    ->ArgNames({"kind", "model", "n", "grad", "avx2"})
-    ->Args({0, 1, 3, 1, 1})
-    ->Args({0, 1, 3, 0, 1})
-    ->Args({1, 1, 3, 1, 1})
-    ->Args({1, 1, 3, 0, 1})
-    ->Args({0, 0, 3, 1, 1})
-    ->Args({1, 0, 3, 1, 1})
-    ->Args({0, 2, 2, 1, 1})
-    ->Args({0, 1, 2, 1, 1})
-    ->Args({0, 1, 4, 1, 1})
-    ->Args({0, 1, 5, 1, 1})
-    ->Args({0, 1, 5, 0, 1})
-    ->Args({1, 1, 5, 1, 1})
-    ->Args({1, 1, 5, 0, 1})
-    ->Args({1, 1, 3, 1, 0})
-    ->Args({1, 1, 3, 0, 0})
-    ->Args({1, 1, 5, 1, 0})
-    ->Args({1, 1, 5, 0, 0})
+    ->ArgNames({"kind", "model", "n", "grad", "avx2", "tree"})
+    ->Args({0, 1, 3, 1, 1, 1})
+    ->Args({0, 1, 3, 0, 1, 1})
+    ->Args({1, 1, 3, 1, 1, 1})
+    ->Args({1, 1, 3, 0, 1, 1})
+    ->Args({0, 0, 3, 1, 1, 1})
+    ->Args({1, 0, 3, 1, 1, 1})
+    ->Args({0, 2, 2, 1, 1, 1})
+    ->Args({0, 1, 2, 1, 1, 1})
+    ->Args({0, 1, 4, 1, 1, 1})
+    ->Args({0, 1, 5, 1, 1, 1})
+    ->Args({0, 1, 5, 0, 1, 1})
+    ->Args({1, 1, 5, 1, 1, 1})
+    ->Args({1, 1, 5, 0, 1, 1})
+    ->Args({1, 1, 3, 1, 0, 1})
+    ->Args({1, 1, 3, 0, 0, 1})
+    ->Args({1, 1, 5, 1, 0, 1})
+    ->Args({1, 1, 5, 0, 0, 1})
+    ->Args({1, 1, 3, 1, 1, 0})
+    ->Args({1, 1, 3, 0, 1, 0})
+    ->Args({0, 1, 3, 1, 1, 0})
+    ->Args({1, 1, 3, 1, 0, 0})
+    ->Args({1, 0, 3, 1, 1, 0})
     ->Unit(benchmark::kMicrosecond);
 
 // The floor the objective is measured against: information gain of a 3-option ranking query

@@ -572,5 +572,57 @@ TEST(QueryObjectiveTest, Avx2KernelsGiveBitIdenticalResults) {
   }
 }
 
+// The small shapes have tree kernels compiled for them; each computes exactly what the general
+// kernel computes (the same operations in the same order), with either instruction set, on
+// samples that end in a partial block, whether the value pass's terms are kept or recomputed.
+TEST(QueryObjectiveTest, CompiledTreeKernelsGiveBitIdenticalResults) {
+  using TreeKernel = QueryObjective::TreeKernel;
+  const Eigen::MatrixXd samples = Samples(1100, 4, 0.6, 26);
+  std::mt19937_64 rng(27);
+  int compiled_cases = 0;
+  for (const Case& c : CasesUpToFive()) {
+    const QueryObjective probe(c.kind, c.model, 5.0, c.n, &samples);
+    TreeKernel expected = TreeKernel::kGeneral;
+    const bool pick_best = c.model == AnswerModel::kPickBest;
+    const bool weak = c.model == AnswerModel::kPickBestWeak;
+    if ((c.model == AnswerModel::kRanking || pick_best) && c.n == 2) {
+      expected = TreeKernel::kTwoChoices;
+    } else if ((pick_best && c.n == 3) || (weak && c.n == 2)) {
+      expected = TreeKernel::kThreeChoices;
+    } else if (c.model == AnswerModel::kRanking && c.n == 3) {
+      expected = TreeKernel::kRankingOfThree;
+    }
+    ASSERT_EQ(probe.tree_kernel(), expected) << Name(c);
+    if (expected == TreeKernel::kGeneral) continue;
+    ++compiled_cases;
+    std::vector<QueryObjective::Kernels> instruction_sets = {QueryObjective::Kernels::kBaseline};
+    if (QueryObjective::Avx2Available()) instruction_sets.push_back(QueryObjective::Kernels::kAvx2);
+    for (QueryObjective::Kernels kernels : instruction_sets) {
+      for (bool keep_terms : {true, false}) {
+        QueryObjective compiled(c.kind, c.model, 5.0, c.n, &samples);
+        QueryObjective general(c.kind, c.model, 5.0, c.n, &samples);
+        general.set_general_tree_kernel();
+        ASSERT_EQ(general.tree_kernel(), TreeKernel::kGeneral);
+        for (QueryObjective* objective : {&compiled, &general}) {
+          objective->set_kernels(kernels);
+          if (!keep_terms) objective->set_max_stored_doubles(0);
+        }
+        ObjectiveWorkspace workspace;
+        for (int trial = 0; trial < 3; ++trial) {
+          const Eigen::MatrixXd options = Options(c.n, 4, 1.5, rng);
+          Eigen::MatrixXd compiled_gradient, general_gradient;
+          EXPECT_EQ(compiled.Evaluate(options, workspace, &compiled_gradient),
+                    general.Evaluate(options, workspace, &general_gradient))
+              << Name(c);
+          EXPECT_TRUE(compiled_gradient == general_gradient) << Name(c);
+          EXPECT_EQ(compiled.Evaluate(options, workspace), general.Evaluate(options, workspace))
+              << Name(c);
+        }
+      }
+    }
+  }
+  EXPECT_EQ(compiled_cases, 10);  // 2 kinds x (ranking 2, 3; pick-best 2, 3; weak pick-best 2)
+}
+
 }  // namespace
 }  // namespace dempref
