@@ -104,6 +104,17 @@ struct FourWide {
   [[gnu::always_inline]] static void Store(double* p, Vector v) { std::memcpy(p, &v, sizeof v); }
 };
 static_assert(kLanes % FourWide::kWidth == 0, "a block is whole vectors");
+// AVX-512: one vector is a whole block.
+struct EightWide {
+  using Vector = double __attribute__((vector_size(64)));
+  static constexpr int kWidth = 8;
+  [[gnu::always_inline]] static Vector Load(const double* p) {
+    Vector v;
+    std::memcpy(&v, p, sizeof v);
+    return v;
+  }
+  [[gnu::always_inline]] static void Store(double* p, Vector v) { std::memcpy(p, &v, sizeof v); }
+};
 
 // A block's per-node (or per-item, per-subset) values: one column of kLanes samples each.
 // BufferColumns keeps them in workspace memory (any tree); LocalColumns in a local array of
@@ -558,21 +569,34 @@ void TreeAccumulateBaseline(const TreeChunk& c, bool entropy) {
 void TreeGradientBaseline(const TreeChunk& c) { TreeGradientAnyShape<TwoWide>(c); }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-#define DEMPREF_HAVE_AVX2_KERNELS 1
-// The same kernels compiled for AVX2 (4 doubles a vector instead of SSE2's 2); no FMA, so every
-// lane computes exactly what the baseline computes.
-[[gnu::target("avx2")]] void TreeAccumulateAvx2(const TreeChunk& c, bool entropy) {
+#define DEMPREF_HAVE_X86_KERNELS 1
+// The same kernels compiled for AVX2 (4 doubles a vector instead of SSE2's 2) and for AVX-512
+// (8: a whole block in one register, the chunk loops 512 bits wide). No FMA (fp-contract is off
+// for this file: AVX-512 has FMA), so every lane computes exactly what the baseline computes.
+#define DEMPREF_AVX2 gnu::target("avx2")
+#define DEMPREF_AVX512 gnu::target("avx512f,prefer-vector-width=512")
+[[DEMPREF_AVX2]] void TreeAccumulateAvx2(const TreeChunk& c, bool entropy) {
   if (entropy) {
     TreeAccumulateAnyShape<FourWide, true>(c);
   } else {
     TreeAccumulateAnyShape<FourWide, false>(c);
   }
 }
-[[gnu::target("avx2")]] void TreeGradientAvx2(const TreeChunk& c) {
-  TreeGradientAnyShape<FourWide>(c);
+[[DEMPREF_AVX2]] void TreeGradientAvx2(const TreeChunk& c) { TreeGradientAnyShape<FourWide>(c); }
+[[DEMPREF_AVX2]] void RewardsAvx2(const RewardsBlock& b) { Rewards(b); }
+[[DEMPREF_AVX2]] void PrepareAvx2(const PrepareBlock& b) { Prepare(b); }
+[[DEMPREF_AVX512]] void TreeAccumulateAvx512(const TreeChunk& c, bool entropy) {
+  if (entropy) {
+    TreeAccumulateAnyShape<EightWide, true>(c);
+  } else {
+    TreeAccumulateAnyShape<EightWide, false>(c);
+  }
 }
-[[gnu::target("avx2")]] void RewardsAvx2(const RewardsBlock& b) { Rewards(b); }
-[[gnu::target("avx2")]] void PrepareAvx2(const PrepareBlock& b) { Prepare(b); }
+[[DEMPREF_AVX512]] void TreeGradientAvx512(const TreeChunk& c) {
+  TreeGradientAnyShape<EightWide>(c);
+}
+[[DEMPREF_AVX512]] void RewardsAvx512(const RewardsBlock& b) { Rewards(b); }
+[[DEMPREF_AVX512]] void PrepareAvx512(const PrepareBlock& b) { Prepare(b); }
 #endif
 
 // The compiled shape whose tables are exactly the objective's, if any.
@@ -659,6 +683,7 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
         ToString(model_) + "'s min(1, exp(·)) probabilities do not sum to 1");
   }
   if (Avx2Available()) kernels_ = Kernels::kAvx2;
+  if (Avx512Available()) kernels_ = Kernels::kAvx512;
   answers_ = AllAnswers(model_, num_options_);
   chunk_rows_ = kMaxChunkRows;
   num_columns_ = num_options_;
@@ -721,8 +746,16 @@ QueryObjective::QueryObjective(ObjectiveKind kind, AnswerModel model, double bet
 }
 
 bool QueryObjective::Avx2Available() {
-#ifdef DEMPREF_HAVE_AVX2_KERNELS
+#ifdef DEMPREF_HAVE_X86_KERNELS
   return __builtin_cpu_supports("avx2");
+#else
+  return false;
+#endif
+}
+
+bool QueryObjective::Avx512Available() {
+#ifdef DEMPREF_HAVE_X86_KERNELS
+  return __builtin_cpu_supports("avx512f");
 #else
   return false;
 #endif
@@ -733,6 +766,8 @@ void QueryObjective::set_general_tree_kernel() { tree_kernel_ = TreeKernel::kGen
 void QueryObjective::set_kernels(Kernels kernels) {
   if (kernels == Kernels::kAvx2 && !Avx2Available())
     throw std::invalid_argument("QueryObjective: this CPU has no AVX2");
+  if (kernels == Kernels::kAvx512 && !Avx512Available())
+    throw std::invalid_argument("QueryObjective: this CPU has no AVX-512");
   kernels_ = kernels;
 }
 
@@ -771,7 +806,8 @@ void QueryObjective::PrepareChunk(ObjectiveWorkspace& ws, Eigen::Index begin, Ei
   b.log_sums = need_logs ? ws.log_sums.data() : nullptr;
   b.stride = ws.exp_rewards.rows();
   b.offset = offset;
-#ifdef DEMPREF_HAVE_AVX2_KERNELS
+#ifdef DEMPREF_HAVE_X86_KERNELS
+  if (kernels_ == Kernels::kAvx512) return PrepareAvx512(b);
   if (kernels_ == Kernels::kAvx2) return PrepareAvx2(b);
 #endif
   PrepareBaseline(b);
@@ -797,7 +833,8 @@ void QueryObjective::TreeAccumulateChunk(ObjectiveWorkspace& ws, Eigen::Index of
   c.node_probability = ws.node_probability.data();
   c.answer_sums = ws.answer_lane_sums.data();
   c.entropy_sums = ws.entropy_lane_sums.data();
-#ifdef DEMPREF_HAVE_AVX2_KERNELS
+#ifdef DEMPREF_HAVE_X86_KERNELS
+  if (kernels_ == Kernels::kAvx512) return TreeAccumulateAvx512(c, entropy);
   if (kernels_ == Kernels::kAvx2) return TreeAccumulateAvx2(c, entropy);
 #endif
   TreeAccumulateBaseline(c, entropy);
@@ -828,7 +865,8 @@ void QueryObjective::TreeGradientChunk(ObjectiveWorkspace& ws, Eigen::Index offs
   c.log_mean = ws.log_mean_probabilities.data();
   c.d_rewards = ws.d_rewards.data();
   c.d_stride = ws.d_rewards.rows();
-#ifdef DEMPREF_HAVE_AVX2_KERNELS
+#ifdef DEMPREF_HAVE_X86_KERNELS
+  if (kernels_ == Kernels::kAvx512) return TreeGradientAvx512(c);
   if (kernels_ == Kernels::kAvx2) return TreeGradientAvx2(c);
 #endif
   TreeGradientBaseline(c);
@@ -953,7 +991,8 @@ void QueryObjective::RewardsChunk(const Eigen::Ref<const Eigen::MatrixXd>& optio
   b.reward_stride = ws.rewards.rows();
   b.begin = begin;
   b.rows = rows;
-#ifdef DEMPREF_HAVE_AVX2_KERNELS
+#ifdef DEMPREF_HAVE_X86_KERNELS
+  if (kernels_ == Kernels::kAvx512) return RewardsAvx512(b);
   if (kernels_ == Kernels::kAvx2) return RewardsAvx2(b);
 #endif
   RewardsBaseline(b);

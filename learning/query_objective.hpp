@@ -88,11 +88,13 @@ class QueryObjective {
   static constexpr double kSafeSpread = 600.0;
   // Samples per block of the answer-tree kernels (the SIMD lanes; chunks are whole blocks).
   static constexpr int kLanes = 8;
-  // Which instruction set runs the answer-tree kernels. AVX2 is used where the CPU has it; both
+  // Which instruction set runs the objective's kernels: the widest the CPU has by default. All
   // give bit-identical results (no FMA, the same operations in the same order per lane).
-  enum class Kernels { kBaseline, kAvx2 };
+  enum class Kernels { kBaseline, kAvx2, kAvx512 };
   static bool Avx2Available();
-  void set_kernels(Kernels kernels);  // throws std::invalid_argument for AVX2 on a CPU without it
+  static bool Avx512Available();
+  // Throws std::invalid_argument for an instruction set the CPU does not have.
+  void set_kernels(Kernels kernels);
   Kernels kernels() const { return kernels_; }
 
   // The answers as a tree of shared prefixes (parents before children): a node is one choice,

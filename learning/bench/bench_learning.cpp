@@ -44,9 +44,9 @@ Eigen::MatrixXd RandomOptions(int n, int dim, unsigned seed) {
 }
 
 // Args: kind (0 volume removal, 1 information gain), model (0 pick best, 1 ranking, 2 approx pair),
-// number of options, with gradient (0/1), kernels (0 baseline SSE2, 1 AVX2 where the CPU has it:
-// what Evaluate picks by default), tree kernel (0 the general one, 1 the one compiled for the
-// shape where there is one: what Evaluate picks by default).
+// number of options, with gradient (0/1), kernels (0 baseline SSE2, 1 AVX2, 2 AVX-512; the widest
+// the CPU has of those asked for: 2 is what Evaluate picks by default), tree kernel (0 the general
+// one, 1 the one compiled for the shape where there is one: what Evaluate picks by default).
 void BM_QueryObjective(benchmark::State& state) {
   const auto kind =
       state.range(0) == 0 ? ObjectiveKind::kVolumeRemoval : ObjectiveKind::kInformationGain;
@@ -57,7 +57,10 @@ void BM_QueryObjective(benchmark::State& state) {
   const bool with_gradient = state.range(3) != 0;
   static const Eigen::MatrixXd samples = RandomSamples(kSamples, kFeatures, 7);
   dempref::QueryObjective objective(kind, model, 5.0, n, &samples);
-  if (state.range(4) == 0) objective.set_kernels(dempref::QueryObjective::Kernels::kBaseline);
+  using Kernels = dempref::QueryObjective::Kernels;
+  if (state.range(4) == 0) objective.set_kernels(Kernels::kBaseline);
+  if (state.range(4) == 1 && objective.kernels() == Kernels::kAvx512)
+    objective.set_kernels(Kernels::kAvx2);
   if (state.range(5) == 0) objective.set_general_tree_kernel();
   const bool compiled_tree =
       objective.tree_kernel() != dempref::QueryObjective::TreeKernel::kGeneral;
@@ -70,36 +73,40 @@ void BM_QueryObjective(benchmark::State& state) {
     benchmark::DoNotOptimize(value);
     benchmark::ClobberMemory();
   }
-  state.SetLabel(
-      dempref::ToString(kind) + "/" + dempref::ToString(model) + "/n=" + std::to_string(n) +
-      (with_gradient ? "/grad" : "/value") +
-      (objective.kernels() == dempref::QueryObjective::Kernels::kAvx2 ? "/avx2" : "/sse2") +
-      (compiled_tree ? "/compiled-tree" : ""));
+  state.SetLabel(dempref::ToString(kind) + "/" + dempref::ToString(model) +
+                 "/n=" + std::to_string(n) + (with_gradient ? "/grad" : "/value") +
+                 (objective.kernels() == Kernels::kAvx512 ? "/avx512"
+                  : objective.kernels() == Kernels::kAvx2 ? "/avx2"
+                                                          : "/sse2") +
+                 (compiled_tree ? "/compiled-tree" : ""));
 }
 BENCHMARK(BM_QueryObjective)
-    ->ArgNames({"kind", "model", "n", "grad", "avx2", "tree"})
-    ->Args({0, 1, 3, 1, 1, 1})
-    ->Args({0, 1, 3, 0, 1, 1})
-    ->Args({1, 1, 3, 1, 1, 1})
-    ->Args({1, 1, 3, 0, 1, 1})
-    ->Args({0, 0, 3, 1, 1, 1})
-    ->Args({1, 0, 3, 1, 1, 1})
-    ->Args({0, 2, 2, 1, 1, 1})
-    ->Args({0, 1, 2, 1, 1, 1})
-    ->Args({0, 1, 4, 1, 1, 1})
-    ->Args({0, 1, 5, 1, 1, 1})
-    ->Args({0, 1, 5, 0, 1, 1})
-    ->Args({1, 1, 5, 1, 1, 1})
-    ->Args({1, 1, 5, 0, 1, 1})
+    ->ArgNames({"kind", "model", "n", "grad", "isa", "tree"})
+    ->Args({0, 1, 3, 1, 2, 1})
+    ->Args({0, 1, 3, 0, 2, 1})
+    ->Args({1, 1, 3, 1, 2, 1})
+    ->Args({1, 1, 3, 0, 2, 1})
+    ->Args({0, 0, 3, 1, 2, 1})
+    ->Args({1, 0, 3, 1, 2, 1})
+    ->Args({0, 2, 2, 1, 2, 1})
+    ->Args({0, 1, 2, 1, 2, 1})
+    ->Args({0, 1, 4, 1, 2, 1})
+    ->Args({0, 1, 5, 1, 2, 1})
+    ->Args({0, 1, 5, 0, 2, 1})
+    ->Args({1, 1, 5, 1, 2, 1})
+    ->Args({1, 1, 5, 0, 2, 1})
     ->Args({1, 1, 3, 1, 0, 1})
     ->Args({1, 1, 3, 0, 0, 1})
     ->Args({1, 1, 5, 1, 0, 1})
     ->Args({1, 1, 5, 0, 0, 1})
-    ->Args({1, 1, 3, 1, 1, 0})
-    ->Args({1, 1, 3, 0, 1, 0})
-    ->Args({0, 1, 3, 1, 1, 0})
+    ->Args({1, 1, 3, 1, 2, 0})
+    ->Args({1, 1, 3, 0, 2, 0})
+    ->Args({0, 1, 3, 1, 2, 0})
     ->Args({1, 1, 3, 1, 0, 0})
-    ->Args({1, 0, 3, 1, 1, 0})
+    ->Args({1, 0, 3, 1, 2, 0})
+    ->Args({1, 1, 3, 1, 1, 1})
+    ->Args({1, 1, 3, 0, 1, 1})
+    ->Args({1, 1, 5, 1, 1, 1})
     ->Unit(benchmark::kMicrosecond);
 
 // The floor the objective is measured against: information gain of a 3-option ranking query
@@ -261,16 +268,25 @@ double FusedBaseline(const Eigen::MatrixXd& samples, const Eigen::MatrixXd& opti
   return grad ? FusedRanking3::Evaluate<true>(samples, options, 5.0, gradient)
               : FusedRanking3::Evaluate<false>(samples, options, 5.0, nullptr);
 }
+[[gnu::target("avx512f,prefer-vector-width=512")]] double FusedAvx512(
+    const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options, bool grad,
+    Eigen::MatrixXd* gradient) {
+  return grad ? FusedRanking3::Evaluate<true>(samples, options, 5.0, gradient)
+              : FusedRanking3::Evaluate<false>(samples, options, 5.0, nullptr);
+}
 #endif
 
-// Args: with gradient (0/1), AVX2 (0/1, as BM_QueryObjective's kernels).
+// Args: with gradient (0/1), instruction set (0 SSE2, 1 AVX2, 2 AVX-512, as BM_QueryObjective's
+// kernels: the widest the CPU has of those asked for).
 void BM_FusedInformationGainRanking3(benchmark::State& state) {
   static const Eigen::MatrixXd samples = RandomSamples(kSamples, kFeatures, 7);
   const Eigen::MatrixXd options = RandomOptions(3, kFeatures, 11);
   const bool grad = state.range(0) != 0;
-  bool avx2 = state.range(1) != 0 && dempref::QueryObjective::Avx2Available();
+  const bool avx2 = state.range(1) >= 1 && dempref::QueryObjective::Avx2Available();
+  const bool avx512 = state.range(1) >= 2 && dempref::QueryObjective::Avx512Available();
   auto run = [&](Eigen::MatrixXd* gradient) {
 #if defined(__x86_64__)
+    if (avx512) return FusedAvx512(samples, options, grad, gradient);
     if (avx2) return FusedAvx2(samples, options, grad, gradient);
 #endif
     return FusedBaseline(samples, options, grad, gradient);
@@ -293,10 +309,14 @@ void BM_FusedInformationGainRanking3(benchmark::State& state) {
     benchmark::ClobberMemory();
   }
   state.SetLabel(std::string("fused information_gain/ranking/n=3") + (grad ? "/grad" : "/value") +
-                 (avx2 ? "/avx2" : "/sse2"));
+                 (avx512 ? "/avx512"
+                  : avx2 ? "/avx2"
+                         : "/sse2"));
 }
 BENCHMARK(BM_FusedInformationGainRanking3)
-    ->ArgNames({"grad", "avx2"})
+    ->ArgNames({"grad", "isa"})
+    ->Args({1, 2})
+    ->Args({0, 2})
     ->Args({1, 1})
     ->Args({0, 1})
     ->Args({1, 0})

@@ -541,33 +541,50 @@ TEST(QueryObjectiveTest, AnswerTreeSharesPrefixesAndSpellsEveryAnswer) {
   }
 }
 
-// The AVX2 kernels compute exactly what the baseline (SSE2) kernels compute: no FMA, the same
-// operations per lane, lane sums in a fixed order. Where the CPU has no AVX2, asking for it fails.
-TEST(QueryObjectiveTest, Avx2KernelsGiveBitIdenticalResults) {
+// The instruction sets this CPU can run, the baseline (SSE2) first.
+std::vector<QueryObjective::Kernels> AvailableKernels() {
+  std::vector<QueryObjective::Kernels> kernels = {QueryObjective::Kernels::kBaseline};
+  if (QueryObjective::Avx2Available()) kernels.push_back(QueryObjective::Kernels::kAvx2);
+  if (QueryObjective::Avx512Available()) kernels.push_back(QueryObjective::Kernels::kAvx512);
+  return kernels;
+}
+
+// The AVX2 and AVX-512 kernels compute exactly what the baseline (SSE2) kernels compute: no FMA,
+// the same operations per lane, lane sums in a fixed order. The widest is the default; asking
+// for one the CPU does not have fails.
+TEST(QueryObjectiveTest, EveryInstructionSetGivesBitIdenticalResults) {
   const Eigen::MatrixXd samples = Samples(1100, 4, 0.6, 24);
-  if (!QueryObjective::Avx2Available()) {
+  const std::vector<QueryObjective::Kernels> kernels = AvailableKernels();
+  {
     QueryObjective objective(ObjectiveKind::kInformationGain, AnswerModel::kRanking, 5.0, 3,
                              &samples);
-    EXPECT_EQ(objective.kernels(), QueryObjective::Kernels::kBaseline);
-    EXPECT_THROW(objective.set_kernels(QueryObjective::Kernels::kAvx2), std::invalid_argument);
-    return;
+    EXPECT_EQ(objective.kernels(), kernels.back()) << "the widest is the default";
+    if (!QueryObjective::Avx2Available()) {
+      EXPECT_THROW(objective.set_kernels(QueryObjective::Kernels::kAvx2), std::invalid_argument);
+    }
+    if (!QueryObjective::Avx512Available()) {
+      EXPECT_THROW(objective.set_kernels(QueryObjective::Kernels::kAvx512), std::invalid_argument);
+    }
   }
+  if (kernels.size() == 1) GTEST_SKIP() << "this CPU has only the baseline kernels";
   std::mt19937_64 rng(25);
   for (const Case& c : CasesUpToFive()) {
-    QueryObjective wide(c.kind, c.model, 5.0, c.n, &samples);
-    EXPECT_EQ(wide.kernels(), QueryObjective::Kernels::kAvx2) << "the default where available";
     QueryObjective baseline(c.kind, c.model, 5.0, c.n, &samples);
     baseline.set_kernels(QueryObjective::Kernels::kBaseline);
-    ObjectiveWorkspace workspace;
-    for (int trial = 0; trial < 3; ++trial) {
-      const Eigen::MatrixXd options = Options(c.n, 4, 1.5, rng);
-      Eigen::MatrixXd wide_gradient, baseline_gradient;
-      EXPECT_EQ(wide.Evaluate(options, workspace, &wide_gradient),
-                baseline.Evaluate(options, workspace, &baseline_gradient))
-          << Name(c);
-      EXPECT_TRUE(wide_gradient == baseline_gradient) << Name(c);
-      EXPECT_EQ(wide.Evaluate(options, workspace), baseline.Evaluate(options, workspace))
-          << Name(c);
+    for (size_t k = 1; k < kernels.size(); ++k) {
+      QueryObjective wide(c.kind, c.model, 5.0, c.n, &samples);
+      wide.set_kernels(kernels[k]);
+      ObjectiveWorkspace workspace;
+      for (int trial = 0; trial < 3; ++trial) {
+        const Eigen::MatrixXd options = Options(c.n, 4, 1.5, rng);
+        Eigen::MatrixXd wide_gradient, baseline_gradient;
+        EXPECT_EQ(wide.Evaluate(options, workspace, &wide_gradient),
+                  baseline.Evaluate(options, workspace, &baseline_gradient))
+            << Name(c) << " kernels " << k;
+        EXPECT_TRUE(wide_gradient == baseline_gradient) << Name(c) << " kernels " << k;
+        EXPECT_EQ(wide.Evaluate(options, workspace), baseline.Evaluate(options, workspace))
+            << Name(c) << " kernels " << k;
+      }
     }
   }
 }
@@ -595,9 +612,7 @@ TEST(QueryObjectiveTest, CompiledTreeKernelsGiveBitIdenticalResults) {
     ASSERT_EQ(probe.tree_kernel(), expected) << Name(c);
     if (expected == TreeKernel::kGeneral) continue;
     ++compiled_cases;
-    std::vector<QueryObjective::Kernels> instruction_sets = {QueryObjective::Kernels::kBaseline};
-    if (QueryObjective::Avx2Available()) instruction_sets.push_back(QueryObjective::Kernels::kAvx2);
-    for (QueryObjective::Kernels kernels : instruction_sets) {
+    for (QueryObjective::Kernels kernels : AvailableKernels()) {
       for (bool keep_terms : {true, false}) {
         QueryObjective compiled(c.kind, c.model, 5.0, c.n, &samples);
         QueryObjective general(c.kind, c.model, 5.0, c.n, &samples);
