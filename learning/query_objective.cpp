@@ -525,8 +525,10 @@ struct PrepareBlock {
   }
 }
 
-// One kernel per tree shape: the compiled shapes, else the run-time tree.
-template <class S, bool kEntropy>
+// One kernel per tree shape: the compiled shapes with vectors S, else the run-time tree with
+// vectors G. (With AVX-512, the run-time tree keeps AVX2's vectors: its per-node columns go
+// through memory, and 64-byte loads and stores of them made the 5-option gradient 1.2x slower.)
+template <class S, class G, bool kEntropy>
 [[gnu::always_inline]] inline void TreeAccumulateAnyShape(const TreeChunk& c) {
   using Kernel = QueryObjective::TreeKernel;
   switch (c.kernel) {
@@ -539,9 +541,9 @@ template <class S, bool kEntropy>
     case Kernel::kGeneral:
       break;
   }
-  TreeAccumulate<S, kEntropy>(c, RuntimeTree(c));
+  TreeAccumulate<G, kEntropy>(c, RuntimeTree(c));
 }
-template <class S>
+template <class S, class G>
 [[gnu::always_inline]] inline void TreeGradientAnyShape(const TreeChunk& c) {
   using Kernel = QueryObjective::TreeKernel;
   switch (c.kernel) {
@@ -554,19 +556,19 @@ template <class S>
     case Kernel::kGeneral:
       break;
   }
-  TreeGradient<S>(c, RuntimeTree(c));
+  TreeGradient<G>(c, RuntimeTree(c));
 }
 
 void RewardsBaseline(const RewardsBlock& b) { Rewards(b); }
 void PrepareBaseline(const PrepareBlock& b) { Prepare(b); }
 void TreeAccumulateBaseline(const TreeChunk& c, bool entropy) {
   if (entropy) {
-    TreeAccumulateAnyShape<TwoWide, true>(c);
+    TreeAccumulateAnyShape<TwoWide, TwoWide, true>(c);
   } else {
-    TreeAccumulateAnyShape<TwoWide, false>(c);
+    TreeAccumulateAnyShape<TwoWide, TwoWide, false>(c);
   }
 }
-void TreeGradientBaseline(const TreeChunk& c) { TreeGradientAnyShape<TwoWide>(c); }
+void TreeGradientBaseline(const TreeChunk& c) { TreeGradientAnyShape<TwoWide, TwoWide>(c); }
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define DEMPREF_HAVE_X86_KERNELS 1
@@ -577,23 +579,25 @@ void TreeGradientBaseline(const TreeChunk& c) { TreeGradientAnyShape<TwoWide>(c)
 #define DEMPREF_AVX512 gnu::target("avx512f,prefer-vector-width=512")
 [[DEMPREF_AVX2]] void TreeAccumulateAvx2(const TreeChunk& c, bool entropy) {
   if (entropy) {
-    TreeAccumulateAnyShape<FourWide, true>(c);
+    TreeAccumulateAnyShape<FourWide, FourWide, true>(c);
   } else {
-    TreeAccumulateAnyShape<FourWide, false>(c);
+    TreeAccumulateAnyShape<FourWide, FourWide, false>(c);
   }
 }
-[[DEMPREF_AVX2]] void TreeGradientAvx2(const TreeChunk& c) { TreeGradientAnyShape<FourWide>(c); }
+[[DEMPREF_AVX2]] void TreeGradientAvx2(const TreeChunk& c) {
+  TreeGradientAnyShape<FourWide, FourWide>(c);
+}
 [[DEMPREF_AVX2]] void RewardsAvx2(const RewardsBlock& b) { Rewards(b); }
 [[DEMPREF_AVX2]] void PrepareAvx2(const PrepareBlock& b) { Prepare(b); }
 [[DEMPREF_AVX512]] void TreeAccumulateAvx512(const TreeChunk& c, bool entropy) {
   if (entropy) {
-    TreeAccumulateAnyShape<EightWide, true>(c);
+    TreeAccumulateAnyShape<EightWide, FourWide, true>(c);
   } else {
-    TreeAccumulateAnyShape<EightWide, false>(c);
+    TreeAccumulateAnyShape<EightWide, FourWide, false>(c);
   }
 }
 [[DEMPREF_AVX512]] void TreeGradientAvx512(const TreeChunk& c) {
-  TreeGradientAnyShape<EightWide>(c);
+  TreeGradientAnyShape<EightWide, FourWide>(c);
 }
 [[DEMPREF_AVX512]] void RewardsAvx512(const RewardsBlock& b) { Rewards(b); }
 [[DEMPREF_AVX512]] void PrepareAvx512(const PrepareBlock& b) { Prepare(b); }

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # bench-compare.sh --before CONFIG --after CONFIG [--rounds R] [--workers N] [--repeats K]
-#                  [--build DIR] [--out DIR] [-- BENCH_SERVICE ARGS...]
+#                  [--build DIR] [--before-build DIR] [--after-build DIR] [--out DIR]
+#                  [-- BENCH_SERVICE ARGS...]
 #
-# Query latency of two session configs (budgets, searches) through the distributed service, side
-# by side: R rounds, each running scripts/bench.sh (N workers, K queries) on BEFORE and then on
-# AFTER, so that both see the same machine state; then the pooled figures per side (latency median
+# Query latency of two session configs (budgets, searches) or two builds (the same config, two
+# commits' build folders) through the distributed service, side by side: R rounds, each running
+# scripts/bench.sh (N workers, K queries) on BEFORE and then on AFTER, so that both see the same
+# machine state; then the pooled figures per side (latency median
 # and p95, objective median and worst, where the time goes) and the ratio after / before.
 # Queries use the same seeds on both sides (1..K). Extra arguments go to bench_service on both
 # sides (e.g. -- --options 5). Figures: OUT/{before,after}-ROUND/bench-N.json and OUT/summary.json.
@@ -18,7 +20,8 @@ after=""
 rounds=3
 workers=2
 repeats=10
-build_args=()
+before_build=()
+after_build=()
 out=""
 extra=()
 while [[ $# -gt 0 ]]; do
@@ -28,7 +31,9 @@ while [[ $# -gt 0 ]]; do
     --rounds) rounds="$2"; shift 2 ;;
     --workers) workers="$2"; shift 2 ;;
     --repeats) repeats="$2"; shift 2 ;;
-    --build) build_args=(--build "$2"); shift 2 ;;
+    --build) before_build=(--build "$2"); after_build=(--build "$2"); shift 2 ;;
+    --before-build) before_build=(--build "$2"); shift 2 ;;
+    --after-build) after_build=(--build "$2"); shift 2 ;;
     --out) out="$2"; shift 2 ;;
     -h|--help) dempref_usage "${BASH_SOURCE[0]}"; exit 0 ;;
     --) shift; extra=("$@"); break ;;
@@ -44,8 +49,12 @@ echo "bench-compare.sh: $rounds round(s), $workers worker(s), $repeats queries a
 for ((r = 1; r <= rounds; r++)); do
   for side in before after; do
     config="$before"
-    [[ "$side" == after ]] && config="$after"
-    echo "--- round $r, $side: $config"
+    build_args=("${before_build[@]}")
+    if [[ "$side" == after ]]; then
+      config="$after"
+      build_args=("${after_build[@]}")
+    fi
+    echo "--- round $r, $side: $config ${build_args[*]}"
     "$here/bench.sh" "${build_args[@]}" --workers "$workers" --out "$out/$side-$r" -- -c "$config" \
       --repeats "$repeats" --no-in-process --baseline-repeats 0 "${extra[@]}" | grep -E "distributed|breakdown|CPU"
   done

@@ -107,6 +107,7 @@ BENCHMARK(BM_QueryObjective)
     ->Args({1, 1, 3, 1, 1, 1})
     ->Args({1, 1, 3, 0, 1, 1})
     ->Args({1, 1, 5, 1, 1, 1})
+    ->Args({1, 1, 5, 0, 1, 1})
     ->Unit(benchmark::kMicrosecond);
 
 // The floor the objective is measured against: information gain of a 3-option ranking query
