@@ -88,8 +88,9 @@ const JsonFields<QueryOptimizerOptions>& QueryOptimizerOptionsFields() {
                   {{"analytic", GradientMode::kAnalytic},
                    {"finite_difference", GradientMode::kFiniteDifferenceObjective}})
           .Integer("num_starts", &O::num_starts, 1, 1000000)
-          .Integer("max_evaluations_per_start", &O::max_evaluations_per_start, 1, 100000000)
+          .Integer("max_evaluations_per_start", &O::max_evaluations_per_start, 0, 100000000)
           .Integer("start_candidates", &O::start_candidates, 1, 1000000)
+          .Flag("pool_screening", &O::pool_screening)
           .Integer("search_samples", &O::search_samples, 0, 100000000)
           .Integer("coarse_samples", &O::coarse_samples, 0, 100000000)
           .Integer("refine_evaluations", &O::refine_evaluations, 1, 100000000)
@@ -325,21 +326,39 @@ class StartContext {
   }
 
   // Scores the start's candidate points by value and returns the best one (the first on ties).
+  // Pooled (options.pool_screening, where x holds no scenario): every choice of NumNew options
+  // out of all the candidates' simulated options is scored too, from the same rollouts.
   Eigen::VectorXd Screen(const QueryProblem& problem, std::uint64_t seed, int start_index,
                          int candidates) {
     Eigen::VectorXd best = StartingPoint(problem, seed, start_index);
     if (candidates <= 1) return best;
+    const bool pooled =
+        options_.pool_screening && problem.ScenarioVariables() == 0 && problem.NumNew() >= 2;
+    const int num_new = problem.NumNew();
+    std::vector<Eigen::VectorXd> pool_controls;  // one entry per simulated option
+    Eigen::MatrixXd pool_features(pooled ? candidates * num_new : 0, problem.domain->FeatureDim());
+    auto add_to_pool = [&](const Eigen::VectorXd& x) {
+      if (!pooled) return;
+      const auto features = evaluator_.options().bottomRows(num_new);
+      for (int j = 0; j < num_new; ++j) {
+        pool_features.row(static_cast<Eigen::Index>(pool_controls.size())) = features.row(j);
+        pool_controls.push_back(problem.ControlsOf(x, j));
+      }
+    };
     double best_value = ValueAndGradient(best, nullptr);
+    add_to_pool(best);
     for (int c = 1; c < candidates; ++c) {
       if ((stop_ && stop_->load(std::memory_order_relaxed)) || SteadyNow() > deadline_) break;
       Eigen::VectorXd x = StartingPoint(problem, seed, start_index, c);
       const double value = ValueAndGradient(x, nullptr);
+      add_to_pool(x);
       if (value > best_value) {
         best_value = value;
         best = std::move(x);
       }
     }
     screening_evaluations_ = evaluator_.evaluations();
+    if (pooled) ScreenPool(problem, pool_controls, pool_features, &best);
     return best;
   }
 
@@ -347,6 +366,49 @@ class StartContext {
   const Eigen::VectorXd& upper() const { return upper_; }
 
  private:
+  // Every choice of NumNew pool options in lexicographic order (at most kMaxPoolChoices), scored
+  // on the features already simulated; the best beats *best only when it beats every point
+  // evaluated so far, and is then recorded as an evaluated point with its own features.
+  static constexpr long kMaxPoolChoices = 20000;
+  void ScreenPool(const QueryProblem& problem, const std::vector<Eigen::VectorXd>& controls,
+                  const Eigen::MatrixXd& features, Eigen::VectorXd* best) {
+    const int num_new = problem.NumNew();
+    const int size = static_cast<int>(controls.size());
+    if (size < num_new) return;
+    std::vector<int> choice(static_cast<size_t>(num_new));
+    for (int j = 0; j < num_new; ++j) choice[static_cast<size_t>(j)] = j;
+    Eigen::MatrixXd chosen(num_new, features.cols()), best_chosen;
+    std::vector<int> best_choice;
+    double best_pool_value = best_value;
+    for (long scored = 0; scored < kMaxPoolChoices; ++scored) {
+      if ((stop_ && stop_->load(std::memory_order_relaxed)) || SteadyNow() > deadline_) break;
+      for (int j = 0; j < num_new; ++j)
+        chosen.row(j) = features.row(choice[static_cast<size_t>(j)]);
+      const double value = evaluator_.Score(chosen);
+      if (std::isfinite(value) && value > best_pool_value) {
+        best_pool_value = value;
+        best_choice = choice;
+        best_chosen = chosen;
+      }
+      // The next choice: the last index that can still move up moves, those after it follow.
+      int j = num_new - 1;
+      while (j >= 0 && choice[static_cast<size_t>(j)] == size - num_new + j) --j;
+      if (j < 0) break;
+      ++choice[static_cast<size_t>(j)];
+      for (int k = j + 1; k < num_new; ++k)
+        choice[static_cast<size_t>(k)] = choice[static_cast<size_t>(k - 1)] + 1;
+    }
+    if (best_choice.empty()) return;
+    Eigen::VectorXd x(problem.NumVariables());
+    const Eigen::Index c = problem.domain->ControlDim();
+    for (int j = 0; j < num_new; ++j)
+      x.segment(j * c, c) = controls[static_cast<size_t>(best_choice[static_cast<size_t>(j)])];
+    best_value = best_pool_value;
+    best_x = x;
+    best_new_features = best_chosen;
+    *best = std::move(x);
+  }
+
   void Record(const Eigen::Ref<const Eigen::VectorXd>& x, double value) {
     if (std::isfinite(value) && value > best_value) {
       best_value = value;
@@ -475,7 +537,11 @@ StartResult RunLocalSearch(const QueryProblem& problem, const QueryOptimizerOpti
       from ? *from : ctx.Screen(problem, options.seed, start_index, options.start_candidates);
   std::string message;
   StartStatus status;
-  if (options.optimizer == LocalOptimizer::kIpopt) {
+  if (options.max_evaluations_per_start == 0) {
+    // Screening only: no solver (an NLopt run would simulate its initial point once more).
+    message = "screening only";
+    status = StartStatus::kEvaluationLimit;
+  } else if (options.optimizer == LocalOptimizer::kIpopt) {
     IpoptCallbacks callbacks;
     callbacks.should_stop = [&ctx]() { return ctx.ShouldStop(); };
     callbacks.value_and_gradient = [&ctx](const Eigen::Ref<const Eigen::VectorXd>& x,
@@ -492,7 +558,10 @@ StartResult RunLocalSearch(const QueryProblem& problem, const QueryOptimizerOpti
   StartResult result = ctx.Result(start_index, status, SteadyNow() - t0, message);
   if (result.x.size() == 0 && !(stop && stop->load())) {
     ctx.ValueAndGradient(x0, nullptr);
-    result = ctx.Result(start_index, StartStatus::kDeadline, SteadyNow() - t0, message);
+    result = ctx.Result(start_index,
+                        options.max_evaluations_per_start == 0 ? StartStatus::kEvaluationLimit
+                                                               : StartStatus::kDeadline,
+                        SteadyNow() - t0, message);
   }
   return result;
 }

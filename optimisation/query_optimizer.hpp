@@ -48,11 +48,19 @@ enum class GradientMode {
 struct QueryOptimizerOptions {
   LocalOptimizer optimizer = LocalOptimizer::kNloptLbfgs;
   GradientMode gradient = GradientMode::kAnalytic;
-  int num_starts = 4;                   // independent random starts
-  int max_evaluations_per_start = 200;  // local-solver evaluations (screening not included)
+  int num_starts = 4;  // independent random starts
+  // Local-solver evaluations (screening not included); 0: no local search, the best screened
+  // point is the start's result.
+  int max_evaluations_per_start = 200;
   // Random points scored (value only, no derivatives) per start; the best becomes the start's
   // initial point. Cheap where derivatives cost many rollouts (Lander, Fetch).
   int start_candidates = 1;
+  // Pooled screening: the candidates' new options (start_candidates x NumNew rollouts) are one
+  // pool, and every choice of NumNew of them is scored as a query, from the same rollouts (for
+  // two new options, 8 candidates give 120 queries instead of 8). Where rollouts cost far more
+  // than the objective (Fetch). Ignored where x holds scenario variables (each candidate's options
+  // belong to its own scenario) and for one new option.
+  bool pool_screening = false;
   // Samples (evenly thinned from the chain) the local search evaluates; 0 = all. A start's result
   // is always re-scored on the full set. The chain is autocorrelated (its effective sample size is
   // a few thousand of 50,000), so a thinned set is nearly as informative and many times cheaper.

@@ -58,7 +58,7 @@ std::vector<Method> ReadMethods(const std::string& path, const QueryOptimizerOpt
 long RolloutsOf(const QueryOptimizerSummary& s, const QueryOptimizerOptions& o,
                 const QueryProblem& problem) {
   const long per_value = problem.NumNew();
-  if (IsDerivativeFree(o.optimizer) || o.max_evaluations_per_start == 1)
+  if (IsDerivativeFree(o.optimizer) || o.max_evaluations_per_start <= 1)
     return s.evaluations * per_value;
   long rollouts = 0;
   for (const StartResult& r : s.starts) {

@@ -216,6 +216,7 @@ class JacobianCountingDomain : public Domain {
   std::unique_ptr<DomainWorkspace> MakeWorkspace() const override { return inner_.MakeWorkspace(); }
   void Features(DomainWorkspace& ws, const ConstVecRef& scenario, const ConstVecRef& controls,
                 VecRef features) const override {
+    ++rollouts;
     inner_.Features(ws, scenario, controls, features);
   }
   Trajectory Rollout(DomainWorkspace& ws, const ConstVecRef& scenario,
@@ -226,6 +227,7 @@ class JacobianCountingDomain : public Domain {
   nlohmann::json Options() const override { return inner_.Options(); }
 
   mutable int jacobians = 0;
+  mutable int rollouts = 0;  // features without Jacobians
 
  private:
   void DoFeaturesAndJacobians(DomainWorkspace& ws, const ConstVecRef& scenario,
@@ -237,6 +239,70 @@ class JacobianCountingDomain : public Domain {
 
   DriverDomain inner_{DriverOptions{}};
 };
+
+// Pooled screening: the start's candidates' options, simulated once each, make every query of
+// NumNew of them; the start keeps the best, with its own options' features and their score, and
+// no solver runs (max_evaluations_per_start 0) to simulate it again.
+TEST(QueryOptimizer, PooledScreeningScoresEveryChoiceOfTheCandidatesOptions) {
+  Fixture f;
+  JacobianCountingDomain counting;
+  f.problem.domain = &counting;
+  f.problem.optimize_scenario = false;  // no scenario in x: any candidates' options combine
+  ASSERT_EQ(f.problem.ScenarioVariables(), 0);
+  ASSERT_EQ(f.problem.NumNew(), 2);
+  const double forever = std::numeric_limits<double>::infinity();
+  QueryOptimizerOptions plain;
+  plain.seed = 3;
+  plain.max_evaluations_per_start = 0;
+  plain.start_candidates = 6;
+  QueryOptimizerOptions options = plain;
+  options.pool_screening = true;
+  counting.rollouts = 0;
+  const StartResult pooled = RunStart(f.problem, options, 0, forever);
+  EXPECT_EQ(counting.rollouts, 6 * 2) << "one rollout per candidate option, none again";
+  EXPECT_EQ(counting.jacobians, 0);
+  EXPECT_EQ(pooled.status, StartStatus::kEvaluationLimit);
+  EXPECT_EQ(pooled.evaluations, 6);
+
+  // By brute force: the 12 options, every pair.
+  QueryEvaluator evaluator(f.problem);
+  const int control_dim = counting.ControlDim();
+  std::vector<Eigen::VectorXd> controls;
+  Eigen::MatrixXd features(12, counting.FeatureDim());
+  for (int c = 0; c < 6; ++c) {
+    const Eigen::VectorXd x = StartingPoint(f.problem, 3, 0, c);
+    const Eigen::MatrixXd simulated = evaluator.NewFeatures(x);
+    for (int j = 0; j < 2; ++j) {
+      features.row(static_cast<Eigen::Index>(controls.size())) = simulated.row(j);
+      controls.push_back(f.problem.ControlsOf(x, j));
+    }
+  }
+  double best = -std::numeric_limits<double>::infinity();
+  Eigen::VectorXd best_x(2 * control_dim);
+  for (int a = 0; a < 12; ++a) {
+    for (int b = a + 1; b < 12; ++b) {
+      Eigen::MatrixXd pair(2, features.cols());
+      pair << features.row(a), features.row(b);
+      const double value = evaluator.Score(pair);
+      if (value > best) {
+        best = value;
+        best_x << controls[static_cast<size_t>(a)], controls[static_cast<size_t>(b)];
+      }
+    }
+  }
+  EXPECT_EQ(pooled.value, best);
+  EXPECT_EQ(pooled.x, best_x);
+  EXPECT_EQ(evaluator.NewFeatures(pooled.x), pooled.new_features);
+  EXPECT_EQ(evaluator.Score(pooled.new_features), pooled.value);
+
+  // The plain screening of the same candidates scores 6 of those 66 queries.
+  const StartResult screened = RunStart(f.problem, plain, 0, forever);
+  EXPECT_GT(pooled.value, screened.value);
+  // Where x holds the scenario, each candidate's options belong to it: no pooling.
+  f.problem.optimize_scenario = true;
+  ASSERT_GT(f.problem.ScenarioVariables(), 0);
+  EXPECT_EQ(RunStart(f.problem, options, 0, forever).x, RunStart(f.problem, plain, 0, forever).x);
+}
 
 TEST(QueryOptimizer, TheBudgetsLastEvaluationComputesNoGradient) {
   Fixture f;
@@ -431,8 +497,8 @@ TEST(QueryOptimizer, OptionErrorsNameThePathAndTheValueAsWritten) {
   EXPECT_EQ(OptionsError({{"num_startz", 3}}),
             "request.json.optimizer: unknown key \"num_startz\", did you mean \"num_starts\"? "
             "(valid keys: optimizer, "
-            "gradient, num_starts, max_evaluations_per_start, start_candidates, search_samples, "
-            "coarse_samples, refine_evaluations, relative_tolerance, initial_step, "
+            "gradient, num_starts, max_evaluations_per_start, start_candidates, pool_screening, "
+            "search_samples, coarse_samples, refine_evaluations, relative_tolerance, initial_step, "
             "deadline_seconds, threads, seed)");
   EXPECT_EQ(OptionsError({{"optimizer", "newton"}}),
             "request.json.optimizer.optimizer must be one of \"lbfgs\", \"slsqp\", \"mma\", "
@@ -447,7 +513,7 @@ TEST(QueryOptimizer, OptionErrorsNameThePathAndTheValueAsWritten) {
   EXPECT_EQ(OptionsError({{"num_starts", 1e12}}),
             "request.json.optimizer.num_starts must be an integer in [1, 1000000], got 1e12");
   EXPECT_EQ(OptionsError({{"max_evaluations_per_start", true}}),
-            "request.json.optimizer.max_evaluations_per_start must be an integer in [1, "
+            "request.json.optimizer.max_evaluations_per_start must be an integer in [0, "
             "100000000], got true");
   EXPECT_EQ(OptionsError({{"refine_evaluations", 0}}),
             "request.json.optimizer.refine_evaluations must be an integer in [1, 100000000], got "
