@@ -25,7 +25,8 @@ def is_old_default(label):
 def family(label):
     # "screen 2x8 + sbplx 100" -> "screen 2x8 + sbplx"; "screen 6x8" -> "screening only";
     # "lbfgs 2x20" -> "lbfgs from random points"; Driver's "lbfgs 8x200 @1000" -> "lbfgs on 1000
-    # samples", "lbfgs 12x200 @1000 +10 @5000" -> "lbfgs on 1000, refined on 5000"
+    # samples", "lbfgs 12x200 @1000 +10 @5000" -> "lbfgs on 1000, refined on 5000"; Fetch's
+    # "pool 6x4" -> "pooled screening"
     label = re.sub(r" \((today|before|shipped)\)", "", label)
     driver = re.match(r"(\w+) \d+x\d+ @(\d+)(?: \+\d+ @(\d+))?", label)
     if driver:
@@ -33,6 +34,8 @@ def family(label):
         return f"{name} on {coarse}, refined on {fine}" if fine else f"{name} on {coarse} samples"
     if "+" in label:
         return re.sub(r" \d+( step [0-9.]+)?$", lambda m: m.group(1) or "", label)
+    if label.startswith("pool"):
+        return "pooled screening"
     return "screening only" if label.startswith("screen") else label.split()[0] + " from random points"
 
 
@@ -75,7 +78,7 @@ def main():
         ax.set_ylabel("objective (information gain, full sample set), median")
         ax.set_title(f"{domain}: posterior after {a} answers")
         ax.grid(True, which="both", alpha=0.3)
-    axes[0][0].legend(fontsize=7, loc="lower right")
+    axes[0][0].legend(fontsize=7, loc="best")
     fig.suptitle(f"{domain}: objective reached against CPU time (black star: the old default, red: the new)")
     fig.tight_layout()
     fig.savefig(out, dpi=90)
