@@ -576,7 +576,11 @@ void TreeGradientBaseline(const TreeChunk& c) { TreeGradientAnyShape<TwoWide, Tw
 // (8: a whole block in one register, the chunk loops 512 bits wide). No FMA (fp-contract is off
 // for this file: AVX-512 has FMA), so every lane computes exactly what the baseline computes.
 #define DEMPREF_AVX2 gnu::target("avx2")
+#if defined(__clang__)
+#define DEMPREF_AVX512 gnu::target("avx512f")  // clang's target attribute takes no vector width
+#else
 #define DEMPREF_AVX512 gnu::target("avx512f,prefer-vector-width=512")
+#endif
 [[DEMPREF_AVX2]] void TreeAccumulateAvx2(const TreeChunk& c, bool entropy) {
   if (entropy) {
     TreeAccumulateAnyShape<FourWide, FourWide, true>(c);

@@ -269,9 +269,13 @@ double FusedBaseline(const Eigen::MatrixXd& samples, const Eigen::MatrixXd& opti
   return grad ? FusedRanking3::Evaluate<true>(samples, options, 5.0, gradient)
               : FusedRanking3::Evaluate<false>(samples, options, 5.0, nullptr);
 }
-[[gnu::target("avx512f,prefer-vector-width=512")]] double FusedAvx512(
-    const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options, bool grad,
-    Eigen::MatrixXd* gradient) {
+#if defined(__clang__)
+#define BENCH_AVX512 gnu::target("avx512f")
+#else
+#define BENCH_AVX512 gnu::target("avx512f,prefer-vector-width=512")
+#endif
+[[BENCH_AVX512]] double FusedAvx512(const Eigen::MatrixXd& samples, const Eigen::MatrixXd& options,
+                                    bool grad, Eigen::MatrixXd* gradient) {
   return grad ? FusedRanking3::Evaluate<true>(samples, options, 5.0, gradient)
               : FusedRanking3::Evaluate<false>(samples, options, 5.0, nullptr);
 }
