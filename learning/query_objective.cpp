@@ -76,7 +76,7 @@ struct TreeChunk {
 #pragma GCC diagnostic ignored "-Wpsabi"
 
 // The kernels' loop bodies are lambdas (one body for run-time and compile-time trees); inlined,
-// they compile for the target of the kernel that calls them (AVX2 or baseline).
+// they compile for the target of the kernel that calls them (baseline, AVX2 or AVX-512).
 #define DEMPREF_INLINE_LAMBDA __attribute__((always_inline))
 
 struct TwoWide {
@@ -625,15 +625,11 @@ bool IsShape(const std::vector<Node>& nodes, const std::vector<unsigned>& subset
     if (subsets[m] != Shape::kSubsetMasks[m]) return false;
   }
   for (int i = 0; i < Shape::kColumns; ++i) {
-    const std::vector<int>& expected = subsets_of_item[i];
-    if (!std::equal(expected.begin(), expected.end(), Shape::kSubsetsOfItem[i],
-                    Shape::kSubsetsOfItem[i] + Shape::kSubsetsPerItem) ||
-        expected.size() != Shape::kSubsetsPerItem) {
+    const std::vector<int>& actual = subsets_of_item[i];
+    if (!std::equal(actual.begin(), actual.end(), Shape::kSubsetsOfItem[i],
+                    Shape::kSubsetsOfItem[i] + Shape::kSubsetsPerItem)) {
       return false;
     }
-  }
-  for (int v = Shape::kFirstLeaf; v < Shape::kNodes; ++v) {
-    if (Shape::kTree[v].answer < 0) return false;
   }
   return true;
 }
