@@ -575,7 +575,7 @@ async function demonstrateCase() {
 // Lander by keyboard (a chunk takes the keys held when it starts) and Fetch by its chunk editor
 // (each edit rolled out for the preview): a demonstration kept, the session started from it.
 async function demonstrateOtherCase(domain) {
-  // Fetch keeps its config's budget (screening only: one evaluation per start).
+  // Fetch keeps its config's budget (pooled screening, no local step).
   const budget = domain === 'fetch' ? [] : ['--evaluations', '10'];
   const s = await session(`demonstrate-${domain}`, ['-c', path.join(source, `configs/${domain}.json`), '--queries', '1',
     '--samples', '2000', '--starts', '2', ...budget], {
