@@ -45,10 +45,15 @@ std::vector<Method> ReadMethods(const std::string& path, const QueryOptimizerOpt
         !m.contains("optimizer") || !m.at("optimizer").is_object() || m.size() != 2) {
       throw std::invalid_argument(where + ": expected {\"label\": string, \"optimizer\": {...}}");
     }
+    const std::string label = m.at("label").get<std::string>();
+    if (label.find_first_of(",\"\n\r") != std::string::npos) {
+      // It is a column of the CSV, written as it is.
+      throw std::invalid_argument(where + ".label \"" + label +
+                                  "\" must not hold a comma, a quote or a line break");
+    }
     nlohmann::json options = base.ToJson();
     options.update(m.at("optimizer"));
-    methods.push_back({m.at("label").get<std::string>(),
-                       QueryOptimizerOptions::FromJson(options, where + ".optimizer")});
+    methods.push_back({label, QueryOptimizerOptions::FromJson(options, where + ".optimizer")});
   }
   return methods;
 }

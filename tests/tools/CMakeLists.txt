@@ -9,3 +9,11 @@ dempref_add_test(reproduce_test SOURCES reproduce_test.cpp LIBS nlohmann_json::n
                  LABELS reproduce TIMEOUT 900)
 target_compile_definitions(reproduce_test PRIVATE DEMPREF_TOOL_BIN="$<TARGET_FILE:dempref>")
 add_dependencies(reproduce_test dempref)
+# bench_local_search refuses a method label that would break its CSV's columns, naming it.
+if(DEMPREF_BUILD_BENCHMARKS)
+  add_test(NAME BenchLocalSearch.RefusesALabelThatWouldBreakItsCsv
+           COMMAND bench_local_search -c ${DEMPREF_SOURCE_DIR}/configs/driver.json
+                   --methods ${CMAKE_CURRENT_SOURCE_DIR}/bad_label_methods.json --csv -)
+  set_tests_properties(BenchLocalSearch.RefusesALabelThatWouldBreakItsCsv PROPERTIES LABELS tools
+    PASS_REGULAR_EXPRESSION "bad_label_methods.json\\[0\\]\\.label \"lbfgs 4x200, no coarse set\" must not hold a comma")
+endif()
