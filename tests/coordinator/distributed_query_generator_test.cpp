@@ -237,13 +237,9 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
 
 // The derivative-free search from screened candidates (what Lander and Fetch ship) travels in the
 // request's settings and gives the in-process result too.
-TEST(DistributedQueryGenerator, ADerivativeFreeSearchGivesTheInProcessResult) {
+// p's query through one real worker: the in-process result, every start run by the worker.
+void ExpectOneWorkerGivesTheInProcessResult(const DriverProblem& p) {
   bus::Bus bus(Memq());
-  DriverProblem p;
-  p.options.optimizer = LocalOptimizer::kNloptSbplx;
-  p.options.start_candidates = 4;
-  p.options.initial_step = 0.1;
-  p.options.max_evaluations_per_start = 40;
   DistributedQueryGenerator generator(&bus, kSession);
   Worker worker(&bus, RealWorker(2));
   generator.set_samples(&p.samples);
@@ -255,24 +251,24 @@ TEST(DistributedQueryGenerator, ADerivativeFreeSearchGivesTheInProcessResult) {
   EXPECT_EQ(generator.stats().objective_mismatches, 0);
 }
 
+TEST(DistributedQueryGenerator, ADerivativeFreeSearchGivesTheInProcessResult) {
+  DriverProblem p;
+  p.options.optimizer = LocalOptimizer::kNloptSbplx;
+  p.options.start_candidates = 4;
+  p.options.initial_step = 0.1;
+  p.options.max_evaluations_per_start = 40;
+  ExpectOneWorkerGivesTheInProcessResult(p);
+}
+
 // Pooled screening with no local search (what Fetch ships) travels in the request's settings and
 // gives the in-process result too.
 TEST(DistributedQueryGenerator, APooledScreeningGivesTheInProcessResult) {
-  bus::Bus bus(Memq());
   DriverProblem p;
   p.problem.optimize_scenario = false;  // pooling needs x without a scenario
   p.options.start_candidates = 4;
   p.options.pool_screening = true;
   p.options.max_evaluations_per_start = 0;
-  DistributedQueryGenerator generator(&bus, kSession);
-  Worker worker(&bus, RealWorker(2));
-  generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] { worker.Poll(0); });
-  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
-  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
-  ExpectSameAsInProcess(p, got);
-  EXPECT_EQ(generator.reports().back().starts_in_process, 0);
-  EXPECT_EQ(generator.stats().objective_mismatches, 0);
+  ExpectOneWorkerGivesTheInProcessResult(p);
 }
 
 TEST(DistributedQueryGenerator,
