@@ -196,7 +196,13 @@ bool DemonstrationRecorder::Advance(double now_seconds) {
   if (!recording_) return false;
   Take& t = takes_.back();
   const int total = control_steps_ * frames_per_control_;
-  const int due = std::min(total, static_cast<int>((now_seconds - t.started) / frame_seconds_));
+  // A process that was not scheduled for a while (a loaded machine) must not step the frames it
+  // missed at once: the person could not see them or steer in them, and a short take would end
+  // unseen. At most kMaxCatchUpSeconds of frames a call; the take's clock pauses for the rest.
+  const double elapsed_frames = std::floor((now_seconds - t.started) / frame_seconds_);
+  const int most = frame_ + std::max(1, static_cast<int>(kMaxCatchUpSeconds / frame_seconds_));
+  if (elapsed_frames > most) t.started += (elapsed_frames - most) * frame_seconds_;
+  const int due = std::min({total, most, static_cast<int>(std::max(0.0, elapsed_frames))});
   bool changed = false;
   while (recording_ && frame_ < due) {
     // Frame frame_ + 1 steps with control step frame_ / frames_per_control_, fixed at its start.

@@ -4,7 +4,7 @@
 // real domain at its control rate from the input the page last sent (the keys held) and the page
 // follows the rollout as it grows; Fetch is taught by editing its control chunks, each edit rolled
 // out for a preview. A pure state machine over an injected clock (WebState's habit): Advance(now)
-// steps every frame that is due.
+// steps the frames that are due.
 //
 // Nothing the person did is lost: every finished take is written to takes_path, every kept one to
 // demonstrations_path (the demonstrations file the session loads; both written atomically) as soon
@@ -61,7 +61,12 @@ class DemonstrationRecorder {
   // POST /api/demo/input {"take": id, "input": [...]}: what the keys ask for now, one value per
   // control input in [-1, 1]; used from the next control step on.
   DemoReply Input(const std::string& body);
-  // Steps every frame due by now_seconds (a live take only); true when something changed.
+  // A live take's frames missed (the process was not scheduled) that one Advance still steps.
+  static constexpr double kMaxCatchUpSeconds = 0.25;
+
+  // Steps every frame due by now_seconds (a live take only), at most kMaxCatchUpSeconds of them:
+  // beyond that the take's clock pauses, so a starved server slows a take down instead of
+  // stepping it unseen. True when something changed.
   bool Advance(double now_seconds);
   // POST /api/demo/preview {"controls": [...]}: Fetch's chunk editor; rolls the controls out and
   // makes them the current take (finished at once).

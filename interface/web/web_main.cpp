@@ -419,11 +419,17 @@ int Main(int argc, char** argv) {
         kept_now = nlohmann::json::array();
         for (const Trajectory& t : r->Kept()) kept_now->push_back(TrajectoryToJson(t));
       }
+      const bool was_recording = r->recording();
       try {
         r->Advance(SteadyNow());
       } catch (const std::exception& e) {
         // The take is finished in memory and shown; only its file could not be written.
         spdlog::error("web: a finished take could not be saved: {}", e.what());
+      }
+      if (was_recording && !r->recording()) {
+        const nlohmann::json state = r->StateJson();
+        spdlog::info("web: take {} finished after {} frames", state["take"].dump(),
+                     state["frame"].dump());
       }
       if (r->recording())
         timeout_ms = std::max(1, static_cast<int>(r->frame_seconds() * 1000.0 / 4.0));

@@ -294,6 +294,11 @@ void WebServer::RouteDemo() {
         return f(*r, req);
       });
       if (reply.http_status < 300) Wake();
+      // What the person did (not every key's input): a log to tell a lost request from a slow one.
+      if (post && req.path != "/api/demo/input") {
+        spdlog::info("web: {} -> {} {}", req.path, reply.http_status,
+                     reply.body.dump().substr(0, 200));
+      }
       res.status = reply.http_status;
       res.set_content(reply.body.dump(), kJson);
     };

@@ -32,6 +32,12 @@ class DemonstrationRecorderTest : public ::testing::Test {
   static std::string Input(int64_t take, double a, double b) {
     return nlohmann::json{{"take", take}, {"input", {a, b}}}.dump();
   }
+  // Runs the live take to its end a frame at a time from `now`, as the server's loop does; the
+  // time it ended.
+  static double AdvanceToTheEnd(DemonstrationRecorder& r, double now) {
+    while (r.recording()) r.Advance(now += r.frame_seconds());
+    return now;
+  }
   fs::path dir_;
 };
 
@@ -47,8 +53,7 @@ TEST_F(DemonstrationRecorderTest, ADriverTakeStepsAtTheControlRateAndIsTheDomain
   EXPECT_TRUE(r.Advance(100.25));  // steps 1 and 2 with (0.5, 1)
   EXPECT_EQ(r.StateJson()["frame"], 2);
   ASSERT_EQ(r.Input(Input(take, -1.0, 0.0)).http_status, 200);
-  EXPECT_TRUE(r.Advance(100.0 + 50 * 0.1 + 1e-9));  // the rest, with (-1, 0)
-  EXPECT_FALSE(r.recording());
+  AdvanceToTheEnd(r, 100.25);  // the rest, with (-1, 0)
 
   Eigen::VectorXd controls(100);
   for (int k = 0; k < 50; ++k) controls.segment<2>(2 * k) = Eigen::Vector2d(-1.0, 0.0);
@@ -69,17 +74,42 @@ TEST_F(DemonstrationRecorderTest, ADriverTakeStepsAtTheControlRateAndIsTheDomain
   EXPECT_FALSE(fs::exists(dir_ / "demos.json"));
 }
 
+TEST_F(DemonstrationRecorderTest, AStarvedServerSlowsATakeDownInsteadOfSteppingItUnseen) {
+  DemonstrationRecorder r(Options("driver"));  // 50 frames of 0.1 s
+  const int64_t take = r.Start(0.0).body["take"];
+  ASSERT_EQ(r.Input(Input(take, 1.0, 0.0)).http_status, 200);
+  // A minute without being scheduled, far past the take's 5 s: it goes on, a catch-up further.
+  EXPECT_TRUE(r.Advance(60.0));
+  EXPECT_TRUE(r.recording());
+  const int caught_up = static_cast<int>(DemonstrationRecorder::kMaxCatchUpSeconds / 0.1);
+  EXPECT_EQ(r.StateJson()["frame"], caught_up);
+  // Its clock paused there: the next frame falls due a frame time later, not at once.
+  EXPECT_FALSE(r.Advance(60.05));
+  EXPECT_TRUE(r.Advance(60.15));
+  EXPECT_EQ(r.StateJson()["frame"], caught_up + 1);
+  // The person still steers what follows.
+  ASSERT_EQ(r.Input(Input(take, -1.0, 0.0)).http_status, 200);
+  AdvanceToTheEnd(r, 60.15);
+  Eigen::VectorXd controls(100);
+  for (int k = 0; k < 50; ++k)
+    controls.segment<2>(2 * k) = Eigen::Vector2d(k <= caught_up ? 1.0 : -1.0, 0.0);
+  const nlohmann::json state = r.StateJson();
+  EXPECT_EQ(VectorFromJson(state["takes"][0]["controls"], "controls"), controls);
+  // The take's length is the time it ran, not the time the server was away.
+  EXPECT_NEAR(state["takes"][0]["seconds"].get<double>(), 5.0, 0.15);
+}
+
 TEST_F(DemonstrationRecorderTest, RetryKeepAndFinishWriteTheDemonstrationsFileTheSessionLoads) {
   DemonstrationRecorder r(Options("driver"));
   EXPECT_EQ(r.Finish().http_status, 409);  // nothing kept yet
   const int64_t first = r.Start(0.0).body["take"];
   EXPECT_EQ(r.Start(0.0).http_status, 409);                                    // one take at a time
   EXPECT_EQ(r.Keep(nlohmann::json{{"take", first}}.dump()).http_status, 409);  // still recording
-  r.Advance(10.0);
+  AdvanceToTheEnd(r, 0.0);
   const int64_t second = r.Start(20.0).body["take"];  // a retry
   EXPECT_NE(second, first);
   ASSERT_EQ(r.Input(Input(second, 0.0, 1.0)).http_status, 200);
-  r.Advance(30.0);
+  AdvanceToTheEnd(r, 20.0);
   ASSERT_EQ(r.Keep(nlohmann::json{{"take", second}}.dump()).http_status, 200);
   ASSERT_EQ(r.Keep(nlohmann::json{{"take", second}}.dump()).http_status, 200);  // harmless twice
   EXPECT_EQ(r.Keep(nlohmann::json{{"take", 99}}.dump()).http_status, 404);
@@ -111,8 +141,7 @@ TEST_F(DemonstrationRecorderTest, ALanderChunkHoldsTheKeysHeldAtItsStart) {
   const nlohmann::json mid = r.StateJson()["takes"][0]["controls"];
   EXPECT_EQ(mid[0], 1.0);
   EXPECT_EQ(mid[2], -1.0);  // chunk 1 at rest until it starts
-  r.Advance(100.0);
-  EXPECT_FALSE(r.recording());
+  AdvanceToTheEnd(r, 0.2);
   const nlohmann::json done = r.StateJson()["takes"][0]["controls"];
   EXPECT_EQ(done[2], -1.0);
   EXPECT_EQ(done[3], 1.0);
@@ -156,7 +185,7 @@ TEST_F(DemonstrationRecorderTest, BadInputIsRefusedWithWhatWasWrong) {
   EXPECT_NE(r.Preview(R"({"controls": []})").body["error"].get<std::string>().find("recorded live"),
             std::string::npos);
   // None of it reached the take.
-  r.Advance(100.0);
+  AdvanceToTheEnd(r, 0.0);
   EXPECT_EQ(VectorFromJson(r.StateJson()["takes"][0]["controls"], "c"), Eigen::VectorXd::Zero(100));
 
   DemonstrationRecorderOptions bad = Options("driver");

@@ -43,13 +43,34 @@ const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
 
 // ---- processes ---------------------------------------------------------------------------------
 
+// Each command leads its own process group (a launcher with its workers, coordinator and
+// dempref-web), so that a case that fails stops all it started, not just the launcher.
 const children = [];
-process.on('exit', () => { for (const c of children) if (c.exitCode === null) c.kill('SIGTERM'); });
+const running = () => children.filter((c) => c.exitCode === null && c.signalCode === null);
+const signalGroup = (c, signal) => { try { process.kill(-c.pid, signal); } catch { /* gone */ } };
+process.on('exit', () => { for (const c of running()) signalGroup(c, 'SIGKILL'); });
+// TERM to every group still running, KILL to what is left after `graceMs`.
+async function stopChildren(graceMs = 30_000) {
+  const left = running();
+  for (const c of left) signalGroup(c, 'SIGTERM');
+  const exited = left.map((c) => new Promise((resolve) => {
+    if (c.exitCode !== null || c.signalCode !== null) resolve();
+    else c.once('exit', resolve);
+  }));
+  let timer;
+  const late = new Promise((resolve) => { timer = setTimeout(resolve, graceMs); });
+  await Promise.race([Promise.all(exited), late]);
+  clearTimeout(timer);
+  for (const c of running()) {
+    console.log(`page_test: pid ${c.pid} did not stop on SIGTERM within ${graceMs} ms: killed`);
+    signalGroup(c, 'SIGKILL');
+  }
+}
 
 // Starts a command, collects its output, and resolves `line(re)` when a line matches.
 function start(command, args, name) {
   // From the source folder: the configs name their files relative to it.
-  const child = spawn(command, args, { cwd: source, stdio: ['ignore', 'pipe', 'pipe'] });
+  const child = spawn(command, args, { cwd: source, stdio: ['ignore', 'pipe', 'pipe'], detached: true });
   children.push(child);
   const log = fs.createWriteStream(path.join(artefacts, `${name}.log`));
   const waiters = [];
@@ -646,6 +667,7 @@ try {
   failures += 1;
   console.log(`FAILED: ${e.stack || e}`);
 }
+await stopChildren();
 for (const out of outs) {
   if (failures === 0) fs.rmSync(out, { recursive: true, force: true });
   else console.log(`the session's logs and result: ${out}`);
