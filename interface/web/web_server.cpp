@@ -295,12 +295,12 @@ void WebServer::RouteDemo() {
       });
       if (reply.http_status < 300) Wake();
       // What the person did (not every key's input): a log to tell a lost request from a slow one.
+      std::string body = reply.body.dump();
       if (post && req.path != "/api/demo/input") {
-        spdlog::info("web: {} -> {} {}", req.path, reply.http_status,
-                     reply.body.dump().substr(0, 200));
+        spdlog::info("web: {} -> {} {}", req.path, reply.http_status, body.substr(0, 200));
       }
       res.status = reply.http_status;
-      res.set_content(reply.body.dump(), kJson);
+      res.set_content(std::move(body), kJson);
     };
   };
   s.Get("/api/demo", handle(false, [](DemonstrationRecorder& r, const httplib::Request&) {

@@ -235,8 +235,6 @@ TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   EXPECT_EQ(generator.stats().candidates_accepted, accepted_before);
 }
 
-// The derivative-free search from screened candidates (what Lander and Fetch ship) travels in the
-// request's settings and gives the in-process result too.
 // p's query through one real worker: the in-process result, every start run by the worker.
 void ExpectOneWorkerGivesTheInProcessResult(const DriverProblem& p) {
   bus::Bus bus(Memq());
@@ -251,6 +249,8 @@ void ExpectOneWorkerGivesTheInProcessResult(const DriverProblem& p) {
   EXPECT_EQ(generator.stats().objective_mismatches, 0);
 }
 
+// The derivative-free search from screened candidates (what Lander ships) travels in the
+// request's settings and gives the in-process result too.
 TEST(DistributedQueryGenerator, ADerivativeFreeSearchGivesTheInProcessResult) {
   DriverProblem p;
   p.options.optimizer = LocalOptimizer::kNloptSbplx;
