@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 #include <memory>
 #include <sstream>
 #include <thread>
@@ -48,6 +49,8 @@ int Main(int argc, char** argv) {
   double beta = 5.0, think_seconds = 0.0, same_threshold = 0.0;
   std::uint64_t seed = 0;
   bool stay = false;
+  int64_t hold_query = 0;
+  std::string release_file;
   app.add_option("--domain", domain,
                  "domain whose default true weight is used (and whose queries are answered)");
   app.add_option("--w-true", w_text, "true weight, e.g. 0.5,-0.2,0.2,-0.7 (default: the domain's)");
@@ -62,6 +65,14 @@ int Main(int argc, char** argv) {
   app.add_option("--id", options.interface_id, "interface id (default host:pid:random)");
   app.add_flag("--stay", stay, "keep running after the session is done");
   app.add_option("--stats", stats_path, "JSON stats file written on exit");
+  // For tests that must see something happen while the session is still open (the injectors'
+  // traffic reaching every receiver): they hold the last answer back until they are done.
+  auto* hold = app.add_option("--hold", hold_query,
+                              "answer this query (its index) only once the --release file exists")
+                   ->check(CLI::PositiveNumber);
+  auto* release = app.add_option("--release", release_file, "the file --hold waits for");
+  hold->needs(release);
+  release->needs(hold);
   service.AddTo(app);
   CLI11_PARSE(app, argc, argv);
   const bus::BusOptions bus_options = service.Apply("human");
@@ -82,6 +93,7 @@ int Main(int argc, char** argv) {
   InterfaceClient client(&bus, options);
   int64_t dropped_queries = 0;
   std::vector<ReceivedQuery> waiting;
+  bool hold_logged = false;
   client.set_on_query([&](const ReceivedQuery& q) {
     if (q.domain != domain || q.features.cols() != w_true.size()) {
       ++dropped_queries;
@@ -101,11 +113,20 @@ int Main(int argc, char** argv) {
                w_true.size());
   while (!stop.load() && !(client.session_done() && client.pending_answers() == 0 && !stay)) {
     client.Poll(50);
+    std::vector<ReceivedQuery> held;
     for (const ReceivedQuery& q : waiting) {
       // Once the session said it is done no query of it is open: whatever still comes (a late
       // copy, or a forgery with the session's id) would only leave an answer nobody acknowledges,
       // and the loop waits for acknowledgements before it ends.
       if (client.session_done()) break;
+      if (q.query_id == hold_query && !std::filesystem::exists(release_file)) {
+        if (held.empty() || held.back().query_id != q.query_id) held.push_back(q);
+        if (!hold_logged)
+          spdlog::info("human {}: query {} held until {} exists", client.id(), q.query_id,
+                       release_file);
+        hold_logged = true;
+        continue;
+      }
       if (think_seconds > 0.0)
         std::this_thread::sleep_for(std::chrono::duration<double>(think_seconds));
       try {
@@ -117,7 +138,7 @@ int Main(int argc, char** argv) {
         bus.CountDrop(bus::kQueryChannel, "unanswerable", e.what());
       }
     }
-    waiting.clear();
+    waiting = std::move(held);
   }
   nlohmann::json stats = client.StatsJson();
   stats["queries_of_other_domains"] = dropped_queries;

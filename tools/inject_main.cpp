@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstdio>
 #include <deque>
+#include <filesystem>
 #include <limits>
 #include <map>
 #include <memory>
@@ -814,8 +815,16 @@ int Main(int argc, char** argv) {
   service.bus.validate = false;  // it publishes invalid messages on purpose
   double seconds = 0.0, rate = 200.0, wait_session = 10.0;
   uint64_t seed = 1;
-  std::string stats_path;
+  std::string stats_path, finish_file;
+  int final_rounds = 3;
   app.add_option("--seconds", seconds, "run this long (0 = until SIGINT/SIGTERM)");
+  // A test's event to wait on: once the file appears, every kind has been sent on every channel
+  // (what there is to send) the given number of times more when the injector exits.
+  app.add_option("--finish-file", finish_file,
+                 "once this file exists, send every kind on every channel --final-rounds times "
+                 "more and exit");
+  app.add_option("--final-rounds", final_rounds, "rounds sent after --finish-file appears")
+      ->check(CLI::PositiveNumber);
   app.add_option("--rate", rate, "messages per second")->check(CLI::Range(1.0, 100000.0));
   app.add_option("--seed", seed, "random seed");
   app.add_option("--wait-session", wait_session,
@@ -855,8 +864,15 @@ int Main(int argc, char** argv) {
   int64_t total = 0;
   int tick = 0;
   const double period = 1.0 / rate;
+  const int round_ticks = kNumChannels * (forge ? 2 : kNumCategories);
+  int last_tick = -1;  // once the finish file is seen
   double next = elapsed();
-  while (!stop.load() && (seconds <= 0.0 || elapsed() < seconds)) {
+  while (!stop.load() && (seconds <= 0.0 || elapsed() < seconds) &&
+         (last_tick < 0 || tick <= last_tick)) {
+    if (last_tick < 0 && !finish_file.empty() && std::filesystem::exists(finish_file)) {
+      last_tick = tick + final_rounds * round_ticks - 1;
+      spdlog::info("inject: {} exists: {} more rounds", finish_file, final_rounds);
+    }
     const auto c = static_cast<Channel>(tick % kNumChannels);
     // --forge alternates forgeries and replays on every channel.
     const auto category =

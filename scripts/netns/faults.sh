@@ -5,8 +5,9 @@
 # coordinator and the simulated person on host 1, a worker (1 thread) on each of hosts 2 and 3,
 # over udpm ttl=1, every message signed with one fresh key. Prints one line: queries completed /
 # expected, answers counted once, m per query equal to the in-process session (dempref simulate,
-# same config and seed) yes/no, and the query latency p50/p95/max (the coordinator's per-query
-# generation time); writes OUT/summary.json. Exit status 0 when every query came, every answer
+# same config and seed) yes/no, and the person's wait p50/p95/max (query 1: its generation; every
+# later query: from its predecessor's answer to its publication, which the speculative next query
+# may have made ahead); writes OUT/summary.json. Exit status 0 when every query came, every answer
 # was counted once and every m is identical (and, for kill, every kill was made); 1 otherwise.
 #
 # Faults are set off by events (a line in the coordinator's or a worker's log); the verdict is
@@ -137,9 +138,10 @@ human_flags=()
 case "$condition" in
   slow) w3_flags=(--slowdown 10) ;;
   clock) coordinator_flags+=(--deadline 30); w2_flags=(--test-clock-offset -2); w3_flags=(--test-clock-offset 32) ;;
-  # N kills must fit in the session: a person who answers at once ends a Driver session on a
-  # quiet machine after about 9 kill cycles; thinking 1 s a query gives it about 3x that.
-  kill) human_flags=(--think 1) ;;
+  # All N kills must fall in the session, whatever the machine's speed: the person thinks 1 s a
+  # query (on a quiet machine 20 kill cycles fit in 15 queries) and holds the last answer until
+  # the kills are done (the ones that come to that are made on an idle worker).
+  kill) human_flags=(--think 1 --hold "$queries" --release "$out/release") ;;
 esac
 
 worker_pid=""
@@ -207,8 +209,13 @@ case "$condition" in
   kill)
     RANDOM=$((seed + 1))
     log="$out/w3.log"
+    kills_idle=0
     while [[ "$kills_done" -lt "$kills" ]]; do
-      wait_for_line "$log" ' start [0-9]+ begun' || break
+      until grep -qE ' start [0-9]+ begun' "$log" 2>/dev/null; do
+        running || break 2
+        if grep -q ' held until ' "$out/human.log"; then kills_idle=$((kills_idle + 1)); break; fi
+        sleep 0.05
+      done
       random_pause 0.3
       kill -KILL "$w3" 2>/dev/null || true
       wait "$w3" 2>/dev/null || true
@@ -217,7 +224,8 @@ case "$condition" in
       start_worker 3 "$log"
       w3=$worker_pid
     done
-    fault_note="worker 3 killed $kills_done times" ;;
+    touch "$out/release"
+    fault_note="worker 3 killed $kills_done times ($kills_idle while the last query was held)" ;;
   stop|stop-cont)
     if at_request 2; then
       kill -STOP "$w3"
@@ -259,7 +267,12 @@ accepted = answers.get("answers_accepted", 0)
 answered = sum(1 for r in records[1:] if r.get("answer"))
 answers_once = accepted == completed == answered
 generator = result.get("generator", {})
-lat = sorted(q["seconds"] for q in generator.get("per_query", []))
+# What the person waits: the first query's generation, then each answer's wait for the next query
+# (a query prepared while the person answered shows at once).
+live = generator.get("per_query", [])
+lat = sorted(([live[0]["seconds"]] if live else [])
+             + answers.get("answer_to_next_query_seconds", []))
+speculation = result.get("speculation") or {}
 def pct(p):
     if not lat:
         return float("nan")
@@ -279,6 +292,9 @@ summary = {
     "latency_p50": pct(50), "latency_p95": pct(95), "latency_max": lat[-1] if lat else float("nan"),
     "session_seconds": float(ended) - float(started),
     "kills": kills_done if condition == "kill" else None,
+    "queries_prepared_ahead": sum(
+        1 for q in speculation.get("per_query", [])
+        if q.get("outcome") == "hit" and q.get("answer_to_next_query_seconds") is not None),
     "starts_by_worker": generator.get("starts_by_worker", {}),
     "regrant_reasons": generator.get("regrant_reasons", {}),
     "starts_in_process": sum(q.get("starts_in_process", 0) for q in generator.get("per_query", [])),
@@ -288,9 +304,9 @@ json.dump(summary, open(os.path.join(out, "summary.json"), "w"), indent=1)
 print(f"faults {condition}: {'OK' if ok else 'FAILED'}: queries {completed}/{queries}, "
       f"answers counted once {'yes' if answers_once else 'no'} ({accepted} accepted, "
       f"{summary['answers_duplicate']} duplicates acknowledged again), m identical "
-      f"{'yes' if m_same else 'no'}, latency p50/p95/max {summary['latency_p50']:.3f}/"
+      f"{'yes' if m_same else 'no'}, wait p50/p95/max {summary['latency_p50']:.3f}/"
       f"{summary['latency_p95']:.3f}/{summary['latency_max']:.3f} s, session "
-      f"{summary['session_seconds']:.1f} s, starts {summary['starts_by_worker']}, in-process "
+      f"{summary['session_seconds']:.1f} s, prepared ahead {summary['queries_prepared_ahead']}, starts {summary['starts_by_worker']}, in-process "
       f"{summary['starts_in_process']}, back in the pool {summary['regrant_reasons']}"
       + (f", {note}" if note else "") + (f"; error: {summary['error']}" if summary["error"] else "")
       + f" (logs: {out})")

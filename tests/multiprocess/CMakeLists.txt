@@ -46,7 +46,8 @@ dempref_add_service_test(service_simulated_workers_test)
 # Faults (docs/robustness.md): a whole session on three simulated hosts under each fault condition
 # of scripts/netns/faults.sh, which prints the condition's figures and fails unless every query
 # came, every answer was counted once and m per query is the in-process session's. Fewer queries
-# and samples than the figures' runs, to stay within a few minutes on 2 cores.
+# and samples than the figures' runs, to stay within a few minutes on 2 cores. The kill conditions
+# kill 20 times in one session (the person holds the last answer until all 20 are made).
 set(dempref_fault_conditions loss:5 loss:20 loss:40 burst cutoff kill stop stop-cont slow clock)
 set(dempref_fault_tests "")
 foreach(condition ${dempref_fault_conditions})
@@ -58,13 +59,13 @@ foreach(condition ${dempref_fault_conditions})
   endif()
   add_test(NAME ${name}
            COMMAND ${DEMPREF_SOURCE_DIR}/scripts/netns/faults.sh --build ${CMAKE_BINARY_DIR}
-                   --queries ${queries} --samples 5000 --kills 10 ${condition})
+                   --queries ${queries} --samples 5000 --kills 20 ${condition})
   list(APPEND dempref_fault_tests ${name})
 endforeach()
 add_test(NAME faults_kill_lander
          COMMAND ${DEMPREF_SOURCE_DIR}/scripts/netns/faults.sh --build ${CMAKE_BINARY_DIR}
                  -c ${DEMPREF_SOURCE_DIR}/configs/lander.json --queries 8 --samples 5000
-                 --kills 4 kill)
+                 --kills 20 kill)
 list(APPEND dempref_fault_tests faults_kill_lander)
 # 77: the machine cannot make the namespaces (not root): skipped, not failed. Lander's session and
 # its in-process reference took 3 min together at load 20.

@@ -7,6 +7,7 @@
 #include <lcm/lcm-cpp.hpp>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 
 #include "bus/bus.hpp"
@@ -196,6 +197,19 @@ TEST(ServiceSession, ASessionOverTcpqThroughDemprefHub) {
   RunSessionOverTcpq("--hub " + kBuild + "/hub/dempref-hub", "7742");
 }
 
+// Waits (events, not time) until the person holds the last query, tells the injectors to finish
+// (a few more rounds of everything), waits for them to exit and then lets the person answer.
+void HoldTheLastAnswerUntilTheyAreDone(const std::string& dir,
+                                       const std::vector<Process*>& injectors) {
+  ASSERT_TRUE(WaitForText(dir + "/human.log", "query 5 held", 150.0))
+      << ReadText(dir + "/human.log") << ReadText(dir + "/coordinator.log");
+  WriteText(dir + "/finish", "");
+  for (Process* p : injectors) {
+    EXPECT_EQ(p->WaitFor(60.0), std::optional<int>(0)) << p->name();
+  }
+  WriteText(dir + "/release", "");
+}
+
 TEST(ServiceSession, GarbageOnEveryChannelIsDroppedCountedAndNothingCrashes) {
   DEMPREF_REQUIRE_NETNS();
   const std::string dir = TempDir("garbage");
@@ -204,15 +218,18 @@ TEST(ServiceSession, GarbageOnEveryChannelIsDroppedCountedAndNothingCrashes) {
   const std::string config_path = WriteConfig(dir, config);
   Process w1(WorkerArgs(dir, "w1"), dir + "/w1.log");
   Process w2(WorkerArgs(dir, "w2"), dir + "/w2.log");
-  // A person who thinks a little keeps the session going while the garbage flows.
-  Process human(HumanArgs(dir, {"--think", "0.1"}), dir + "/human.log");
-  Process inject(
-      {kInject, "--url", kUdpm, "--rate", "300", "--seed", "5", "--stats", dir + "/inject.json"},
-      dir + "/inject.log");
+  // The person holds the last answer until the injector has sent everything a few times more, so
+  // the session is still open, whatever the machine's speed, when the garbage reaches every
+  // receiver (each hears it before the last answer, on its one socket).
+  Process human(HumanArgs(dir, {"--think", "0.1", "--hold", "5", "--release", dir + "/release"}),
+                dir + "/human.log");
+  Process inject({kInject, "--url", kUdpm, "--rate", "300", "--seed", "5", "--stats",
+                  dir + "/inject.json", "--finish-file", dir + "/finish"},
+                 dir + "/inject.log");
   Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
                       dir + "/coordinator.log");
+  ASSERT_NO_FATAL_FAILURE(HoldTheLastAnswerUntilTheyAreDone(dir, {&inject}));
   ASSERT_EQ(coordinator.WaitFor(150.0), 0) << ReadText(dir + "/coordinator.log");
-  EXPECT_EQ(inject.Stop(), 0) << ReadText(dir + "/inject.log");
   EXPECT_EQ(w1.Stop(), 0) << ReadText(dir + "/w1.log");
   EXPECT_EQ(w2.Stop(), 0);
   EXPECT_EQ(human.WaitFor(20.0), 0) << ReadText(dir + "/human.log");
@@ -278,19 +295,25 @@ TEST(ServiceSession, ForgeriesAndReplaysOnEveryChannelAreRefusedAndTheResultIsUn
   Process w2(WorkerArgs(dir, "w2"), dir + "/w2.log");
   Process intruder(WorkerArgs(dir, "intruder", {"--key-file", intruder_key}),
                    dir + "/intruder.log");
-  // A person who thinks a while: forged answers to the open query come first.
-  Process human(HumanArgs(dir, {"--think", "0.3"}), dir + "/human.log");
-  Process wrong({kInject, "--forge", "--key-file", wrong_key, "--url", kUdpm, "--rate", "200",
-                 "--seed", "5", "--stats", dir + "/wrong.json"},
+  // A person who thinks a while (forged answers to the open query come first) and holds the last
+  // answer until both forgers are done.
+  Process human(HumanArgs(dir, {"--think", "0.3", "--hold", "5", "--release", dir + "/release"}),
+                dir + "/human.log");
+  const std::vector<std::string> forge = {kInject,  "--forge", "--url",         kUdpm,
+                                          "--rate", "200",     "--finish-file", dir + "/finish"};
+  auto with = [&](std::vector<std::string> extra) {
+    std::vector<std::string> args = forge;
+    args.insert(args.end(), extra.begin(), extra.end());
+    return args;
+  };
+  Process wrong(with({"--key-file", wrong_key, "--seed", "5", "--stats", dir + "/wrong.json"}),
                 dir + "/wrong.log");
-  Process unkeyed({kInject, "--forge", "--insecure", "--url", kUdpm, "--rate", "200", "--seed", "6",
-                   "--stats", dir + "/unkeyed.json"},
+  Process unkeyed(with({"--insecure", "--seed", "6", "--stats", dir + "/unkeyed.json"}),
                   dir + "/unkeyed.log");
   Process coordinator(CoordinatorArgs(dir, config_path, "coordinator", {"--wait-workers", "2"}),
                       dir + "/coordinator.log");
+  ASSERT_NO_FATAL_FAILURE(HoldTheLastAnswerUntilTheyAreDone(dir, {&wrong, &unkeyed}));
   ASSERT_EQ(coordinator.WaitFor(150.0), 0) << ReadText(dir + "/coordinator.log");
-  EXPECT_EQ(wrong.Stop(), 0) << ReadText(dir + "/wrong.log");
-  EXPECT_EQ(unkeyed.Stop(), 0) << ReadText(dir + "/unkeyed.log");
   EXPECT_EQ(w1.Stop(), 0) << ReadText(dir + "/w1.log");
   EXPECT_EQ(w2.Stop(), 0) << ReadText(dir + "/w2.log");
   EXPECT_EQ(intruder.Stop(), 0) << ReadText(dir + "/intruder.log");
