@@ -71,4 +71,5 @@ list(APPEND dempref_fault_tests faults_kill_lander)
 # its in-process reference took 3 min together at load 20.
 set_tests_properties(${dempref_fault_tests} PROPERTIES LABELS "faults;multiprocess;netns"
                      TIMEOUT 300 RUN_SERIAL TRUE SKIP_RETURN_CODE 77)
-set_tests_properties(faults_kill_lander PROPERTIES TIMEOUT 600)
+# 40 % loss took 63-98 s here (quiet, and beside a CPU hog), a third of 300 s: as much room as Lander.
+set_tests_properties(faults_kill_lander faults_loss40 PROPERTIES TIMEOUT 600)
