@@ -21,6 +21,7 @@ int32_t Length(std::size_t size, const char* type, const char* field) {
 
 void SetLengths(dempref_lcm::worker_heartbeat_t* msg) {
   msg->num_domains = Length(msg->domains.size(), "worker_heartbeat_t", "domains");
+  msg->num_sent_starts = Length(msg->sent_starts.size(), "worker_heartbeat_t", "sent_starts");
 }
 
 void SetLengths(dempref_lcm::sample_chunk_t* msg) {

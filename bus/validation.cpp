@@ -233,6 +233,11 @@ bool IsValid(const dempref_lcm::worker_heartbeat_t& m, std::string* why) {
   c.AtLeast("starts_in_progress", m.starts_in_progress, 0);
   c.AtLeast("starts_done_total", m.starts_done_total, 0);
   c.Text("status", m.status, 0, kMaxTextLength, TextRule::kMultiline);
+  c.AtLeast("last_grant_seq", m.last_grant_seq, -1);
+  c.Range("num_sent_starts", m.num_sent_starts, 0,
+          m.request_id == -1 ? 0 : kMaxSentStartsPerHeartbeat);
+  c.Length("sent_starts", m.num_sent_starts, m.sent_starts, m.num_sent_starts);
+  for (const int32_t start : m.sent_starts) c.Range("sent_starts", start, 0, kMaxTotalStarts - 1);
   return c.ok();
 }
 

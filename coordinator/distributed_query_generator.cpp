@@ -172,8 +172,13 @@ void DistributedQueryGenerator::OnHeartbeat(const dempref_lcm::worker_heartbeat_
                 msg.worker_id, msg.host, msg.pid, msg.threads,
                 msg.session_id == 0 ? std::string("none") : bus::Hex(msg.session_id));
   }
+  if (!active_) return;
+  // Starts whose results the worker sent but which never came: granted again at once (the
+  // worker sends the result again).
+  if (msg.session_id == session_id_ && msg.request_id == active_->request_id)
+    CountGiveBacks(scheduler_.TakeBackSent(msg.worker_id, msg.sent_starts, msg.last_grant_seq));
   // Grants the worker's own state says it does not hold (grant or candidate lost on the way).
-  if (active_ && !registry_.SaysItRuns(msg.worker_id, active_->request_id))
+  if (!registry_.SaysItRuns(msg.worker_id, active_->request_id))
     CountGiveBacks(scheduler_.TakeBackNotHeld(msg.worker_id, now));
 }
 
@@ -222,9 +227,9 @@ void DistributedQueryGenerator::OnWorkRequest(const dempref_lcm::work_request_t&
     case WorkerRegistry::SeqVerdict::kNew:
       break;
   }
-  const StartScheduler::Grant granted =
-      scheduler_.GrantTo(msg.worker_id, msg.max_starts, now,
-                         [&](const std::string& id) { return registry_.IsAvailable(id, now); });
+  const StartScheduler::Grant granted = scheduler_.GrantTo(
+      msg.worker_id, msg.max_starts, now,
+      [&](const std::string& id) { return registry_.IsAvailable(id, now); }, msg.request_seq);
   dempref_lcm::work_grant_t grant{};
   grant.utime = bus::NowUtime();
   grant.session_id = session_id_;

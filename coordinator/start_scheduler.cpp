@@ -12,13 +12,15 @@ void StartScheduler::Begin(int total_starts, double now) {
   grantees_.clear();
   ever_granted_.assign(static_cast<std::size_t>(total_starts_), 0);
   done_.assign(static_cast<std::size_t>(total_starts_), 0);
+  result_lost_.assign(static_cast<std::size_t>(total_starts_), 0);
   done_count_ = 0;
   last_progress_ = now;
   closed_ = false;
 }
 
 StartScheduler::Grant StartScheduler::GrantTo(const std::string& worker_id, int max_starts,
-                                              double now, const WorkerPredicate& is_available) {
+                                              double now, const WorkerPredicate& is_available,
+                                              int64_t request_seq) {
   Grant grant;
   // Past max_workers, a worker not yet granted anything in this request gets nothing (and is
   // told none are left for it, so it does not ask again at once).
@@ -37,7 +39,7 @@ StartScheduler::Grant StartScheduler::GrantTo(const std::string& worker_id, int 
     const int start = pool_.front();
     pool_.pop_front();
     grant.starts.push_back(start);
-    outstanding_[start] = Held{worker_id, now};
+    outstanding_[start] = Held{worker_id, now, request_seq};
     ever_granted_[static_cast<std::size_t>(start)] = 1;
   }
   grant.starts_remaining = shut_out ? 0 : static_cast<int>(pool_.size());
@@ -80,6 +82,24 @@ std::vector<StartScheduler::GivenBack> StartScheduler::TakeBackNotHeld(const std
   std::vector<GivenBack> back;
   for (int start : due) {
     if (auto b = GiveBack(start, kNotHeld)) back.push_back(std::move(*b));
+  }
+  return back;
+}
+
+std::vector<StartScheduler::GivenBack> StartScheduler::TakeBackSent(
+    const std::string& worker_id, const std::vector<int32_t>& starts, int64_t last_grant_seq) {
+  std::vector<GivenBack> back;
+  for (const int32_t start : starts) {
+    if (!InRange(start) || result_lost_[static_cast<std::size_t>(start)] >= kMaxResultLostTakeBacks)
+      continue;
+    const auto it = outstanding_.find(start);
+    if (it == outstanding_.end() || it->second.worker != worker_id ||
+        it->second.request_seq > last_grant_seq)
+      continue;
+    if (auto b = GiveBack(start, kResultLost)) {
+      ++result_lost_[static_cast<std::size_t>(start)];
+      back.push_back(std::move(*b));
+    }
   }
   return back;
 }

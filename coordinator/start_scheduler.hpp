@@ -2,12 +2,13 @@
 // Which worker holds which start of the query request being served. Starts wait in a pool (lowest
 // first; one given back goes to the front), go out to the workers that ask for them (at most
 // max_workers workers per request), and come back to the pool when their holder is lost, when
-// they go overdue, when the holder's heartbeats show it does not hold them, or when it refuses
-// them. Pure logic over an injected `now` (steady seconds), like SessionTracker: no bus, no
-// threads, so its tests are deterministic and sleep-free. One scheduler serves a whole session
-// (Begin() starts each request) and remembers the longest start seen, which sets the automatic
-// grant timeout.
+// they go overdue, when the holder's heartbeats show it does not hold them or that it sent their
+// results (which never came), or when it refuses them. Pure logic over an injected `now` (steady
+// seconds), like SessionTracker: no bus, no threads, so its tests are deterministic and sleep-free.
+// One scheduler serves a whole session (Begin() starts each request) and remembers the longest
+// start seen, which sets the automatic grant timeout.
 
+#include <cstdint>
 #include <deque>
 #include <functional>
 #include <map>
@@ -38,6 +39,10 @@ class StartScheduler {
   static constexpr char kOverdue[] = "overdue";
   static constexpr char kNotHeld[] = "not_held";
   static constexpr char kRejected[] = "rejected";
+  static constexpr char kResultLost[] = "result_lost";
+  // How often one start of a request may go back as result_lost; past that it waits for the
+  // not_held rule (a result the coordinator drops would otherwise go round and round at once).
+  static constexpr int kMaxResultLostTakeBacks = 3;
 
   // A start that went back to the pool.
   struct GivenBack {
@@ -64,16 +69,23 @@ class StartScheduler {
   void set_max_workers(int n) { max_workers_ = n > 0 ? n : 0; }
   int max_workers() const { return max_workers_; }
 
-  // Up to max_starts starts from the front of the pool for worker_id. Nothing once the request is
-  // closed, or when max_workers other available workers (is_available) already hold grants of it.
+  // Up to max_starts starts from the front of the pool for worker_id, in answer to its work
+  // request request_seq. Nothing once the request is closed, or when max_workers other available
+  // workers (is_available) already hold grants of it.
   Grant GrantTo(const std::string& worker_id, int max_starts, double now,
-                const WorkerPredicate& is_available);
+                const WorkerPredicate& is_available, int64_t request_seq = -1);
   // Gives back the starts whose holder is lost (is_lost: worker_lost) and those held past
   // GrantTimeout() (overdue), in start order.
   std::vector<GivenBack> Reap(double now, const WorkerPredicate& is_lost);
   // The worker's heartbeat shows no start of this request: its grants older than
   // not_held_seconds go back.
   std::vector<GivenBack> TakeBackNotHeld(const std::string& worker_id, double now);
+  // The worker says it sent the results of these starts and received our grants up to
+  // last_grant_seq (its heartbeat): those it holds by one of those grants, whose result never
+  // came, go back at once (result_lost). A start granted again by a grant still on its way is
+  // left alone (the worker has not seen it, so it has not sent the result again yet).
+  std::vector<GivenBack> TakeBackSent(const std::string& worker_id,
+                                      const std::vector<int32_t>& starts, int64_t last_grant_seq);
   // The worker refused the start: back to the pool when it is the start's holder.
   std::optional<GivenBack> TakeBackRejected(int start, const std::string& worker_id);
   // The worker is gone from the registry: its starts have no holder, so the next Reap() gives
@@ -115,6 +127,7 @@ class StartScheduler {
   struct Held {
     std::string worker;
     double since = 0.0;
+    int64_t request_seq = -1;  // of the work request the grant answered
   };
   // Puts a held start back at the front of the pool; nullopt when it is not held (or done).
   std::optional<GivenBack> GiveBack(int start, const char* reason);
@@ -127,6 +140,7 @@ class StartScheduler {
   std::map<int, Held> outstanding_;  // start -> current holder
   std::set<std::string> grantees_;   // workers granted a start in this request
   std::vector<char> ever_granted_, done_;
+  std::vector<int> result_lost_;  // per start: times given back as result_lost
   int done_count_ = 0;
   double last_progress_ = 0.0;
   bool closed_ = false;

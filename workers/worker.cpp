@@ -222,6 +222,7 @@ void Worker::PublishCandidates() {
     if (published && active_ && o.candidate.session_id == active_->msg.session_id &&
         o.candidate.request_id == active_->msg.request_id) {
       active_->published[o.candidate.start_index] = o.candidate;
+      NoteSent(o.candidate.start_index);
     }
     std::lock_guard<std::mutex> lock(stats_mutex_);
     if (published) {
@@ -348,6 +349,7 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
     return;
   }
   if (msg.request_seq == active_->outstanding_seq) active_->outstanding_seq = -1;
+  active_->last_grant_seq = std::max(active_->last_grant_seq, msg.request_seq);
   const double now = SteadyNow();
   if (msg.start_indices.empty()) {
     active_->next_pull = now + (msg.starts_remaining == 0 ? options_.idle_poll_seconds : 0.0);
@@ -382,6 +384,7 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
     again.utime = WallNow();
     try {
       bus_->Publish(again);
+      NoteSent(again.start_index);
       std::lock_guard<std::mutex> lock(stats_mutex_);
       ++stats_.candidates_resent;
     } catch (const std::exception& e) {
@@ -548,12 +551,22 @@ void Worker::PublishHeartbeat(double now) {
   m.request_id = active_ ? active_->msg.request_id : -1;
   m.starts_in_progress = std::max(0, held_.load());
   m.starts_done_total = starts_done_total_.load();
+  m.last_grant_seq = active_ ? active_->last_grant_seq : -1;
+  if (active_) m.sent_starts.assign(active_->sent.begin(), active_->sent.end());
   m.status = bus::SanitizeText(StatusText(), bus::kMaxTextLength, bus::TextRule::kMultiline);
   try {
     bus_->Publish(m);
   } catch (const std::exception& e) {
     spdlog::warn("worker {}: heartbeat failed: {}", id_, e.what());
   }
+}
+
+void Worker::NoteSent(int32_t start) {
+  std::deque<int32_t>& sent = active_->sent;
+  sent.erase(std::remove(sent.begin(), sent.end(), start), sent.end());
+  sent.push_back(start);
+  while (sent.size() > static_cast<std::size_t>(bus::kMaxSentStartsPerHeartbeat)) sent.pop_front();
+  next_heartbeat_ = 0.0;  // right behind the candidate, so a lost one is seen at once
 }
 
 void Worker::StartDrainers() {

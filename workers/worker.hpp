@@ -128,10 +128,14 @@ class Worker {
     // Candidates published for this request, by start: sent again when the coordinator grants a
     // start again that was done here (the candidate was lost on the way).
     std::map<int, dempref_lcm::candidate_t> published;
+    // The latest starts whose candidates went out (first or again), latest last: the heartbeat's
+    // sent_starts, which shows the coordinator a lost candidate at once.
+    std::deque<int32_t> sent;
     int64_t outstanding_seq = -1;  // work_request_t waiting for its grant
     double outstanding_since = 0.0;
     double next_pull = 0.0;
     std::set<int64_t> answered_seqs;
+    int64_t last_grant_seq = -1;  // the latest grant received (the heartbeat's last_grant_seq)
   };
   struct Job {
     std::shared_ptr<const QueryTask> task;
@@ -153,6 +157,8 @@ class Worker {
   void MaybePull(double now);
   void MaybeRequestSamples(double now);
   void PublishHeartbeat(double now);
+  // The candidate of this start of the active request went out: the next heartbeat lists it.
+  void NoteSent(int32_t start);
   // Publishes the candidates the threads finished (the bus is used from the pump only).
   void PublishCandidates();
   // Posts drain runs until min(threads, queued starts) run at once. Needs mutex_ held.

@@ -31,6 +31,20 @@ inline dempref_lcm::worker_heartbeat_t ValidHeartbeat() {
   return m;
 }
 
+// A worker on request 5 that has sent the results of starts 0 and 2 (granted up to seq 3).
+inline dempref_lcm::worker_heartbeat_t ValidBusyHeartbeat() {
+  dempref_lcm::worker_heartbeat_t m = ValidHeartbeat();
+  m.samples_complete = true;
+  m.chunks_received = m.num_chunks;
+  m.request_id = 5;
+  m.starts_in_progress = 1;
+  m.status = "optimising";
+  m.last_grant_seq = 3;
+  m.sent_starts = {0, 2};
+  m.num_sent_starts = 2;
+  return m;
+}
+
 inline dempref_lcm::sample_resend_t ValidResend() {
   dempref_lcm::sample_resend_t m{};
   m.utime = 1;

@@ -88,6 +88,18 @@ TEST(Validation, Heartbeat) {
   ExpectRefused<T>(v, "posterior_version", [](T& m) { m.posterior_version = -2; });
   ExpectRefused<T>(v, "status", [](T& m) { m.status = std::string("a\0b", 3); });
   ExpectRefused<T>(v, "utime", [](T& m) { m.utime = -1; });
+  // The results it sent: of the request it runs, at most the latest 64.
+  const auto busy = ValidBusyHeartbeat();
+  std::string why;
+  EXPECT_TRUE(IsValid(busy, &why)) << why;
+  ExpectRefused<T>(busy, "num_sent_starts", [](T& m) {
+    m.sent_starts.assign(65, 1);
+    m.num_sent_starts = 65;
+  });
+  ExpectRefused<T>(busy, "num_sent_starts", [](T& m) { m.request_id = -1; });  // idle: none
+  ExpectRefused<T>(busy, "sent_starts", [](T& m) { m.num_sent_starts = 3; });
+  ExpectRefused<T>(busy, "sent_starts", [](T& m) { m.sent_starts[1] = -1; });
+  ExpectRefused<T>(busy, "last_grant_seq", [](T& m) { m.last_grant_seq = -2; });
 }
 
 TEST(Validation, SanitizeTextReplacesWhatTheRuleForbidsAndCutsVisibly) {

@@ -84,12 +84,15 @@ struct FakeWorker {
   int claims_in_progress = 1;              // what its heartbeats say it runs while it holds starts
   const DriverProblem* answers = nullptr;  // set: answers each start at the next Tick()
   std::function<void(StartResult&)> tamper;  // applied to each answer before it goes out
-  int ticks_per_start = 0;  // > 0: answers one start per this many ticks (a slower machine)
+  int ticks_per_start = 0;         // > 0: answers one start per this many ticks (a slower machine)
+  bool loses_first_sends = false;  // each start's first candidate is lost on the way
   int ticks_held = 0;
   std::optional<int64_t> request_id;
   int64_t posterior_version = -1;
   std::vector<int32_t> granted;
   std::vector<candidate_t> sent;
+  std::vector<int32_t> sent_starts;  // what its heartbeats say it sent (lost or not)
+  int64_t last_grant_seq = -1;
   std::size_t answered = 0;
   int64_t seq = -1;
   bool waiting = false;           // a work request out without its grant
@@ -103,6 +106,8 @@ struct FakeWorker {
     bus->Subscribe<query_request_t>([this](const query_request_t& m) {
       if (request_id != m.request_id) {
         granted.clear();
+        sent_starts.clear();
+        last_grant_seq = -1;
         answered = 0;
         waiting = false;
       }
@@ -112,6 +117,7 @@ struct FakeWorker {
     bus->Subscribe<work_grant_t>([this](const work_grant_t& m) {
       if (m.worker_id != id || m.request_id != request_id) return;
       granted.insert(granted.end(), m.start_indices.begin(), m.start_indices.end());
+      last_grant_seq = m.request_seq;
       waiting = false;
       last_grant_empty = m.start_indices.empty();
     });
@@ -144,6 +150,8 @@ struct FakeWorker {
       h.posterior_version = -1;
       h.request_id = request_id.value_or(-1);
       h.starts_in_progress = Holds() ? claims_in_progress : 0;
+      h.last_grant_seq = request_id ? last_grant_seq : -1;
+      if (request_id) h.sent_starts = sent_starts;
       bus->Publish(h);
       beaten = true;
       last_beat = now;
@@ -166,6 +174,9 @@ struct FakeWorker {
     StartResult r = RunStart(answers->problem, answers->options, start,
                              std::numeric_limits<double>::infinity());
     if (tamper) tamper(r);
+    const bool first = std::count(sent_starts.begin(), sent_starts.end(), start) == 0;
+    if (first) sent_starts.push_back(start);
+    if (loses_first_sends && first) return;  // sent, and lost on the way
     sent.push_back(MakeCandidate(r, kSession, *request_id, posterior_version, id));
     bus->Publish(sent.back());
   }
@@ -490,6 +501,35 @@ TEST(DistributedQueryGenerator, GrantsAWorkerDoesNotHoldAreGrantedAgain) {
   EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"not_held", 2}}));
   EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"honest", 4}}));
   EXPECT_GT(clock.now - t0, options.not_held_seconds);
+}
+
+// A worker's heartbeat names the starts whose candidates it sent: the coordinator grants one it
+// never got again at once, well before not_held_seconds, and the worker sends it again.
+TEST(DistributedQueryGenerator, ALostCandidateIsGrantedAgainAsSoonAsAHeartbeatNamesIt) {
+  bus::Bus bus(Memq());
+  DriverProblem p;
+  FakeClock clock;
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  DistributedQueryGenerator generator(&bus, kSession, options);
+  FakeWorker unlucky(&bus, "unlucky", 8, clock.Function());
+  unlucky.AnswerEverything(p);
+  unlucky.loses_first_sends = true;
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&] {
+    clock.now += kTick;
+    unlucky.Tick();
+  });
+  ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
+  const double t0 = clock.now;
+  const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
+  ExpectSameAsInProcess(p, got);
+  const QueryReport& report = generator.reports().back();
+  const int starts = p.options.num_starts;
+  EXPECT_EQ(report.regrant_reasons, (std::map<std::string, int>{{"result_lost", starts}}));
+  EXPECT_EQ(report.starts_by_worker, (std::map<std::string, int>{{"unlucky", starts}}));
+  EXPECT_EQ(unlucky.sent.size(), static_cast<std::size_t>(starts));  // each sent again once
+  EXPECT_LT(clock.now - t0, options.not_held_seconds);
 }
 
 // A grant that arrives late (the worker's request repeated after its grant went missing) carries

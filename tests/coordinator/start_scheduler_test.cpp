@@ -129,6 +129,53 @@ TEST(StartScheduler, GrantsAWorkerDoesNotShowGoBackAfterNotHeldSeconds) {
   EXPECT_EQ(s.pool(), (std::deque<int>{1, 0}));
 }
 
+TEST(StartScheduler, StartsAWorkerSaysItSentGoBackAtOnceWhenTheirResultNeverCame) {
+  StartScheduler s;
+  s.Begin(5, 0.0);
+  s.GrantTo("a", 3, 0.0, AllBut(), /*request_seq=*/7);  // starts 0, 1, 2
+  s.GrantTo("b", 1, 0.0, AllBut(), 4);                  // start 3
+  s.MarkDone(1, 0.1);
+  // a sent 0, 1 and 2 (and names 3, which is b's, and 9, which is no start): 1 came, 0 and 2
+  // were lost on the way. No time has to pass.
+  const auto back = s.TakeBackSent("a", {0, 1, 2, 3, 9}, 7);
+  EXPECT_EQ(Reasons(back), (std::vector<std::string>{"0:result_lost", "2:result_lost"}));
+  EXPECT_EQ(s.HolderOf(3), "b");
+  EXPECT_EQ(s.pool(), (std::deque<int>{2, 0, 4}));
+}
+
+TEST(StartScheduler, AStartGrantedAgainByAGrantStillOnItsWayIsLeftAlone) {
+  StartScheduler s;
+  s.Begin(2, 0.0);
+  s.GrantTo("a", 1, 0.0, AllBut(), 1);  // start 0
+  ASSERT_EQ(Reasons(s.TakeBackSent("a", {0}, 1)), (std::vector<std::string>{"0:result_lost"}));
+  s.GrantTo("a", 1, 0.1, AllBut(), 2);  // start 0 again, answering a's next work request
+  // A heartbeat a sent before that grant reached it still names start 0 under grant 1: the
+  // result a sends again on grant 2 is still to come.
+  EXPECT_TRUE(s.TakeBackSent("a", {0}, 1).empty());
+  EXPECT_EQ(s.HolderOf(0), "a");
+  // Once a has seen grant 2 and still names start 0, the second send was lost too.
+  EXPECT_EQ(Reasons(s.TakeBackSent("a", {0}, 2)), (std::vector<std::string>{"0:result_lost"}));
+}
+
+TEST(StartScheduler, AStartGoesBackAsResultLostOnlyAFewTimes) {
+  StartScheduler s;
+  s.Begin(1, 0.0);
+  int64_t seq = 0;
+  for (int k = 0; k < StartScheduler::kMaxResultLostTakeBacks; ++k) {
+    s.GrantTo("a", 1, 0.0, AllBut(), ++seq);
+    EXPECT_EQ(s.TakeBackSent("a", {0}, seq).size(), 1U) << "take-back " << k;
+  }
+  // A result the coordinator keeps dropping would come round again at once: from here on, the
+  // start waits for the not_held rule.
+  s.GrantTo("a", 1, 0.0, AllBut(), ++seq);
+  EXPECT_TRUE(s.TakeBackSent("a", {0}, seq).empty());
+  EXPECT_EQ(s.HolderOf(0), "a");
+  // A new request counts afresh.
+  s.Begin(1, 1.0);
+  s.GrantTo("a", 1, 1.0, AllBut(), ++seq);
+  EXPECT_EQ(s.TakeBackSent("a", {0}, seq).size(), 1U);
+}
+
 TEST(StartScheduler, ARejectedStartGoesBackOnlyFromItsHolder) {
   StartScheduler s;
   s.Begin(2, 0.0);

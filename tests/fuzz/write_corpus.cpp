@@ -58,6 +58,7 @@ int main(int argc, char** argv) {
   using namespace dempref::bus::testing;
   const fs::path dir = argv[1];
   Write(dir, "worker_heartbeat_t_fuzz", "valid", Encoded(ValidHeartbeat()));
+  Write(dir, "worker_heartbeat_t_fuzz", "busy", Encoded(ValidBusyHeartbeat()));
   Write(dir, "sample_resend_t_fuzz", "valid", Encoded(ValidResend()));
   Write(dir, "query_request_t_fuzz", "valid", Encoded(ValidQueryRequest()));
   Write(dir, "work_request_t_fuzz", "valid", Encoded(ValidWorkRequest()));

@@ -321,11 +321,19 @@ TEST(Worker, AStartGrantedAgainAfterItsCandidateWentOutGetsTheSameCandidateAgain
   GrantFirstPull(worker, coordinator, p, {2});
   ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 1; }));
   const int64_t first_seq = coordinator.requests.front().request_seq;
+  // Its heartbeat names the start as sent, under the grant it came in: a coordinator without
+  // the candidate knows it was lost, without waiting.
+  ASSERT_TRUE(PumpUntil(worker, [&] {
+    return !coordinator.beats.empty() && coordinator.beats.back().num_sent_starts;
+  }));
+  EXPECT_EQ(coordinator.beats.back().sent_starts, std::vector<int32_t>{2});
+  EXPECT_EQ(coordinator.beats.back().last_grant_seq, first_seq);
   ASSERT_TRUE(
       PumpUntil(worker, [&] { return coordinator.requests.back().request_seq > first_seq; }));
   // The coordinator never got the candidate (lost on the way) and grants start 2 again: the
   // worker sends what it found instead of running it again or ignoring the grant.
-  coordinator.Grant("w-test", 0, coordinator.requests.back().request_seq, {2});
+  const int64_t second_seq = coordinator.requests.back().request_seq;
+  coordinator.Grant("w-test", 0, second_seq, {2});
   ASSERT_TRUE(PumpUntil(worker, [&] { return coordinator.candidates.size() == 2; }));
   const candidate_t& once = coordinator.candidates[0];
   const candidate_t& again = coordinator.candidates[1];
@@ -334,6 +342,10 @@ TEST(Worker, AStartGrantedAgainAfterItsCandidateWentOutGetsTheSameCandidateAgain
   EXPECT_EQ(again.x, once.x);
   EXPECT_EQ(again.objective, once.objective);
   EXPECT_EQ(again.features, once.features);
+  // Still named once, now under the second grant.
+  ASSERT_TRUE(
+      PumpUntil(worker, [&] { return coordinator.beats.back().last_grant_seq == second_seq; }));
+  EXPECT_EQ(coordinator.beats.back().sent_starts, std::vector<int32_t>{2});
   const WorkerStats stats = worker.stats();
   EXPECT_EQ(stats.candidates_resent, 1);
   EXPECT_EQ(stats.starts_received, 1);  // it ran the start once
