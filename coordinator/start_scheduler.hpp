@@ -42,7 +42,7 @@ class StartScheduler {
   static constexpr char kResultLost[] = "result_lost";
   // How often one start of a request may go back as result_lost; past that it waits for the
   // not_held rule (a result the coordinator drops would otherwise go round and round at once).
-  static constexpr int kMaxResultLostTakeBacks = 3;
+  static constexpr int kMaxResultLostTakeBacks = 8;
 
   // A start that went back to the pool.
   struct GivenBack {
