@@ -69,6 +69,12 @@ struct FakeClock {
   }
 };
 
+DistributedQueryGeneratorOptions OnTheClock(FakeClock& clock) {
+  DistributedQueryGeneratorOptions options;
+  options.clock = clock.Function();
+  return options;
+}
+
 // A scripted worker: heartbeats (every 0.1 s of its clock) and pulls like a real one, and does
 // only what its settings say: answers every start it is granted with RunStart's candidate (an
 // honest worker, which may also tamper with it), or keeps them (a dead, forgetful or hoarding
@@ -181,6 +187,16 @@ struct FakeWorker {
     bus->Publish(sent.back());
   }
 };
+
+// Every pump step of the generator moves the clock by kTick and gives each worker its turn.
+void TickWorkersOnEveryPump(DistributedQueryGenerator& generator, FakeClock& clock,
+                            const DriverProblem& p, std::vector<FakeWorker*> workers) {
+  generator.set_samples(&p.samples);
+  generator.set_poll_hook([&clock, workers] {
+    clock.now += kTick;
+    for (FakeWorker* w : workers) w->Tick();
+  });
+}
 
 TEST(DistributedQueryGenerator, GivesTheInProcessResultStartForStart) {
   bus::Bus bus(Memq());
@@ -390,17 +406,12 @@ TEST(DistributedQueryGenerator, AWorkerHeardTooLongAgoIsNoWorker) {
   bus::Bus bus(Memq());
   DriverProblem p;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   DistributedQueryGenerator generator(&bus, kSession, options);
   FakeWorker gone(&bus, "gone", 1, clock.Function());
   int requests = 0;
   bus.Subscribe<query_request_t>([&](const query_request_t&) { ++requests; });
-  generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] {
-    clock.now += kTick;
-    gone.Tick();
-  });
+  TickWorkersOnEveryPump(generator, clock, p, {&gone});
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
   gone.heartbeat = false;
   clock.now += options.no_worker_seconds + kTick;
@@ -415,8 +426,7 @@ TEST(DistributedQueryGenerator, StartsOfALostWorkerAreGrantedAgain) {
   bus::Bus bus(Memq());
   DriverProblem p;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   DistributedQueryGenerator generator(&bus, kSession, options);
   FakeWorker ghost(&bus, "ghost", 2, clock.Function());
   FakeWorker honest(&bus, "honest", 1, clock.Function());
@@ -447,8 +457,7 @@ TEST(DistributedQueryGenerator, AFastWorkerPullsMoreStartsThanASlowOne) {
   DriverProblem p;
   p.options.num_starts = 12;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   DistributedQueryGenerator generator(&bus, kSession, options);
   FakeWorker fast(&bus, "fast", 1, clock.Function());
   FakeWorker slow(&bus, "slow", 1, clock.Function());
@@ -479,19 +488,13 @@ TEST(DistributedQueryGenerator, GrantsAWorkerDoesNotHoldAreGrantedAgain) {
   bus::Bus bus(Memq());
   DriverProblem p;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   DistributedQueryGenerator generator(&bus, kSession, options);
   FakeWorker forgetful(&bus, "forgetful", 2, clock.Function());
   forgetful.claims_in_progress = 0;  // as if the grant (or its candidates) got lost
   FakeWorker honest(&bus, "honest", 1, clock.Function());
   honest.AnswerEverything(p);
-  generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] {
-    clock.now += kTick;
-    forgetful.Tick();
-    honest.Tick();
-  });
+  TickWorkersOnEveryPump(generator, clock, p, {&forgetful, &honest});
   ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
   const double t0 = clock.now;
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
@@ -509,17 +512,12 @@ TEST(DistributedQueryGenerator, ALostCandidateIsGrantedAgainAsSoonAsAHeartbeatNa
   bus::Bus bus(Memq());
   DriverProblem p;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   DistributedQueryGenerator generator(&bus, kSession, options);
   FakeWorker unlucky(&bus, "unlucky", 8, clock.Function());
   unlucky.AnswerEverything(p);
   unlucky.loses_first_sends = true;
-  generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] {
-    clock.now += kTick;
-    unlucky.Tick();
-  });
+  TickWorkersOnEveryPump(generator, clock, p, {&unlucky});
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
   const double t0 = clock.now;
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
@@ -538,8 +536,7 @@ TEST(DistributedQueryGenerator, ARepeatedWorkRequestGetsOnlyTheStartsItStillHold
   bus::Bus bus(Memq());
   DriverProblem p;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   DistributedQueryGenerator generator(&bus, kSession, options);
   FakeWorker late(&bus, "late", 2, clock.Function());
   late.claims_in_progress = 0;  // its heartbeats say it holds nothing: the grant never came
@@ -599,12 +596,7 @@ TEST(DistributedQueryGenerator, AnOverdueGrantIsGrantedAgain) {
   FakeWorker hoarder(&bus, "hoarder", 2, clock.Function());  // says it runs them, never answers
   FakeWorker honest(&bus, "honest", 1, clock.Function());
   honest.AnswerEverything(p);
-  generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] {
-    clock.now += kTick;
-    hoarder.Tick();
-    honest.Tick();
-  });
+  TickWorkersOnEveryPump(generator, clock, p, {&hoarder, &honest});
   ASSERT_EQ(generator.WaitForWorkers(2, 5.0), 2);
   const double t0 = clock.now;
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
@@ -620,16 +612,11 @@ TEST(DistributedQueryGenerator, WhenNobodyTakesAStartTheRestRunsInProcess) {
   bus::Bus bus(Memq());
   DriverProblem p;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   DistributedQueryGenerator generator(&bus, kSession, options);
   FakeWorker idle(&bus, "idle", 1, clock.Function());
   idle.pulls = false;  // heartbeats, never asks
-  generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] {
-    clock.now += kTick;
-    idle.Tick();
-  });
+  TickWorkersOnEveryPump(generator, clock, p, {&idle});
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
   const double t0 = clock.now;
   ExpectSameAsInProcess(p, generator.Generate(p.problem, p.options, 0));
@@ -643,8 +630,7 @@ TEST(DistributedQueryGenerator, WhenEveryWorkerIsGoneTheRestRunsInProcess) {
   bus::Bus bus(Memq());
   DriverProblem p;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   options.stall_seconds = 60.0;  // so that it is the missing worker that counts
   DistributedQueryGenerator generator(&bus, kSession, options);
   FakeWorker quitter(&bus, "quitter", 1, clock.Function());
@@ -670,17 +656,12 @@ TEST(DistributedQueryGenerator, AtTheDeadlineWithNothingReceivedOneStartRunsHere
   bus::Bus bus(Memq());
   DriverProblem p;
   FakeClock clock;
-  DistributedQueryGeneratorOptions options;
-  options.clock = clock.Function();
+  DistributedQueryGeneratorOptions options = OnTheClock(clock);
   options.deadline_seconds = 0.5;
   DistributedQueryGenerator generator(&bus, kSession, options);
   // Takes every start, keeps heartbeating, never answers.
   FakeWorker hoarder(&bus, "hoarder", 4, clock.Function());
-  generator.set_samples(&p.samples);
-  generator.set_poll_hook([&] {
-    clock.now += kTick;
-    hoarder.Tick();
-  });
+  TickWorkersOnEveryPump(generator, clock, p, {&hoarder});
   ASSERT_EQ(generator.WaitForWorkers(1, 5.0), 1);
   const double t0 = clock.now;
   const QueryOptimizerSummary got = generator.Generate(p.problem, p.options, 0);
