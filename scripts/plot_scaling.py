@@ -149,7 +149,7 @@ def main():
         ax.set_xticks(xs)
         ax.set_xticklabels([str(v) for v in xs])
     ax_lat.set_yscale("log")
-    ax_lat.set_yticks([t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20)
+    ax_lat.set_yticks([t for t in (0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 20)
                        if min(r["ideal"] for r in rows) / 2 <= t <= 2 * max(r["latency_p95"] for r in rows)])
     ax_lat.get_yaxis().set_major_formatter(matplotlib.ticker.ScalarFormatter())
     ax_lat.minorticks_off()
