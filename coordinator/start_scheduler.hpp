@@ -70,8 +70,9 @@ class StartScheduler {
   int max_workers() const { return max_workers_; }
 
   // Up to max_starts starts from the front of the pool for worker_id, in answer to its work
-  // request request_seq. Nothing once the request is closed, or when max_workers other available
-  // workers (is_available) already hold grants of it.
+  // request request_seq (-1: not known; then any heartbeat of the worker counts as having seen the
+  // grant). Nothing once the request is closed, or when max_workers other available workers
+  // (is_available) already hold grants of it.
   Grant GrantTo(const std::string& worker_id, int max_starts, double now,
                 const WorkerPredicate& is_available, int64_t request_seq = -1);
   // Gives back the starts whose holder is lost (is_lost: worker_lost) and those held past
