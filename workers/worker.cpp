@@ -349,7 +349,6 @@ void Worker::OnGrant(const dempref_lcm::work_grant_t& msg) {
     return;
   }
   if (msg.request_seq == active_->outstanding_seq) active_->outstanding_seq = -1;
-  active_->last_grant_seq = std::max(active_->last_grant_seq, msg.request_seq);
   const double now = SteadyNow();
   if (msg.start_indices.empty()) {
     active_->next_pull = now + (msg.starts_remaining == 0 ? options_.idle_poll_seconds : 0.0);
@@ -551,7 +550,9 @@ void Worker::PublishHeartbeat(double now) {
   m.request_id = active_ ? active_->msg.request_id : -1;
   m.starts_in_progress = std::max(0, held_.load());
   m.starts_done_total = starts_done_total_.load();
-  m.last_grant_seq = active_ ? active_->last_grant_seq : -1;
+  // The latest grant received: the highest seq answered.
+  m.last_grant_seq =
+      active_ && !active_->answered_seqs.empty() ? *active_->answered_seqs.rbegin() : -1;
   if (active_) m.sent_starts.assign(active_->sent.begin(), active_->sent.end());
   m.status = bus::SanitizeText(StatusText(), bus::kMaxTextLength, bus::TextRule::kMultiline);
   try {

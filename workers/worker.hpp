@@ -135,7 +135,6 @@ class Worker {
     double outstanding_since = 0.0;
     double next_pull = 0.0;
     std::set<int64_t> answered_seqs;
-    int64_t last_grant_seq = -1;  // the latest grant received (the heartbeat's last_grant_seq)
   };
   struct Job {
     std::shared_ptr<const QueryTask> task;
